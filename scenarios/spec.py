@@ -1,0 +1,232 @@
+"""The Scene: a frozen, validated description of one simulation or continuation problem.
+
+Units are the paper's nondimensional ones (DESIGN.md §3): GJ = 1, a = EI1/GJ, b = EI2/GJ, mass per unit
+length 1 (times ``section.density``), a facet of a creased annulus has length 1. Angles are in radians
+inside the Scene (the scene file takes degrees where it says so). Arclength s runs over [0, l]; on a
+closed rod s = 0 is the middle of a facet (the paper's clamp), so crease i of an n_c-crease annulus sits
+at s = i − ½.
+
+Nothing here knows about Warp, kernels or integrators; ``dersim.model`` builds the discrete model from a
+Scene, and ``statics`` builds the continuum problem from the same Scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+MeshKind = Literal["uniform", "graded"]
+ProfileKind = Literal["delta", "delta1", "delta2", "delta3"]
+SamplingKind = Literal["integrated", "pointwise"]
+InitialShape = Literal["circle", "straight", "static", "file"]
+IntegratorKind = Literal["implicit_euler", "implicit_midpoint", "bdf2"]
+
+
+@dataclass(frozen=True)
+class RodSpec:
+    """Topology and mesh. ``length`` is l; ``vertices`` is N (a closed rod has N edges, an open one N − 1).
+
+    ``mesh = "graded"`` refines towards every crease and actuation boundary: the spacing near a feature is
+    ``grading_min_spacing`` and grows geometrically by at most ``grading_ratio`` per edge; a vertex sits
+    exactly on every crease centre.
+    """
+
+    closed: bool = True
+    length: float = 1.0
+    vertices: int = 200
+    mesh: MeshKind = "uniform"
+    grading_ratio: float = 1.2
+    grading_min_spacing: float = 0.0
+
+
+@dataclass(frozen=True)
+class SectionSpec:
+    """Cross-section stiffness and inertia (nondimensional, GJ = 1).
+
+    a (in-plane, geodesic, stiff) pairs with κ1; b (out-of-plane, crease and actuation direction, soft)
+    pairs with κ2. Either given directly or from a = (1+ν)/(6λ)(w/t)², b = (1+ν)/(6λ).
+    ``width`` is the strip's width in units of length (rendering and rotational inertia), ``thickness``
+    = width / (w/t). ``stretch_stiffness`` is EA/GJ (large: near-inextensible). ``density`` scales the
+    mass per unit length (1 by default).
+    """
+
+    a: float
+    b: float
+    width_to_thickness: float = 20.0
+    poisson: float = 0.33
+    torsion_lambda: float = 0.3228
+    width: float = 0.05
+    stretch_stiffness: float = 1.0e4
+    density: float = 1.0
+
+    @property
+    def thickness(self) -> float:
+        return self.width / self.width_to_thickness
+
+    @property
+    def rotational_inertia(self) -> float:
+        """Mass moment of inertia per unit length about the centreline, density·(w² + t²)/12."""
+        return self.density * (self.width ** 2 + self.thickness ** 2) / 12.0
+
+
+@dataclass(frozen=True)
+class CreaseSpec:
+    """One crease: rest curvature sign·(π − γ)·Δ_C^{(l_b,l_e)} on κ2, centred at ``centre``.
+
+    ``angle`` is γ in radians (π means no crease); ``plateau`` is l_e − l_b; ``sign`` is ±1.
+    """
+
+    centre: float
+    angle: float
+    C: float
+    plateau: float
+    sign: int = 1
+
+    @property
+    def turning(self) -> float:
+        """The signed turning angle sign·(π − γ) that the crease puts into the rest shape (radians)."""
+        return self.sign * (math.pi - self.angle)
+
+
+@dataclass(frozen=True)
+class RestSpec:
+    """Rest curvature: κ10 = 2π O_c / l on κ1 (uniform), creases on κ2.
+
+    ``profile`` selects Δ or one of the SI's δ1, δ2, δ3 (widths matched to Δ's nominal region);
+    ``sampling`` is "integrated" (exact integral over each Voronoi cell, the default) or "pointwise"
+    (the comparison case: density at the vertex times the cell length).
+    """
+
+    overcurvature: float = 1.0
+    creases: tuple[CreaseSpec, ...] = ()
+    profile: ProfileKind = "delta"
+    sampling: SamplingKind = "integrated"
+
+
+@dataclass(frozen=True)
+class ScheduleSpec:
+    """Piecewise-linear (``smooth = False``) or C¹ smoothstep (``smooth = True``) interpolation of
+    (time, value) knots; constant beyond the ends; ``period`` > 0 repeats the pattern."""
+
+    times: tuple[float, ...] = (0.0,)
+    values: tuple[float, ...] = (0.0,)
+    smooth: bool = False
+    period: float = 0.0
+
+
+@dataclass(frozen=True)
+class ActuationSpec:
+    """One actuated segment: κ20a(t)·Δ_C^{(begin,end)} added to the κ2 rest curvature.
+
+    ``begin`` < ``end`` in arclength; on a closed rod ``end`` may exceed l (the segment wraps past s = l).
+    ``C`` ≪ end − begin gives the boxcar. ``kappa20a`` is the schedule of κ20a (1/length) in time.
+    """
+
+    begin: float
+    end: float
+    C: float
+    kappa20a: ScheduleSpec
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    """The initial state.
+
+    "circle": the planar circle of radius l/(2π) (closed rods), d1 along the plane normal;
+    "straight": a straight rod along x (open rods); "static": a named equilibrium from the statics cache
+    (``state`` such as "folded" or "inverted"); "file": a saved state ``path`` (.npz, relative to the
+    scene file). ``perturbation`` is the amplitude of a seeded random displacement; ``twist`` is the
+    total twist in radians added linearly along the rod.
+    """
+
+    shape: InitialShape = "circle"
+    state: str = ""
+    path: str = ""
+    perturbation: float = 0.0
+    seed: int = 0
+    twist: float = 0.0
+
+
+@dataclass(frozen=True)
+class EffectsSpec:
+    """Which physical effects are simulated; an effect not listed costs nothing.
+
+    ``damping_mass`` (α, 1/time) and ``damping_stiffness`` (β, time) are the Rayleigh coefficients used
+    when "damping" is listed; ``gravity`` is the acceleration vector used when "gravity" is listed.
+    """
+
+    enabled: tuple[str, ...] = ("stretch", "bend", "twist")
+    damping_mass: float = 0.0
+    damping_stiffness: float = 0.0
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.enabled
+
+
+@dataclass(frozen=True)
+class ClampSpec:
+    """A clamp on one end of an open rod: the end vertex, its neighbour and the end edge's twist are
+    prescribed. ``shortening`` is the end-to-end approach (length) over time, applied to the far end
+    along the rod's initial axis; ``rotation`` is a rotation (radians) about that axis over time."""
+
+    end: Literal["start", "end"]
+    shortening: ScheduleSpec = field(default_factory=ScheduleSpec)
+    rotation: ScheduleSpec = field(default_factory=ScheduleSpec)
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """Clamps (open rods) and rigid-mode pinning (closed rods: fixes vertex 0, two components of vertex
+    1 and the first twist angle, removing exactly the six rigid modes)."""
+
+    clamps: tuple[ClampSpec, ...] = ()
+    pin_rigid_modes: bool = False
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    """Time stepping. ``duration`` and ``dt`` in nondimensional time; ``adaptive`` halves the step on a
+    rejected step (Newton failure or error estimate above ``error_tolerance``) and grows it back."""
+
+    duration: float = 1.0
+    dt: float = 1.0e-3
+    integrator: IntegratorKind = "implicit_midpoint"
+    adaptive: bool = True
+    dt_min: float = 1.0e-8
+    dt_max: float = 0.0
+    newton_tolerance: float = 1.0e-8
+    newton_max_iterations: int = 25
+    error_tolerance: float = 1.0e-3
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """Output: every ``stride``-th accepted step is a frame; ``logs`` names the files written."""
+
+    stride: int = 10
+    logs: tuple[str, ...] = ("mcap", "rrd")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete, validated scene. Build it with ``scenarios.load_scene`` or a library factory."""
+
+    name: str
+    description: str
+    rod: RodSpec
+    section: SectionSpec
+    rest: RestSpec
+    actuation: tuple[ActuationSpec, ...] = ()
+    initial: InitialSpec = field(default_factory=InitialSpec)
+    effects: EffectsSpec = field(default_factory=EffectsSpec)
+    boundary: BoundarySpec = field(default_factory=BoundarySpec)
+    time: TimeSpec = field(default_factory=TimeSpec)
+    output: OutputSpec = field(default_factory=OutputSpec)
+    source_dir: str = ""
+
+    @property
+    def kappa10(self) -> float:
+        """The uniform in-plane rest curvature κ10 = 2π O_c / l."""
+        return 2.0 * math.pi * self.rest.overcurvature / self.rod.length
