@@ -1,0 +1,303 @@
+"""A parsed scene file (nested dicts, as ``tomllib`` returns them) → a validated, frozen Scene.
+
+Each table is checked key by key against ``scenarios.schema`` (types, ranges, unknown keys), then the
+cross-field physics is checked here: crease centres inside [0, l] and nominal crease regions
+(4C + plateau wide) disjoint, actuation segments shorter than the rod and boxcar-like (C at most a
+tenth of the segment), initial shapes that fit the topology, clamps only on open rods, consistent
+time steps. Every error is a :class:`SceneError` naming the full key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+from scenarios.errors import SceneError
+from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
+from scenarios.spec import (ActuationSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec, InitialSpec,
+                            OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec, TimeSpec)
+
+PLATEAU_PER_C = 2.0e-4
+"""Default plateau l_e − l_b of a crease, in units of its C (the paper's 2×10⁻⁴ C)."""
+
+BOXCAR_C_FRACTION = 0.1
+"""An actuation segment's C may be at most this fraction of its length (the boxcar regime)."""
+
+
+def section_stiffness(width_to_thickness: float, poisson: float, torsion_lambda: float
+                      ) -> tuple[float, float]:
+    """(a, b) = ((1+ν)/(6λ)(w/t)², (1+ν)/(6λ)): EI1/GJ and EI2/GJ of a rectangular w × t section."""
+    b = (1.0 + poisson) / (6.0 * torsion_lambda)
+    return b * width_to_thickness ** 2, b
+
+
+def crease_halfwidth(crease: CreaseSpec) -> float:
+    """Half the nominal crease length: 2C + plateau/2 (the region [l_b − 2C, l_e + 2C])."""
+    return 2.0 * crease.C + 0.5 * crease.plateau
+
+
+def scene_from_dict(data: dict[str, Any], name: str = "unnamed", source_dir: str = "",
+                    source: str = "") -> Scene:
+    """Validate a scene given as nested dicts (TOML structure) and build the frozen Scene.
+
+    ``name`` is the default of ``scene.name``; ``source_dir`` resolves relative paths; ``source`` (a
+    file name) prefixes error messages.
+    """
+    try:
+        return _build(data, name, source_dir)
+    except SceneError as err:
+        if source and not err.source:
+            raise SceneError(err.key, err.value, err.allowed, source) from None
+        raise
+
+
+def _build(data: dict[str, Any], default_name: str, source_dir: str) -> Scene:
+    for top in data:
+        if top not in TOP_TABLES and top not in TOP_ARRAYS:
+            raise SceneError(top, data[top], f"unknown table; the tables are "
+                             f"{sorted(TOP_TABLES + TOP_ARRAYS)}")
+    tables = {t: _table(t, data.get(t, {})) for t in TOP_TABLES}
+    meta = tables["scene"]
+    rod = _rod(tables["rod"], tables["rest"])
+    creases = _creases(tables["rest"], rod)
+    rest = RestSpec(overcurvature=tables["rest"]["overcurvature"], creases=creases,
+                    profile=tables["rest"]["profile"], sampling=tables["rest"]["sampling"])
+    raw_actuation = data.get("actuation", [])
+    if not isinstance(raw_actuation, list):
+        raise SceneError("actuation", raw_actuation, "must be an array of tables [[actuation]]")
+    actuation = tuple(seg for i, entry in enumerate(raw_actuation)
+                      for seg in _actuation(f"actuation[{i}]", entry, rod, creases))
+    return Scene(name=meta.get("name", default_name), description=meta["description"], rod=rod,
+                 section=_section(tables["section"], data.get("section", {})), rest=rest,
+                 actuation=actuation, initial=_initial(tables["initial"], rod, source_dir),
+                 effects=_effects(tables["effects"]), boundary=_boundary(tables["boundary"], rod),
+                 time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
+                 source_dir=source_dir)
+
+
+def _table(name: str, raw: Any) -> dict[str, Any]:
+    """Check one top-level table; its arrays of sub-tables are kept raw under their names."""
+    if not isinstance(raw, dict):
+        raise SceneError(name, raw, "must be a table")
+    plain = {k: v for k, v in raw.items() if k not in SUBTABLES.get(name, {})}
+    out = check_table(name, TABLES[name], plain)
+    for sub in SUBTABLES.get(name, {}):
+        if sub in raw:
+            if not isinstance(raw[sub], list):
+                raise SceneError(f"{name}.{sub}", raw[sub], f"must be an array of tables "
+                                 f"[[{name}.{sub}]]")
+            out[sub] = raw[sub]
+    return out
+
+
+def _rod(t: dict[str, Any], rest: dict[str, Any]) -> RodSpec:
+    length = t.get("length", float(rest["count"]) if rest["count"] > 0 else 1.0)
+    return RodSpec(closed=t["closed"], length=length, vertices=t["vertices"], mesh=t["mesh"],
+                   grading_ratio=t["grading_ratio"], grading_min_spacing=t["grading_min_spacing"])
+
+
+def _section(t: dict[str, Any], raw: dict[str, Any]) -> SectionSpec:
+    given = [k for k in ("a", "b") if k in t]
+    if len(given) == 1:
+        missing = "b" if given == ["a"] else "a"
+        raise SceneError(f"section.{missing}", None, f"is required when section.{given[0]} is given "
+                         "(give a and b together, or neither to derive them from w/t, ν, λ)")
+    if given:
+        for k in ("poisson", "torsion_lambda"):
+            if k in raw:
+                raise SceneError(f"section.{k}", raw[k], "conflicts with section.a and section.b "
+                                 "given directly; remove one or the other")
+        a, b = t["a"], t["b"]
+    else:
+        a, b = section_stiffness(t["width_to_thickness"], t["poisson"], t["torsion_lambda"])
+    return SectionSpec(a=a, b=b, **{k: t[k] for k in ("width_to_thickness", "poisson",
+                                                        "torsion_lambda", "width",
+                                                        "stretch_stiffness", "density")})
+
+
+def _creases(t: dict[str, Any], rod: RodSpec) -> tuple[CreaseSpec, ...]:
+    if t["count"] > 0 and "crease" in t:
+        raise SceneError("rest.crease", "[...]", "conflicts with rest.count > 0; give the creases as a "
+                         "count or as a list, not both")
+    if t["count"] > 0:
+        if "angle_deg" not in t:
+            raise SceneError("rest.angle_deg", None, "is required with rest.count > 0: a crease angle "
+                             "in (0, 360) degrees")
+        plateau = t.get("plateau", PLATEAU_PER_C * t["C"])
+        n, l = t["count"], rod.length
+        creases = tuple(CreaseSpec(centre=(i - 0.5) * l / n, angle=math.radians(t["angle_deg"]),
+                                   C=t["C"], plateau=plateau, sign=t["sign"]) for i in range(1, n + 1))
+        keys = ["rest.count"] * n
+    else:
+        creases, keys = (), []
+        for i, raw in enumerate(t.get("crease", [])):
+            key = f"rest.crease[{i}]"
+            c = check_table(key, TABLES["rest.crease"], raw)
+            if not 0.0 <= c["centre"] <= rod.length:
+                raise SceneError(f"{key}.centre", c["centre"], f"must lie in [0, l] = [0, {rod.length:g}]")
+            creases += (CreaseSpec(centre=c["centre"], angle=math.radians(c["angle_deg"]), C=c["C"],
+                                   plateau=c.get("plateau", PLATEAU_PER_C * c["C"]), sign=c["sign"]),)
+            keys.append(key)
+    _check_crease_overlap(creases, keys, rod)
+    return creases
+
+
+def _check_crease_overlap(creases: tuple[CreaseSpec, ...], keys: list[str], rod: RodSpec) -> None:
+    order = sorted(range(len(creases)), key=lambda i: creases[i].centre)
+    pairs = list(zip(order, order[1:]))
+    if rod.closed and len(order) > 1:
+        pairs.append((order[-1], order[0]))
+    for i, j in pairs:
+        gap = (creases[j].centre - creases[i].centre) % rod.length if rod.closed else \
+            creases[j].centre - creases[i].centre
+        need = crease_halfwidth(creases[i]) + crease_halfwidth(creases[j])
+        if gap < need:
+            raise SceneError(f"{keys[j]}.centre" if keys[j] != "rest.count" else "rest.count",
+                             creases[j].centre, f"its nominal crease region (4C + plateau wide) overlaps "
+                             f"that of the crease at s = {creases[i].centre:g}: centres {gap:g} apart, "
+                             f"at least {need:g} needed")
+
+
+def _schedule(key: str, t: dict[str, Any]) -> ScheduleSpec:
+    times, values = t["times"], t["values"]
+    if len(values) != len(times):
+        raise SceneError(f"{key}.values", list(values), f"must have as many entries as {key}.times "
+                         f"({len(times)})")
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise SceneError(f"{key}.times[{i}]", times[i], f"must exceed the previous knot time "
+                             f"{times[i - 1]:g} (times strictly increasing)")
+    span = times[-1] - times[0]
+    if 0.0 < t["period"] < span:
+        raise SceneError(f"{key}.period", t["period"], f"must be 0 or at least times[-1] − times[0] = "
+                         f"{span:g}")
+    return ScheduleSpec(times=times, values=values, smooth=t["smooth"], period=t["period"])
+
+
+def _actuation(key: str, raw: Any, rod: RodSpec, creases: tuple[CreaseSpec, ...]
+               ) -> list[ActuationSpec]:
+    t = check_table(key, TABLES["actuation"], raw)
+    sched = _schedule(key, {k: t[k] for k in SCHEDULE})
+    explicit = [k for k in ("begin", "end") if k in t]
+    helper = [k for k in ("segments", "length") if k in t]
+    if explicit and helper:
+        raise SceneError(f"{key}.{helper[0]}", t[helper[0]], f"conflicts with {key}.{explicit[0]}: give "
+                         "begin and end, or segments and length, not both")
+    if helper:
+        for k in ("segments", "length"):
+            if k not in t:
+                raise SceneError(f"{key}.{k}", None, "is required in the helper form (segments, length)")
+        spans = segments_between_creases(key, t["segments"], t["length"], rod, creases)
+    else:
+        for k in ("begin", "end"):
+            if k not in t:
+                raise SceneError(f"{key}.{k}", None, "is required (or use the helper form segments, "
+                                 "length)")
+        spans = [(t["begin"], t["end"])]
+    out = []
+    for begin, end in spans:
+        _check_span(key, begin, end, rod)
+        if t["C"] > BOXCAR_C_FRACTION * (end - begin):
+            raise SceneError(f"{key}.C", t["C"], f"must be at most {BOXCAR_C_FRACTION:g} × (end − begin) "
+                             f"= {BOXCAR_C_FRACTION * (end - begin):g} (the boxcar regime C ≪ l_e − l_b)")
+        out.append(ActuationSpec(begin=begin, end=end, C=t["C"], kappa20a=sched))
+    return out
+
+
+def _check_span(key: str, begin: float, end: float, rod: RodSpec) -> None:
+    l = rod.length
+    if not end > begin:
+        raise SceneError(f"{key}.end", end, f"must exceed {key}.begin = {begin:g}")
+    if not 0.0 <= begin < l:
+        raise SceneError(f"{key}.begin", begin, f"must lie in [0, l) = [0, {l:g})")
+    if rod.closed and not end - begin < l:
+        raise SceneError(f"{key}.end", end, f"end − begin must be below l = {l:g} (a closed rod's "
+                         "segment may wrap past s = l but not cover the whole ring)")
+    if not rod.closed and end > l:
+        raise SceneError(f"{key}.end", end, f"must be at most l = {l:g} on an open rod")
+
+
+def segments_between_creases(key: str, n_a: int, l_a: float, rod: RodSpec,
+                             creases: tuple[CreaseSpec, ...]) -> list[tuple[float, float]]:
+    """n_a segments of length l_a centred in every k-th gap between adjacent creases (k = gaps / n_a),
+    starting with the gap that holds s = 0 on a closed rod (the one opposite a single crease)."""
+    centres = sorted(c.centre for c in creases)
+    halves = [crease_halfwidth(c) for c in sorted(creases, key=lambda c: c.centre)]
+    if rod.closed and centres:
+        gaps = [(centres[-1], centres[0] + rod.length, halves[-1], halves[0])]
+        gaps += [(centres[i], centres[i + 1], halves[i], halves[i + 1]) for i in range(len(centres) - 1)]
+    else:
+        gaps = [(centres[i], centres[i + 1], halves[i], halves[i + 1]) for i in range(len(centres) - 1)]
+    if not gaps or len(gaps) % n_a:
+        raise SceneError(f"{key}.segments", n_a, f"must divide the number of gaps between adjacent "
+                         f"creases ({len(gaps)})")
+    spans = []
+    for lo, hi, h_lo, h_hi in gaps[:: len(gaps) // n_a]:
+        mid = 0.5 * (lo + hi)
+        if 0.5 * l_a > 0.5 * (hi - lo) - max(h_lo, h_hi):
+            raise SceneError(f"{key}.length", l_a, f"must be at most {hi - lo - 2 * max(h_lo, h_hi):g} "
+                             "so the segment stays clear of the nominal crease regions")
+        begin = (mid - 0.5 * l_a) % rod.length if rod.closed else mid - 0.5 * l_a
+        spans.append((begin, begin + l_a))
+    return spans
+
+
+def _initial(t: dict[str, Any], rod: RodSpec, source_dir: str) -> InitialSpec:
+    shape = t.get("shape", "circle" if rod.closed else "straight")
+    allowed = ("circle", "static", "file") if rod.closed else ("straight", "file")
+    if shape not in allowed:
+        kind = "closed" if rod.closed else "open"
+        raise SceneError("initial.shape", shape, f"must be one of {list(allowed)} for a {kind} rod")
+    if shape == "static" and not t["state"]:
+        raise SceneError("initial.state", t["state"], "is required with shape = static: the name of a "
+                         "static equilibrium such as folded or inverted")
+    if shape != "static" and t["state"]:
+        raise SceneError("initial.state", t["state"], "is used only with initial.shape = static")
+    path = t["path"]
+    if shape == "file":
+        if not path.endswith(".npz"):
+            raise SceneError("initial.path", path, "must name a saved state .npz file")
+        path = os.path.normpath(os.path.join(source_dir, path))
+        if not os.path.isfile(path):
+            raise SceneError("initial.path", t["path"], f"must be an existing file (looked for {path})")
+    elif path:
+        raise SceneError("initial.path", path, "is used only with initial.shape = file")
+    return InitialSpec(shape=shape, state=t["state"], path=path, perturbation=t["perturbation"],
+                       seed=t["seed"], twist=t["twist"])
+
+
+def _effects(t: dict[str, Any]) -> EffectsSpec:
+    if "damping" in t["enabled"] and t["damping_mass"] == 0.0 and t["damping_stiffness"] == 0.0:
+        raise SceneError("effects.damping_mass", 0.0, "damping is enabled: damping_mass or "
+                         "damping_stiffness must be positive")
+    return EffectsSpec(**t)
+
+
+def _boundary(t: dict[str, Any], rod: RodSpec) -> BoundarySpec:
+    raw = t.get("clamp", [])
+    if raw and rod.closed:
+        raise SceneError("boundary.clamp", "[...]", "clamps are for open rods (rod.closed = false)")
+    if t["pin_rigid_modes"] and not rod.closed:
+        raise SceneError("boundary.pin_rigid_modes", True, "is for closed rods; clamp an open rod")
+    clamps: list[ClampSpec] = []
+    for i, entry in enumerate(raw):
+        key = f"boundary.clamp[{i}]"
+        c = check_table(key, TABLES["boundary.clamp"], entry)
+        if any(other.end == c["end"] for other in clamps):
+            raise SceneError(f"{key}.end", c["end"], "each end may be clamped once")
+        clamps.append(ClampSpec(end=c["end"], shortening=_schedule(f"{key}.shortening", c["shortening"]),
+                                rotation=_schedule(f"{key}.rotation", c["rotation"])))
+    return BoundarySpec(clamps=tuple(clamps), pin_rigid_modes=t["pin_rigid_modes"])
+
+
+def _time(t: dict[str, Any]) -> TimeSpec:
+    if t["dt"] > t["duration"]:
+        raise SceneError("time.dt", t["dt"], f"must be at most time.duration = {t['duration']:g}")
+    if t["dt_min"] > t["dt"]:
+        raise SceneError("time.dt_min", t["dt_min"], f"must be at most time.dt = {t['dt']:g}")
+    if 0.0 < t["dt_max"] < t["dt"]:
+        raise SceneError("time.dt_max", t["dt_max"], f"must be 0 (no limit) or at least time.dt = "
+                         f"{t['dt']:g}")
+    return TimeSpec(**t)
+

@@ -1,0 +1,292 @@
+"""The scene file's keys (format 1): type, default, allowed range, units and meaning of every key.
+
+This is the one place where defaults live; ``docs/scenes.md`` documents the same keys and a test keeps
+the two in step. A default is a value, ``REQUIRED`` (the key must be given) or ``DERIVED`` (computed
+from other keys by the loader, as the key's doc says). Array-of-tables entries are checked with the
+schema named by the table (``rest.crease``, ``actuation``, ``boundary.clamp``); schedule-valued keys
+are inline tables checked with ``SCHEDULE``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from scenarios.errors import SceneError
+
+FORMAT = 1
+REQUIRED = "<required>"
+DERIVED = "<derived>"
+NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key. ``kind``: float, int, bool, str, name, choice, floats (fixed ``size`` or any), choices
+    (a list of distinct ``choices``), sign (+1 or −1), schedule (an inline table). Numeric ranges are [low, high] with
+    ``open_low``/``open_high`` making an end exclusive; ``None`` is unbounded (finite always)."""
+
+    kind: str
+    default: Any
+    doc: str
+    units: str = ""
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+    choices: tuple[str, ...] = ()
+    size: int | None = None
+
+    def allowed(self) -> str:
+        """The allowed values in words (used in error messages and docs)."""
+        if self.kind in ("choice", "choices"):
+            what = "one of" if self.kind == "choice" else "a list of distinct values from"
+            return f"{what} {list(self.choices)}"
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "sign":
+            return "1 or -1"
+        if self.kind == "str":
+            return "a string"
+        if self.kind == "name":
+            return "a non-empty string of a-z, 0-9, '_', '-'"
+        if self.kind == "schedule":
+            return "an inline table {times = [...], values = [...], smooth, period}"
+        base = {"float": "a finite number", "int": "an integer",
+                "floats": f"a list of {self.size or 'one or more'} finite numbers"}[self.kind]
+        if self.low is None and self.high is None:
+            return base
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        left = "(" if self.open_low or self.low is None else "["
+        right = ")" if self.open_high or self.high is None else "]"
+        return f"{base} in {left}{lo}, {hi}{right}"
+
+
+def _in_range(key: Key, x: float) -> bool:
+    if not math.isfinite(x):
+        return False
+    if key.low is not None and (x < key.low or (key.open_low and x == key.low)):
+        return False
+    return not (key.high is not None and (x > key.high or (key.open_high and x == key.high)))
+
+
+def check_value(path: str, key: Key, value: Any) -> Any:
+    """``value`` checked against ``key`` and normalized (ints to floats, lists to tuples); raises
+    :class:`SceneError` naming ``path``."""
+    def fail() -> SceneError:
+        return SceneError(path, value, f"must be {key.allowed()}")
+
+    is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if key.kind == "float":
+        if not is_number or not _in_range(key, float(value)):
+            raise fail()
+        return float(value)
+    if key.kind == "int":
+        if not isinstance(value, int) or isinstance(value, bool) or not _in_range(key, value):
+            raise fail()
+        return value
+    if key.kind == "sign":
+        if not isinstance(value, int) or isinstance(value, bool) or value not in (1, -1):
+            raise fail()
+        return value
+    if key.kind == "bool":
+        if not isinstance(value, bool):
+            raise fail()
+        return value
+    if key.kind in ("str", "name", "choice"):
+        if not isinstance(value, str):
+            raise fail()
+        if key.kind == "name" and not (value and set(value) <= NAME_CHARS):
+            raise fail()
+        if key.kind == "choice" and value not in key.choices:
+            raise fail()
+        return value
+    if key.kind == "floats":
+        if not isinstance(value, list) or not value or (key.size and len(value) != key.size):
+            raise fail()
+        for i, x in enumerate(value):
+            if not isinstance(x, (int, float)) or isinstance(x, bool) or not _in_range(key, float(x)):
+                raise SceneError(f"{path}[{i}]", x, f"must be {key.allowed()}")
+        return tuple(float(x) for x in value)
+    if key.kind == "choices":
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+            raise fail()
+        for i, x in enumerate(value):
+            if x not in key.choices or x in value[:i]:
+                raise SceneError(f"{path}[{i}]", x, f"must be {key.allowed()}")
+        return tuple(value)
+    if key.kind == "schedule":
+        if not isinstance(value, dict):
+            raise fail()
+        return check_table(path, SCHEDULE, value)
+    raise AssertionError(f"unknown key kind {key.kind!r}")
+
+
+def check_table(path: str, schema: dict[str, Key], table: Any) -> dict[str, Any]:
+    """Every key of ``table`` checked, unknown keys refused, missing ones filled with their defaults
+    (``DERIVED`` ones are left for the loader, absent from the result)."""
+    if not isinstance(table, dict):
+        raise SceneError(path, table, "must be a table")
+    for name in table:
+        if name not in schema:
+            raise SceneError(f"{path}.{name}", table[name],
+                             f"unknown key; the keys of [{path}] are {sorted(schema)}")
+    out: dict[str, Any] = {}
+    for name, key in schema.items():
+        if name in table:
+            out[name] = check_value(f"{path}.{name}", key, table[name])
+        elif key.default is REQUIRED:
+            raise SceneError(f"{path}.{name}", None, f"is required: {key.allowed()}")
+        elif key.kind == "schedule":
+            out[name] = check_table(f"{path}.{name}", SCHEDULE, {})
+        elif key.default is not DERIVED:
+            out[name] = key.default
+    return out
+
+
+SCHEDULE = {
+    "times": Key("floats", (0.0,), "knot times, strictly increasing", "time"),
+    "values": Key("floats", (0.0,), "knot values, as many as times", "units of the driven quantity"),
+    "smooth": Key("bool", False, "C¹ smoothstep between knots instead of linear"),
+    "period": Key("float", 0.0, "repeat the pattern with this period (0: no repeat); must be at least "
+                  "times[-1] − times[0]", "time", low=0.0),
+}
+
+TABLES: dict[str, dict[str, Key]] = {
+    "scene": {
+        "name": Key("name", DERIVED, "scene name; default: the file's stem"),
+        "description": Key("str", "", "one-line description"),
+        "format": Key("int", FORMAT, "scene file format version", low=FORMAT, high=FORMAT),
+    },
+    "rod": {
+        "closed": Key("bool", True, "closed ring (true) or open rod (false)"),
+        "length": Key("float", DERIVED, "rod length l; default: the crease count n with rest.count = n, "
+                      "else 1", "length", low=0.0, open_low=True, high=1e6),
+        "vertices": Key("int", 200, "number of vertices N (closed: N edges, open: N − 1)",
+                        low=3, high=1_000_000),
+        "mesh": Key("choice", "uniform", "vertex spacing", choices=("uniform", "graded")),
+        "grading_ratio": Key("float", 1.2, "graded mesh: largest ratio of neighbouring edge lengths",
+                             low=1.0, open_low=True, high=10.0),
+        "grading_min_spacing": Key("float", 0.0, "graded mesh: spacing at creases and actuation "
+                                   "boundaries (0: the mesher chooses)", "length", low=0.0),
+    },
+    "section": {
+        "a": Key("float", DERIVED, "in-plane (geodesic) bending stiffness EI1/GJ, pairs with κ1; give "
+                 "a and b together or neither; default (1+ν)/(6λ)(w/t)²", low=0.0, open_low=True),
+        "b": Key("float", DERIVED, "out-of-plane (crease, actuation) bending stiffness EI2/GJ, pairs "
+                 "with κ2; default (1+ν)/(6λ)", low=0.0, open_low=True),
+        "width_to_thickness": Key("float", 20.0, "aspect ratio w/t of the rectangular section",
+                                  low=1.0, high=1e4),
+        "poisson": Key("float", 0.33, "Poisson's ratio ν (not with a, b given)", low=-1.0,
+                       open_low=True, high=0.5),
+        "torsion_lambda": Key("float", 0.3228, "torsion factor λ, GJ = λ G w t³ (not with a, b given)",
+                              low=0.0, open_low=True, high=1.0 / 3.0),
+        "width": Key("float", 0.05, "strip width (rendering, rotational inertia)", "length",
+                     low=0.0, open_low=True),
+        "stretch_stiffness": Key("float", 1.0e4, "axial stiffness EA/GJ", "1/length²",
+                                 low=0.0, open_low=True),
+        "density": Key("float", 1.0, "mass per unit length relative to the unit", low=0.0,
+                       open_low=True),
+    },
+    "rest": {
+        "overcurvature": Key("float", 1.0, "O_c; κ10 = 2π O_c / l", low=0.0, high=1e3),
+        "count": Key("int", 0, "n equal creases at s = (i − ½) l/n, i = 1..n (not with [[rest.crease]])",
+                     low=0, high=10_000),
+        "angle_deg": Key("float", DERIVED, "crease angle γ of the counted creases (180: flat); "
+                         "required with count > 0", "degrees", low=0.0, high=360.0, open_low=True,
+                         open_high=True),
+        "C": Key("float", 0.002, "Δ width C of the counted creases", "length", low=0.0, open_low=True),
+        "plateau": Key("float", DERIVED, "l_e − l_b of the counted creases; default 2×10⁻⁴ C", "length",
+                       low=0.0),
+        "sign": Key("sign", 1, "bending direction of the counted creases"),
+        "profile": Key("choice", "delta", "crease profile: Δ of eq. (1) or SI §5's δ1, δ2, δ3 with "
+                       "matched widths", choices=("delta", "delta1", "delta2", "delta3")),
+        "sampling": Key("choice", "integrated", "rest curvature per vertex: exact cell integral or "
+                        "pointwise (comparison case)", choices=("integrated", "pointwise")),
+    },
+    "rest.crease": {
+        "centre": Key("float", REQUIRED, "crease centre (l_b + l_e)/2, inside [0, l]", "length"),
+        "angle_deg": Key("float", REQUIRED, "crease angle γ (180: flat)", "degrees", low=0.0,
+                         high=360.0, open_low=True, open_high=True),
+        "C": Key("float", 0.002, "Δ width C", "length", low=0.0, open_low=True),
+        "plateau": Key("float", DERIVED, "l_e − l_b; default 2×10⁻⁴ C", "length", low=0.0),
+        "sign": Key("sign", 1, "bending direction ±1"),
+    },
+    "actuation": {
+        "begin": Key("float", DERIVED, "segment start l_b (explicit form, with end)", "length"),
+        "end": Key("float", DERIVED, "segment end l_e > begin; may exceed l on closed rods", "length"),
+        "segments": Key("int", DERIVED, "helper form: number n_a of segments between creases",
+                        low=1, high=10_000),
+        "length": Key("float", DERIVED, "helper form: segment length l_a", "length", low=0.0,
+                      open_low=True),
+        "between": Key("choice", "creases", "helper form: what the segments sit between",
+                       choices=("creases",)),
+        "C": Key("float", 0.001, "Δ width C of the boxcar, at most a tenth of the segment length",
+                 "length", low=0.0, open_low=True),
+        "times": Key("floats", (0.0,), "κ20a schedule knot times, strictly increasing", "time"),
+        "values": Key("floats", (0.0,), "κ20a at the knots: the segment's added turning ∫κ ds",
+                      "radians"),
+        "smooth": Key("bool", False, "C¹ smoothstep between knots instead of linear"),
+        "period": Key("float", 0.0, "repeat the schedule with this period (0: no repeat)", "time",
+                      low=0.0),
+    },
+    "initial": {
+        "shape": Key("choice", DERIVED, "initial centreline; default circle (closed) or straight (open)",
+                     choices=("circle", "straight", "static", "file")),
+        "state": Key("str", "", "shape = static: the named equilibrium (e.g. folded, inverted)"),
+        "path": Key("str", "", "shape = file: saved state .npz, relative to the scene file"),
+        "perturbation": Key("float", 0.0, "amplitude of a seeded random displacement", "length",
+                            low=0.0),
+        "seed": Key("int", 0, "seed of the perturbation", low=0, high=2 ** 63 - 1),
+        "twist": Key("float", 0.0, "total twist added linearly along the rod", "radians"),
+    },
+    "effects": {
+        "enabled": Key("choices", ("stretch", "bend", "twist"), "the simulated effects",
+                       choices=("stretch", "bend", "twist", "damping", "gravity")),
+        "damping_mass": Key("float", 0.0, "Rayleigh mass coefficient α", "1/time", low=0.0),
+        "damping_stiffness": Key("float", 0.0, "Rayleigh stiffness coefficient β", "time", low=0.0),
+        "gravity": Key("floats", (0.0, 0.0, -9.81), "gravitational acceleration", "length/time²",
+                       size=3),
+    },
+    "boundary": {
+        "pin_rigid_modes": Key("bool", False, "closed rods: pin the six rigid modes"),
+    },
+    "boundary.clamp": {
+        "end": Key("choice", REQUIRED, "which end is clamped", choices=("start", "end")),
+        "shortening": Key("schedule", {}, "inward displacement of this end along the initial axis",
+                          "length"),
+        "rotation": Key("schedule", {}, "rotation of this clamp about the initial axis", "radians"),
+    },
+    "time": {
+        "duration": Key("float", 1.0, "simulated time", "time", low=0.0, open_low=True),
+        "dt": Key("float", 1.0e-3, "(initial) time step, at most duration", "time", low=0.0,
+                  open_low=True),
+        "integrator": Key("choice", "implicit_midpoint", "time integrator",
+                          choices=("implicit_euler", "implicit_midpoint")),
+        "adaptive": Key("bool", True, "halve rejected steps and grow them back"),
+        "dt_min": Key("float", 1.0e-8, "smallest step, at most dt", "time", low=0.0, open_low=True),
+        "dt_max": Key("float", 0.0, "largest step (0: no limit), else at least dt", "time", low=0.0),
+        "newton_tolerance": Key("float", 1.0e-8, "Newton residual tolerance", low=0.0, open_low=True,
+                                high=1.0, open_high=True),
+        "newton_max_iterations": Key("int", 25, "Newton iterations per step", low=1, high=1000),
+        "error_tolerance": Key("float", 1.0e-3, "adaptive step error tolerance", low=0.0,
+                               open_low=True),
+    },
+    "output": {
+        "stride": Key("int", 10, "every stride-th accepted step is a frame", low=1),
+        "logs": Key("choices", ("mcap", "rrd"), "log files written (may be empty)",
+                    choices=("mcap", "rrd")),
+    },
+}
+
+SUBTABLES: dict[str, dict[str, str]] = {"rest": {"crease": "rest.crease"},
+                                         "boundary": {"clamp": "boundary.clamp"}}
+"""Arrays of tables inside a table: [[rest.crease]] and [[boundary.clamp]]."""
+
+TOP_ARRAYS = ("actuation",)
+"""Arrays of tables at the top level: [[actuation]]."""
+
+TOP_TABLES = tuple(name for name in TABLES if "." not in name and name not in TOP_ARRAYS)
+"""The plain top-level tables, in file order."""
