@@ -20,7 +20,7 @@ MeshKind = Literal["uniform", "graded"]
 ProfileKind = Literal["delta", "delta1", "delta2", "delta3"]
 SamplingKind = Literal["integrated", "pointwise"]
 InitialShape = Literal["circle", "straight", "static", "file"]
-IntegratorKind = Literal["implicit_euler", "implicit_midpoint", "bdf2"]
+IntegratorKind = Literal["implicit_euler", "implicit_midpoint"]
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,9 @@ class ActuationSpec:
     """One actuated segment: κ20a(t)·Δ_C^{(begin,end)} added to the κ2 rest curvature.
 
     ``begin`` < ``end`` in arclength; on a closed rod ``end`` may exceed l (the segment wraps past s = l).
-    ``C`` ≪ end − begin gives the boxcar. ``kappa20a`` is the schedule of κ20a (1/length) in time.
+    ``C`` ≪ end − begin gives the boxcar. ``kappa20a`` is the schedule of κ20a in time; since Δ has unit
+    mass, κ20a is the segment's total added turning (radians) and the curvature inside the segment is
+    κ20a/(end − begin).
     """
 
     begin: float

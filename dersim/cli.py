@@ -1,0 +1,137 @@
+"""The ``dersim`` command line (DESIGN.md §5).
+
+A user's mistake (a bad scene key, an unreadable file, a run that cannot continue) prints one clear
+message and exits with status 2, never a traceback. Outputs are written to a temporary name and renamed
+when complete, so no half-written summary is ever left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+class UserError(Exception):
+    """An error caused by the command's input; printed without a traceback."""
+
+
+def write_json_atomic(path: Path, payload: dict) -> None:
+    """Write JSON to ``path`` via a temporary file and an atomic rename."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
+    os.replace(tmp, path)
+
+
+def _json_default(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def _load(scene_arg: str, overrides: Sequence[str]):
+    from scenarios.errors import SceneError
+    from scenarios.loader import load_scene
+
+    try:
+        return load_scene(scene_arg, overrides)
+    except SceneError as exc:
+        raise UserError(str(exc)) from None
+
+
+def cmd_scenes(args: argparse.Namespace) -> int:
+    from scenarios.library import list_scenes
+
+    entries = list_scenes()
+    width = max(len(e.name) for e in entries)
+    for entry in entries:
+        print(f"{entry.name:<{width}}  {entry.description}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from dersim.run import run_scene
+
+    scene = _load(args.scene, args.set or [])
+    out = Path(args.out) if args.out else Path("runs") / scene.name
+    summary = run_scene(scene, out, progress=not args.quiet)
+    print(f"{scene.name}: {summary['steps']} steps ({summary['rejected']} rejected), "
+          f"{summary['newton_iterations']} Newton iterations, {summary['wall_seconds']:.2f} s; "
+          f"final ε = {summary['final_elastic_energy']:.6g}, state {summary['final_state']!r} → {out}")
+    return 0
+
+
+def cmd_statics(args: argparse.Namespace) -> int:
+    from statics.cli import run_statics
+
+    scene = _load(args.scene, args.set or [])
+    out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_statics"
+    out.mkdir(parents=True, exist_ok=True)
+    result = run_statics(scene, args.param, args.to, out)
+    print(json.dumps(result, indent=2, default=_json_default))
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from logs.replay import replay
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise UserError(f"replay: {str(path)!r} is not a file")
+    rrd = Path(args.rrd) if args.rrd else path.with_suffix(".replay.rrd")
+    replay(path, rrd_out=rrd, spawn=args.spawn)
+    print(f"wrote {rrd}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dersim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("scenes", help="list the library's scenes")
+    p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("run", help="simulate a scene")
+    p.add_argument("scene", help="library name or path to a scene file")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")
+    p.add_argument("--out", help="output directory (default runs/<scene name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("statics", help="continue equilibria of a scene in one parameter")
+    p.add_argument("scene")
+    p.add_argument("--param", required=True, help="continuation parameter, e.g. overcurvature")
+    p.add_argument("--to", required=True, type=float, help="target value of the parameter")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
+    p.add_argument("--out")
+    p.set_defaults(func=cmd_statics)
+
+    p = sub.add_parser("replay", help="replay a recorded MCAP in rerun")
+    p.add_argument("file")
+    p.add_argument("--rrd", help="write the rerun recording here (default FILE.replay.rrd)")
+    p.add_argument("--spawn", action="store_true", help="open the rerun viewer")
+    p.set_defaults(func=cmd_replay)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from dersim.initial import InitialStateError
+    from dersim.simulation import SimulationError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (UserError, InitialStateError, SimulationError) as exc:
+        print(f"dersim {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""The Control: what a scene drives in time — the actuation κ20a(t) and the prescribed clamp DoFs.
+
+Nothing here is integrated; the stepper asks for the values at the time it evaluates the energy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dersim.model import Model, position_dofs, theta_dof
+from scenarios.schedule import evaluate
+from scenarios.spec import Scene
+
+
+@dataclass
+class Control:
+    """Time-dependent inputs of one run.
+
+    ``fixed_values0`` (F,) are the initial values of the prescribed DoFs ``model.fixed_dofs``; clamps
+    move them by their shortening (along the rod's initial axis, towards the other end) and rotation
+    (about that axis, added to the clamped edge's twist angle) schedules.
+    """
+
+    model: Model
+    fixed_values0: NDArray[np.float64]
+    axis: NDArray[np.float64]
+
+    @classmethod
+    def from_initial(cls, model: Model, q0: NDArray[np.float64]) -> "Control":
+        x = model.positions(q0)
+        chord = x[-1] - x[0]
+        norm = float(np.linalg.norm(chord))
+        axis = chord / norm if norm > 0.0 and not model.closed else np.array([1.0, 0.0, 0.0])
+        return cls(model=model, fixed_values0=q0[model.fixed_dofs].copy(), axis=axis)
+
+    @property
+    def scene(self) -> Scene:
+        return self.model.scene
+
+    def kappa20a(self, t: float) -> NDArray[np.float64]:
+        """κ20a of each actuated segment at time t (radians of added turning per segment)."""
+        return np.array([evaluate(seg.kappa20a, t) for seg in self.scene.actuation], dtype=np.float64)
+
+    def rest_kappa(self, t: float) -> NDArray[np.float64]:
+        """The discrete rest curvature (S, 2) at time t."""
+        return self.model.rest.discrete(self.kappa20a(t))
+
+    def fixed_values(self, t: float) -> NDArray[np.float64]:
+        """Prescribed values of ``model.fixed_dofs`` at time t."""
+        values = self.fixed_values0.copy()
+        model = self.model
+        index = {int(d): k for k, d in enumerate(model.fixed_dofs)}
+        n, n_e = model.n_vertices, model.n_edges
+        for clamp in self.scene.boundary.clamps:
+            if clamp.end == "start":
+                vertices, edge, direction = (0, 1), 0, 1.0
+            else:
+                vertices, edge, direction = (n - 1, n - 2), n_e - 1, -1.0
+            shift = direction * evaluate(clamp.shortening, t) * self.axis
+            for v in vertices:
+                for k, dof in enumerate(position_dofs(v)):
+                    values[index[dof]] += shift[k]
+            values[index[theta_dof(edge)]] += evaluate(clamp.rotation, t)
+        return values

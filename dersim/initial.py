@@ -1,0 +1,122 @@
+"""Initial states: circle, straight rod, a cached static equilibrium, or a saved state.
+
+Every initial state gives q (positions and twist angles), v, and a director field ``d1`` per edge that
+seeds the reference frames (θ is measured from it). The paper's clamp frame is used throughout: at s = 0
+the tangent d3 is +x, the surface normal d1 is +z and the width direction d2 = d3 × d1 is −y; a circle
+curves towards +y in the xy-plane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dersim.model import Model
+from scenarios.spec import Scene
+
+
+class InitialStateError(ValueError):
+    """An initial state that cannot be built (names the scene key at fault)."""
+
+
+@dataclass
+class InitialState:
+    """q, v: (n_dof,); d1: (E, 3) unit directors ⟂ each edge from which θ is measured."""
+
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    d1: NDArray[np.float64]
+
+
+def circle_positions(s: NDArray[np.float64], length: float) -> NDArray[np.float64]:
+    """Vertices on the circle of circumference l: x = R sin(2πs/l), y = R(1 − cos(2πs/l)), z = 0."""
+    radius = length / (2.0 * np.pi)
+    phi = 2.0 * np.pi * s / length
+    return np.stack([radius * np.sin(phi), radius * (1.0 - np.cos(phi)), np.zeros_like(s)], axis=1)
+
+
+def straight_positions(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.stack([s, np.zeros_like(s), np.zeros_like(s)], axis=1)
+
+
+def edge_tangents(model: Model, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    e = x[model.edge_vertices[:, 1]] - x[model.edge_vertices[:, 0]]
+    return e / np.linalg.norm(e, axis=1, keepdims=True)
+
+
+def orthonormalize(d1: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Project directors onto the planes normal to the tangents and normalise."""
+    d = d1 - np.sum(d1 * t, axis=1, keepdims=True) * t
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def build_initial_state(model: Model, scene: Scene) -> InitialState:
+    """The scene's [initial] state on the model's mesh, with perturbation and initial twist applied."""
+    init = scene.initial
+    n_e = model.n_edges
+    q = np.zeros(model.n_dof)
+    if init.shape == "circle":
+        x = circle_positions(model.s, scene.rod.length)
+        d1 = np.tile([0.0, 0.0, 1.0], (n_e, 1))
+    elif init.shape == "straight":
+        x = straight_positions(model.s)
+        d1 = np.tile([0.0, 0.0, 1.0], (n_e, 1))
+    elif init.shape == "static":
+        x, d1 = _static_state(model, scene)
+    elif init.shape == "file":
+        return _file_state(model, scene)
+    else:
+        raise InitialStateError(f"initial.shape = {init.shape!r} is not one of circle, straight, static, file")
+    if init.perturbation > 0.0:
+        x = x + _smooth_perturbation(model, scene, init.perturbation, init.seed)
+    model.positions(q)[:] = x
+    t = edge_tangents(model, x)
+    d1 = orthonormalize(d1, t)
+    if init.twist != 0.0:
+        s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
+        model.thetas(q)[:] = init.twist * s_mid / scene.rod.length
+    return InitialState(q=q, v=np.zeros(model.n_dof), d1=d1)
+
+
+def _smooth_perturbation(model: Model, scene: Scene, amplitude: float, seed: int) -> NDArray[np.float64]:
+    """A seeded sum of the four lowest Fourier modes in each direction, max displacement = amplitude;
+    zero at clamped ends (the window s(l − s) for open rods)."""
+    rng = np.random.default_rng(seed)
+    phase = 2.0 * np.pi * model.s / scene.rod.length
+    disp = np.zeros((model.n_vertices, 3))
+    for k in range(1, 5):
+        coeff = rng.normal(size=(2, 3)) / k
+        disp += np.outer(np.cos(k * phase), coeff[0]) + np.outer(np.sin(k * phase), coeff[1])
+    if not scene.rod.closed:
+        window = model.s * (scene.rod.length - model.s)
+        disp *= (window / window.max())[:, None]
+    return amplitude * disp / np.max(np.abs(disp))
+
+
+def _static_state(model: Model, scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    from statics.cache import equilibrium_state
+
+    s, x, d1, _ = equilibrium_state(scene, scene.initial.state)
+    pos = np.stack([np.interp(model.s, s, x[:, k]) for k in range(3)], axis=1)
+    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
+    dirs = np.stack([np.interp(s_mid, s, d1[:, k]) for k in range(3)], axis=1)
+    return pos, dirs
+
+
+def _file_state(model: Model, scene: Scene) -> InitialState:
+    path = Path(scene.source_dir or ".") / scene.initial.path
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            q = np.asarray(data["q"], dtype=np.float64)
+            v = np.asarray(data["v"], dtype=np.float64) if "v" in data else np.zeros_like(q)
+            d1 = np.asarray(data["d1"], dtype=np.float64)
+    except (OSError, KeyError, ValueError) as exc:
+        raise InitialStateError(f"initial.path = {str(path)!r} is not a readable saved state with arrays "
+                                f"q, d1 (and optionally v): {exc}") from None
+    if q.shape != (model.n_dof,) or d1.shape != (model.n_edges, 3):
+        raise InitialStateError(f"initial.path = {str(path)!r} holds q of shape {q.shape} and d1 of shape "
+                                f"{d1.shape}; this scene needs ({model.n_dof},) and ({model.n_edges}, 3)")
+    return InitialState(q=q, v=v, d1=d1)

@@ -1,0 +1,206 @@
+"""Damped implicit time stepping: one residual, an inertial term that depends on the scheme.
+
+Both schemes advance (q_n, v_n) to (q_{n+1}, v_{n+1}) by minimising an incremental potential in the
+unknown z = q_{n+1}:
+
+    Φ(z) = (c/2) (z − q̂)ᵀ M (z − q̂) + E(q_n + w (z − q_n)) / w + (1/2h) (z − q_n)ᵀ D (z − q_n),
+
+with q̂ = q_n + h v_n, Rayleigh damping D = α M + β K(q_n), and
+  implicit Euler:    c = 1/h², w = 1,   v_{n+1} = (z − q_n)/h           (first order, dissipative)
+  implicit midpoint: c = 2/h², w = ½,   v_{n+1} = 2(z − q_n)/h − v_n    (second order, symplectic).
+∇Φ = 0 is exactly the discrete equation of motion M(v_{n+1} − v_n)/h = −∇E(q_eval) − D(z − q_n)/h; its
+Hessian c M + w K(q_eval) + D/h is the Newton matrix. Without inertia (c = 0, D = 0, w = 1) the same
+residual is the static equilibrium problem. Newton steps are globalised by a backtracking line search
+on Φ; an indefinite Newton matrix is shifted by a multiple of M until the step descends.
+
+Prescribed DoFs (clamps, rigid-mode pins) are set before the solve and eliminated by identity rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class Evaluation(Protocol):
+    energy: float
+    gradient: NDArray[np.float64]
+    hessian_data: NDArray[np.float64]
+
+
+class System(Protocol):
+    """What the integrator needs: energy, gradient and Hessian on a fixed CSR pattern."""
+
+    n_dof: int
+    indptr: NDArray[np.int32]
+    indices: NDArray[np.int32]
+    diagonal_index: NDArray[np.int64]
+
+    def evaluate(self, q: NDArray[np.float64], hessian: bool) -> Evaluation: ...
+
+    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+
+SCHEMES: dict[str, tuple[float, float]] = {
+    # name: (c·h², w)
+    "implicit_euler": (1.0, 1.0),
+    "implicit_midpoint": (2.0, 0.5),
+}
+
+
+class StepFailure(RuntimeError):
+    """A step whose Newton iteration did not converge (the caller may retry with a smaller step)."""
+
+
+@dataclass
+class StepResult:
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    newton_iterations: int
+    energy: float
+    residual: float
+
+
+@dataclass
+class NewtonOptions:
+    tolerance: float = 1e-8
+    max_iterations: int = 25
+    max_line_search: int = 30
+
+
+@dataclass
+class ImplicitStepper:
+    """One implicit step of the chosen scheme with Newton and line search (STYLE item 2, 6).
+
+    ``mass`` (n_dof,) is the lumped diagonal mass; ``fixed`` the prescribed DoF indices;
+    ``alpha`` (1/time) and ``beta`` (time) the Rayleigh coefficients (0 when damping is off).
+    """
+
+    system: System
+    mass: NDArray[np.float64]
+    fixed: NDArray[np.int64]
+    scheme: str = "implicit_midpoint"
+    alpha: float = 0.0
+    beta: float = 0.0
+    options: NewtonOptions = field(default_factory=NewtonOptions)
+    on_iteration: Callable[[], None] | None = None
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"time.integrator = {self.scheme!r} is not one of {sorted(SCHEMES)}")
+        self._free = np.ones(self.system.n_dof, dtype=bool)
+        self._free[self.fixed] = False
+        self._fixed_entries = self._entries_touching(self.fixed)
+        self._fixed_diagonal = self.system.diagonal_index[self.fixed]
+
+    def _entries_touching(self, dofs: NDArray[np.int64]) -> NDArray[np.int64]:
+        """CSR data positions in the rows or columns of ``dofs``."""
+        sys = self.system
+        mark = np.zeros(sys.n_dof, dtype=bool)
+        mark[dofs] = True
+        rows = np.repeat(np.arange(sys.n_dof), np.diff(sys.indptr))
+        return np.nonzero(mark[rows] | mark[sys.indices])[0]
+
+    def step(self, q_n: NDArray[np.float64], v_n: NDArray[np.float64], h: float,
+             q_fixed_next: NDArray[np.float64] | None = None, hessian_n: NDArray[np.float64] | None = None
+             ) -> StepResult:
+        """Advance by h. ``q_fixed_next`` gives the prescribed values of the fixed DoFs at t + h;
+        ``hessian_n`` the CSR data of K(q_n) for stiffness-proportional damping (needed if β > 0)."""
+        ch2, w = SCHEMES[self.scheme]
+        c = ch2 / (h * h)
+        M = self.mass
+        q_hat = q_n + h * v_n
+        damping_data = None
+        if self.beta > 0.0:
+            if hessian_n is None:
+                raise ValueError("stiffness-proportional damping needs the Hessian at the step start")
+            damping_data = self.beta * hessian_n / h
+        damping_diag = self.alpha * M / h
+
+        z = q_hat.copy()
+        if self.fixed.size:
+            z[self.fixed] = q_n[self.fixed] if q_fixed_next is None else q_fixed_next
+
+        def potential_parts(z_: NDArray[np.float64], want_hessian: bool):
+            q_eval = q_n + w * (z_ - q_n)
+            ev = self.system.evaluate(q_eval, want_hessian)
+            dz = z_ - q_hat
+            dq = z_ - q_n
+            phi = 0.5 * c * float(dz @ (M * dz)) + ev.energy / w + 0.5 * float(dq @ (damping_diag * dq))
+            r = c * M * dz + ev.gradient + damping_diag * dq
+            if damping_data is not None:
+                Ddq = self._csr_matvec(damping_data, dq)
+                phi += 0.5 * float(dq @ Ddq)
+                r = r + Ddq
+            r[~self._free] = 0.0
+            return phi, r, ev
+
+        phi, r, ev = potential_parts(z, True)
+        scale = self._force_scale(ev.gradient, c * M * (z - q_hat))
+        for it in range(1, self.options.max_iterations + 1):
+            if self.on_iteration is not None:
+                self.on_iteration()
+            data = w * ev.hessian_data
+            data = data.copy()
+            data[self.system.diagonal_index] += c * M + damping_diag
+            if damping_data is not None:
+                data += damping_data
+            dz = self._descent_direction(data, r, c * M + damping_diag)
+            t, accepted = 1.0, False
+            slope = float(r @ dz)
+            for _ in range(self.options.max_line_search):
+                z_try = z + t * dz
+                phi_try, r_try, ev_try = potential_parts(z_try, True)
+                if np.isfinite(phi_try) and phi_try <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
+                    accepted = True
+                    break
+                t *= 0.5
+            if not accepted:
+                raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
+            z, phi, r, ev = z_try, phi_try, r_try, ev_try
+            res = float(np.max(np.abs(r)))
+            if not np.isfinite(res):
+                raise StepFailure("non-finite residual")
+            if res <= self.options.tolerance * scale or float(np.max(np.abs(t * dz))) <= 1e-14:
+                return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
+        raise StepFailure(f"Newton did not converge in {self.options.max_iterations} iterations "
+                          f"(residual {res:.3g}, h = {h:.3g})")
+
+    def _velocity(self, z, q_n, v_n, h) -> NDArray[np.float64]:
+        if self.scheme == "implicit_euler":
+            return (z - q_n) / h
+        return 2.0 * (z - q_n) / h - v_n
+
+    @staticmethod
+    def _force_scale(gradient: NDArray[np.float64], inertia: NDArray[np.float64]) -> float:
+        return 1.0 + float(np.max(np.abs(gradient))) + float(np.max(np.abs(inertia)))
+
+    def _csr_matvec(self, data: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+        import scipy.sparse as sp
+
+        sys = self.system
+        return sp.csr_matrix((data, sys.indices, sys.indptr), shape=(sys.n_dof, sys.n_dof)) @ x
+
+    def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64],
+                           diagonal: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Newton direction −J⁻¹r with prescribed DoFs eliminated; shift J by μ·diag until it descends."""
+        data[self._fixed_entries] = 0.0
+        data[self._fixed_diagonal] = 1.0
+        shift = 0.0
+        base = np.where(diagonal > 0.0, diagonal, 1.0)
+        for _ in range(12):
+            trial = data
+            if shift > 0.0:
+                trial = data.copy()
+                trial[self.system.diagonal_index[self._free]] += shift * base[self._free]
+            dz = -self.system.solve(trial, r)
+            dz[~self._free] = 0.0
+            if np.all(np.isfinite(dz)) and float(r @ dz) < 0.0:
+                return dz
+            if not np.any(r):
+                return np.zeros_like(r)
+            shift = 1.0 if shift == 0.0 else 10.0 * shift
+        raise StepFailure("no descent direction found")

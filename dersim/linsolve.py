@@ -1,0 +1,93 @@
+"""Sparse direct solves of the Newton systems, reusing everything the fixed pattern allows.
+
+The Newton matrix of a rod has a fixed sparsity pattern: with the interleaved DoF layout an open rod's
+matrix is banded (half-bandwidth 10) and a closed rod's is banded up to its wrap-around corner. The
+``BandedSolver`` computes once a symmetric permutation that folds the ring (0, N−1, 1, N−2, …) so that
+the corner disappears, the band width of the permuted matrix, and the map from each CSR entry to its slot
+in LAPACK's band storage; each solve is then one gather and one banded factorisation (Cholesky when the
+matrix is positive definite, LU with partial pivoting otherwise). ``SuperLUSolver`` is the general
+fallback (SciPy's SuperLU), used for patterns that are not narrow bands.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+
+def fold_permutation(n_vertices: int, n_dof: int) -> NDArray[np.int64]:
+    """DoF permutation that orders vertices 0, N−1, 1, N−2, … (each vertex's 4 DoFs kept together)."""
+    order = []
+    lo, hi = 0, n_vertices - 1
+    while lo <= hi:
+        order.append(lo)
+        if hi != lo:
+            order.append(hi)
+        lo += 1
+        hi -= 1
+    perm = np.concatenate([np.arange(4 * v, 4 * v + 4) for v in order])
+    return perm[perm < n_dof]
+
+
+class BandedSolver:
+    """Banded LAPACK solve for a fixed symmetric CSR pattern under a fixed permutation."""
+
+    def __init__(self, indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int,
+                 perm: NDArray[np.int64]) -> None:
+        self.n = n
+        self.perm = perm
+        inverse = np.empty_like(perm)
+        inverse[perm] = np.arange(n)
+        rows = np.repeat(np.arange(n), np.diff(indptr))
+        prow, pcol = inverse[rows], inverse[indices]
+        self.bandwidth = int(np.max(np.abs(prow - pcol)))
+        k = self.bandwidth
+        upper = prow <= pcol
+        self._upper_src = np.nonzero(upper)[0]
+        self._upper_dst = (k + prow[upper] - pcol[upper], pcol[upper])
+        self._full_dst = (k + prow - pcol, pcol)
+        self._sym = np.zeros((k + 1, n))
+        self._gen = np.zeros((2 * k + 1, n))
+
+    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Solve A x = rhs for the CSR values ``data`` of the fixed pattern."""
+        k = self.bandwidth
+        b = rhs[self.perm]
+        self._sym[self._upper_dst] = data[self._upper_src]
+        try:
+            x = sla.solveh_banded(self._sym, b, check_finite=False)
+        except np.linalg.LinAlgError:
+            self._gen[self._full_dst] = data
+            x = sla.solve_banded((k, k), self._gen, b, check_finite=False)
+        out = np.empty_like(x)
+        out[self.perm] = x
+        return out
+
+
+class SuperLUSolver:
+    """SciPy's SuperLU on the fixed pattern, for matrices that are not narrow bands."""
+
+    def __init__(self, indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int) -> None:
+        self.indptr, self.indices, self.n = indptr, indices, n
+
+    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        A = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+
+
+def make_solver(indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int, n_vertices: int,
+                closed: bool, kind: str = "auto") -> BandedSolver | SuperLUSolver:
+    """The banded solver when the (folded, for closed rods) band is narrow, else SuperLU.
+
+    ``indptr``/``indices`` describe a structurally symmetric pattern (CSR or CSC alike).
+    """
+    if kind == "superlu":
+        return SuperLUSolver(indptr, indices, n)
+    perm = fold_permutation(n_vertices, n) if closed else np.arange(n)
+    solver = BandedSolver(indptr, indices, n, perm)
+    if kind == "banded" or solver.bandwidth <= 64:
+        return solver
+    return SuperLUSolver(indptr, indices, n)

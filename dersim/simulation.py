@@ -1,0 +1,188 @@
+"""The simulation loop: adaptive implicit steps, output frames, progress and the run summary.
+
+A step is rejected and retried with half the step size when Newton fails, and, with ``time.adaptive``,
+when the local error estimate ½h‖v_{n+1} − v_n‖_∞ (the gap between the scheme's position update and the
+trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow back by at most 2× up to
+``time.dt_max`` (``time.dt`` when 0). When the step would fall below ``time.dt_min`` the run stops with a
+``SimulationError``; whatever was recorded up to then stays readable.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time as wallclock
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dersim.control import Control
+from dersim.initial import build_initial_state
+from dersim.integrator import ImplicitStepper, NewtonOptions, StepFailure
+from dersim.model import Model, build_model
+from dersim.system import RodSystem
+from scenarios.spec import Scene
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot continue (no step size down to time.dt_min succeeds)."""
+
+
+class ErrorTooLarge(StepFailure):
+    """A converged step whose local error estimate exceeds time.error_tolerance."""
+
+    def __init__(self, error: float, tolerance: float) -> None:
+        super().__init__(f"error estimate {error:.3g} above time.error_tolerance = {tolerance:g}")
+        self.error = error
+
+
+@dataclass
+class RunStats:
+    steps: int = 0
+    rejected: int = 0
+    newton_iterations: int = 0
+    wall_seconds: float = 0.0
+    frames: int = 0
+    events: list[dict] = field(default_factory=list)
+
+
+class Progress:
+    """A one-line progress bar on stderr, redrawn at most every 0.2 s."""
+
+    def __init__(self, total: float, enabled: bool) -> None:
+        self.total, self.enabled, self._last = total, enabled and total > 0, 0.0
+
+    def update(self, t: float, stats: RunStats, h: float, force: bool = False) -> None:
+        now = wallclock.perf_counter()
+        if not self.enabled or (not force and now - self._last < 0.2):
+            return
+        self._last = now
+        frac = min(1.0, t / self.total)
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  t={t:.4g}/{self.total:.4g}  dt={h:.2e}  "
+                         f"steps={stats.steps} rejected={stats.rejected} newton={stats.newton_iterations}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+class Simulation:
+    """A scene's model, system, stepper and state; ``run()`` integrates to ``time.duration``.
+
+    ``state``: q, v (n_dof,) at time ``t``. ``on_frame`` receives (simulation) at every output frame.
+    """
+
+    def __init__(self, scene: Scene, on_frame: Callable[["Simulation"], None] | None = None,
+                 progress: bool = False) -> None:
+        self.scene = scene
+        self.model: Model = build_model(scene)
+        init = build_initial_state(self.model, scene)
+        self.system = RodSystem(self.model, init.q, init.d1)
+        self.control = Control.from_initial(self.model, init.q)
+        self.q: NDArray[np.float64] = init.q
+        self.v: NDArray[np.float64] = init.v
+        self.t = 0.0
+        self.stats = RunStats()
+        self.on_frame = on_frame
+        self.progress = Progress(scene.time.duration, progress)
+        ts = scene.time
+        eff = scene.effects
+        damping = "damping" in eff
+        self.stepper = ImplicitStepper(
+            system=self.system, mass=self.model.mass_diagonal, fixed=self.model.fixed_dofs,
+            scheme=ts.integrator, alpha=eff.damping_mass if damping else 0.0,
+            beta=eff.damping_stiffness if damping else 0.0,
+            options=NewtonOptions(tolerance=ts.newton_tolerance, max_iterations=ts.newton_max_iterations))
+        self.h = ts.dt
+        self.last_newton = 0
+        self.system.set_rest_kappa(self.control.rest_kappa(0.0))
+
+    # -- energies ------------------------------------------------------------------------------
+    def kinetic_energy(self) -> float:
+        return 0.5 * float(self.v @ (self.model.mass_diagonal * self.v))
+
+    def energies(self) -> dict[str, float]:
+        """Energy per term at the current state (ε = bend + twist is the paper's normalized energy)."""
+        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        terms = self.system.energy_terms(self.q)
+        terms["elastic"] = terms.get("bend", 0.0) + terms.get("twist", 0.0)
+        terms["kinetic"] = self.kinetic_energy()
+        return terms
+
+    # -- stepping ------------------------------------------------------------------------------
+    def advance(self, h: float) -> float:
+        """Try one step of size h; return its error estimate, or raise StepFailure to retry."""
+        ts = self.scene.time
+        t_eval = self.t + (0.5 * h if ts.integrator == "implicit_midpoint" else h)
+        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
+        hessian_n = None
+        if self.stepper.beta > 0.0:
+            hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
+        fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None
+        result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n)
+        self.stats.newton_iterations += result.newton_iterations
+        dv = self.model.positions(result.v) - self.model.positions(self.v)
+        err = 0.5 * h * float(np.max(np.abs(dv)))
+        if ts.adaptive and err > ts.error_tolerance:
+            raise ErrorTooLarge(err, ts.error_tolerance)
+        self.system.commit(result.q)
+        self.q, self.v = result.q, result.v
+        self.t += h
+        self.last_newton = result.newton_iterations
+        self.stats.steps += 1
+        return err
+
+    def run(self) -> RunStats:
+        ts = self.scene.time
+        stride = self.scene.output.stride
+        h_max = ts.dt_max if ts.dt_max > 0.0 else ts.dt
+        start = wallclock.perf_counter()
+        self._emit_frame()
+        try:
+            while self.t < ts.duration * (1.0 - 1e-12):
+                h = min(self.h, ts.duration - self.t)
+                try:
+                    err = self.advance(h)
+                except StepFailure as failure:
+                    self.stats.rejected += 1
+                    shrink = (growth_factor(failure.error, ts.error_tolerance)
+                              if isinstance(failure, ErrorTooLarge) else 0.5)
+                    self.h = min(0.5, shrink) * h
+                    if self.h < ts.dt_min:
+                        raise SimulationError(
+                            f"no step succeeds at t = {self.t:.6g}: the step fell below time.dt_min = "
+                            f"{ts.dt_min:g} ({failure})") from None
+                    continue
+                if not np.all(np.isfinite(self.q)):
+                    raise SimulationError(f"non-finite state at t = {self.t:.6g}")
+                grow = growth_factor(err, ts.error_tolerance) if ts.adaptive else 2.0
+                self.h = min(h_max, h * grow) if h == self.h else self.h
+                if self.stats.steps % stride == 0 or self.t >= ts.duration * (1.0 - 1e-12):
+                    self._emit_frame()
+                self.progress.update(self.t, self.stats, h)
+        finally:
+            self.stats.wall_seconds = wallclock.perf_counter() - start
+            self.progress.update(self.t, self.stats, self.h, force=True)
+            self.progress.close()
+        return self.stats
+
+    def _emit_frame(self) -> None:
+        self.stats.frames += 1
+        if self.on_frame is not None:
+            self.on_frame(self)
+
+    # -- geometry for output -------------------------------------------------------------------
+    def material_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Material directors d1 (surface normal) and d2 (width) per edge, (E, 3) each."""
+        return self.system.material_frames(self.q)
+
+
+def growth_factor(err: float, tol: float) -> float:
+    """Step-size factor from an error estimate (safety 0.9, clipped to [0.2, 2])."""
+    if err <= 0.0:
+        return 2.0
+    return min(2.0, max(0.2, 0.9 * math.sqrt(tol / err)))
