@@ -1,0 +1,130 @@
+"""Read a dersim MCAP back: meta, lossless frames, scalars, events.
+
+Reading is sequential (``mcap.stream_reader.StreamReader``), so it needs no summary section and
+works on a file whose writer was killed: records are yielded until the first incomplete or corrupt
+one, and everything before it (i.e. every frame up to the last flushed chunk) is returned.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+from mcap.records import Channel, Footer, Message, Metadata
+from mcap.stream_reader import StreamReader
+
+from . import schemas
+from .mcap_writer import EVENT_TOPIC, META_NAME, SCALAR_PREFIX, STATE_TOPIC
+from .recorder import Frame, RunMeta
+
+
+@dataclass
+class Run:
+    """Everything a dersim MCAP holds. ``truncated``: the file ended without a valid footer."""
+    meta: RunMeta | None
+    frames: list[Frame] = field(default_factory=list)
+    events: list[tuple[float, str, dict]] = field(default_factory=list)
+    truncated: bool = False
+
+    def scalar(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(t, values) of one scalar channel, from the frames."""
+        fr = [f for f in self.frames if name in f.scalars]
+        return np.array([f.t for f in fr]), np.array([f.scalars[name] for f in fr])
+
+
+def iter_records(path) -> Iterator[tuple[str, object]]:
+    """Yield ("meta", RunMeta), ("frame", Frame), ("event", (t, kind, payload)) in file order,
+    and finally ("end", truncated: bool). Tolerates a truncated or partly written file."""
+    channels: dict[int, Channel] = {}
+    pending: Frame | None = None
+    truncated = True
+    with open(path, "rb") as f:
+        for rec in _tolerant(StreamReader(f, validate_crcs=True).records):
+            if isinstance(rec, Footer):
+                truncated = False
+            elif isinstance(rec, Metadata) and rec.name == META_NAME:
+                yield "meta", RunMeta.from_json(rec.metadata["meta"])
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Message):
+                topic = channels[rec.channel_id].topic
+                if topic == STATE_TOPIC:
+                    if pending is not None:
+                        yield "frame", pending
+                    pending = _frame(schemas.decode_state(rec.data))
+                elif topic.startswith(SCALAR_PREFIX) and pending is not None:
+                    name = topic[len(SCALAR_PREFIX):]
+                    if not name.startswith("kappa20a/"):
+                        pending.scalars[name] = schemas.decode_scalar(rec.data)[1]
+                elif topic == EVENT_TOPIC:
+                    if pending is not None:
+                        yield "frame", pending
+                        pending = None
+                    e = json.loads(rec.data)
+                    yield "event", (e["t"], e["kind"], e["payload"])
+    if pending is not None:
+        yield "frame", pending
+    yield "end", truncated
+
+
+def _tolerant(records: Iterator) -> Iterator:
+    """Yield records until the stream ends or the first torn/corrupt record (a killed writer)."""
+    while True:
+        try:
+            rec = next(records)
+        except StopIteration:
+            return
+        except Exception:  # noqa: BLE001 - any decode failure of the tail means "stop here"
+            return
+        yield rec
+
+
+def _frame(s: dict) -> Frame:
+    return Frame(t=s["t"], q=s["q"], v=s["v"], d1=s["d1"], d2=s["d2"], kappa20a=s["kappa20a"],
+                 scalars={}, extra=s["extra"], index=int(s["frame_index"]))
+
+
+def read_run(path) -> Run:
+    """Read a whole MCAP into memory."""
+    run = Run(meta=None)
+    for kind, item in iter_records(path):
+        if kind == "meta":
+            run.meta = item
+        elif kind == "frame":
+            run.frames.append(item)
+        elif kind == "event":
+            run.events.append(item)
+        else:
+            run.truncated = item
+    return run
+
+
+def read_meta(path) -> RunMeta:
+    for kind, item in iter_records(path):
+        if kind == "meta":
+            return item
+    raise ValueError(f"{path}: no dersim metadata record")
+
+
+def last_state(path) -> Frame:
+    """The last complete lossless frame in the file (for restart)."""
+    last = None
+    for kind, item in iter_records(path):
+        if kind == "frame":
+            last = item
+    if last is None:
+        raise ValueError(f"{Path(path)}: no complete frame")
+    return last
+
+
+def resume_state(out_dir) -> tuple[RunMeta, Frame]:
+    """(meta, last complete frame) of ``out_dir/trajectory.mcap`` for ``dersim run --resume DIR``.
+
+    The frame carries t, q, v, kappa20a, d1, d2, its index and ``extra`` (whatever the engine put
+    there, e.g. reference frames), all float64-exact.
+    """
+    from .recorder import FILE_NAMES
+    path = Path(out_dir) / FILE_NAMES["mcap"]
+    return read_meta(path), last_state(path)

@@ -1,0 +1,225 @@
+"""Recording and replay: lossless MCAP round trip, crash safety, rerun CLIs, replay == run."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from a checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+from logs import (Frame, MultiRecorder, NullRecorder, Recorder, RunMeta, last_state,  # noqa: E402
+                  make_recorder, read_run, replay)
+from logs.synthetic import ring_frames, ring_meta  # noqa: E402
+
+RERUN = shutil.which("rerun")
+needs_rerun_cli = pytest.mark.skipif(RERUN is None, reason="the `rerun` CLI (rerun-sdk) is not on PATH")
+EVENT = (0.5, "snap", {"kappa20a": np.float64(0.3), "from": "inverted", "to": "folded"})
+
+
+def record(out_dir, n_vertices=24, n_frames=40, kinds=("mcap", "rrd"), closed=True, **options):
+    meta = ring_meta(n_vertices) if closed else open_meta(n_vertices)
+    frames = list(ring_frames(meta, n_frames)) if closed else list(open_frames(meta, n_frames))
+    rec = make_recorder(list(kinds), out_dir, **options)
+    rec.open(meta)
+    for i, f in enumerate(frames):
+        rec.frame(f)
+        if i == n_frames // 2:
+            rec.event(*EVENT)
+    rec.close()
+    return meta, frames
+
+
+def open_meta(n):
+    return RunMeta(scene_name="synthetic-open", scene={"rod": {"closed": False}}, closed=False,
+                   n_vertices=n, n_edges=n - 1, width=0.1, arclength=np.linspace(0, 2, n),
+                   crease_centres=[1.0], actuated_segments=[(0.5, 1.5)])
+
+
+def open_frames(meta, n_frames):
+    rng = np.random.default_rng(1)
+    for k in range(n_frames):
+        q = rng.standard_normal(meta.n_dof)
+        d1 = rng.standard_normal((meta.n_edges, 3))
+        d1 /= np.linalg.norm(d1, axis=1, keepdims=True)
+        yield Frame(t=0.01 * k, q=q, v=rng.standard_normal(meta.n_dof), d1=d1,
+                    d2=np.cross(d1, [0.0, 0.0, 1.0]), kappa20a=rng.standard_normal(2),
+                    scalars={"elastic_energy": float(rng.random())})
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_mcap_round_trip_is_bit_exact(tmp_path, closed):
+    meta, frames = record(tmp_path, kinds=["mcap"], closed=closed)
+    run = read_run(tmp_path / "trajectory.mcap")
+    assert not run.truncated
+    assert run.meta.to_json() == meta.to_json()
+    assert len(run.frames) == len(frames)
+    for got, want in zip(run.frames, frames):
+        assert got.t == want.t and got.index == want.index
+        for name in ("q", "v", "d1", "d2", "kappa20a"):
+            a, b = getattr(got, name), np.asarray(getattr(want, name))
+            assert a.dtype == np.float64 and a.shape == b.shape
+            assert a.tobytes() == b.tobytes(), name  # bit-exact, including signed zeros
+        assert got.scalars == want.scalars
+        assert set(got.extra) == set(want.extra)
+        for k in want.extra:
+            assert got.extra[k].tobytes() == np.asarray(want.extra[k], dtype=np.float64).tobytes()
+        np.testing.assert_array_equal(got.positions, want.positions)
+    assert run.events == [(EVENT[0], EVENT[1], {"kappa20a": 0.3, "from": "inverted", "to": "folded"})]
+    t, e = run.scalar("elastic_energy")
+    assert len(t) == len(frames)
+    assert last_state(tmp_path / "trajectory.mcap").q.tobytes() == frames[-1].q.tobytes()
+
+
+def test_truncated_file_reads_a_prefix(tmp_path):
+    _, frames = record(tmp_path, kinds=["mcap"], mcap={"flush_every": 4})
+    data = (tmp_path / "trajectory.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    counts = []
+    for n in np.linspace(0, len(data), 37).astype(int):
+        cut.write_bytes(data[:n])
+        run = read_run(cut)  # never raises
+        counts.append(len(run.frames))
+        for got, want in zip(run.frames, frames):
+            assert got.q.tobytes() == want.q.tobytes()
+        if n < len(data):
+            assert run.truncated
+    assert counts == sorted(counts) and counts[-1] == len(frames)
+    assert max(c for c, n in zip(counts, np.linspace(0, len(data), 37)) if n < 0.8 * len(data)) > 0
+
+
+WRITER = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {root!r})
+    from logs.mcap_writer import McapRecorder
+    from logs.synthetic import ring_meta, ring_frame
+    meta = ring_meta(48)
+    rec = McapRecorder({path!r}, flush_every=5, flush_seconds=60.0,
+                       on_flush=lambda n: print(n, flush=True))
+    rec.open(meta)
+    k = 0
+    while True:                      # runs until killed
+        rec.frame(ring_frame(meta, 0.01 * k))
+        k += 1
+        time.sleep(0.002)
+""")
+
+
+def test_sigkill_leaves_a_readable_mcap(tmp_path):
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(root=str(ROOT), path=str(path))],
+                            stdout=subprocess.PIPE, text=True)
+    flushed = 0
+    try:
+        for line in proc.stdout:
+            flushed = int(line)
+            if flushed >= 40:
+                break
+        proc.send_signal(signal.SIGKILL)  # mid-run, possibly mid-chunk
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    assert flushed >= 40
+    run = read_run(path)
+    assert run.truncated and run.meta.scene_name == "synthetic-ring"
+    assert len(run.frames) >= flushed
+    ref = ring_meta(48)
+    from logs.synthetic import ring_frame
+    for k, f in enumerate(run.frames):
+        assert f.index == k
+        assert f.q.tobytes() == ring_frame(ref, 0.01 * k).q.tobytes()
+    assert last_state(path).index == len(run.frames) - 1
+
+
+@needs_rerun_cli
+def test_rerun_cli_verifies_rrd_and_converts_mcap(tmp_path):
+    record(tmp_path)
+    rrd, mcap = tmp_path / "trajectory.rrd", tmp_path / "trajectory.mcap"
+    r = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    conv = tmp_path / "converted.rrd"
+    r = subprocess.run([RERUN, "mcap", "convert", str(mcap), "--application-id", "dersim", "-o", str(conv)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert conv.stat().st_size > 0
+    r = subprocess.run([RERUN, "rrd", "verify", str(conv)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+@needs_rerun_cli
+def test_replay_matches_the_runs_rrd(tmp_path):
+    record(tmp_path, n_frames=150)  # > one columnar batch, with an event in between
+    out = tmp_path / "replay.rrd"
+    info = replay(tmp_path / "trajectory.mcap", rrd_out=out)
+    assert info == {"rrd": str(out), "frames": 150, "events": 1, "truncated": False}
+    r = subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([RERUN, "rrd", "compare", "--unordered", str(tmp_path / "trajectory.rrd"), str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+@needs_rerun_cli
+def test_rrd_compare_sees_a_changed_frame(tmp_path):
+    """Guards the replay test: the comparison does notice a different trajectory."""
+    from logs.rerun_writer import RerunRecorder
+    meta = ring_meta(24)
+    for name, bump in (("a", 0.0), ("b", 1e-3)):
+        r = RerunRecorder(tmp_path / f"{name}.rrd")
+        r.open(meta)
+        for k, f in enumerate(ring_frames(meta, 20)):
+            f.q[0] += bump * (k == 7)
+            r.frame(f)
+        r.close()
+    r = subprocess.run([RERUN, "rrd", "compare", "--unordered", str(tmp_path / "a.rrd"), str(tmp_path / "b.rrd")],
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+
+
+def test_ribbon_geometry():
+    from logs import ribbon
+    meta = ring_meta(16)
+    f = next(ring_frames(meta, 1))
+    verts = ribbon.ribbon_vertices(f.positions, f.d2, meta.width, closed=True)
+    assert verts.shape == (32, 3)
+    np.testing.assert_allclose(np.linalg.norm(verts[0::2] - verts[1::2], axis=1), meta.width)
+    np.testing.assert_allclose(0.5 * (verts[0::2] + verts[1::2]), f.positions, atol=1e-15)
+    tris = ribbon.ribbon_triangles(16, closed=True)
+    assert tris.shape == (32, 3) and tris.max() == 31
+    assert ribbon.ribbon_triangles(16, closed=False).shape == (30, 3)
+    cols = ribbon.vertex_colors(meta)
+    s = meta.arclength
+    assert (cols[np.isclose(s, 1.5)] == ribbon.CREASE).all()
+    assert (cols[np.isclose(s, 0.5)] == ribbon.BOTH).all()  # crease inside the actuated segment
+    assert (cols[(s > 0.6) & (s < 0.8)] == ribbon.ACTUATED).all()
+    assert (cols[(s > 1.7) & (s < 2.3)] == ribbon.BASE).all()
+
+
+def test_recorder_interface():
+    assert isinstance(NullRecorder(), Recorder)
+    calls = []
+
+    class Spy(NullRecorder):
+        def frame(self, frame):
+            calls.append(frame.index)
+
+    multi = MultiRecorder([Spy(), Spy()])
+    meta = ring_meta(8)
+    multi.open(meta)
+    for f in ring_frames(meta, 3):
+        multi.frame(f)
+    multi.close()
+    assert calls == [0, 0, 1, 1, 2, 2]
+    with pytest.raises(ValueError, match="unknown recorder kind"):
+        make_recorder(["video"], "/nonexistent")
+    with pytest.raises(ValueError, match="arclength"):
+        RunMeta(scene_name="x", scene={}, closed=True, n_vertices=4, n_edges=4, width=0.1, arclength=[0, 1])
