@@ -29,7 +29,7 @@ def test_crease_keeps_exact_turning_on_any_coarse_mesh(vertices, angle):
     model = build_model(scene)
     assert model.rest_length.min() > 4 * 0.002  # spacing larger than the crease
     for crease in scene.rest.creases:
-        psi = crease_turning(model, crease.centre, 2.0 * model.rest_length.max())
+        psi = crease_turning(model, crease.centre, 2.0 * model.rest_length.max() + 12 * crease.C)
         assert abs(psi - (math.pi - math.radians(angle))) < 1e-9
 
 
