@@ -8,7 +8,8 @@ from .mcap_reader import iter_records, last_state, read_meta, read_run, resume_s
 from .recorder import (DOF_LAYOUT, Frame, MultiRecorder, NullRecorder, Recorder, RunMeta,
                        make_recorder)
 from .replay import replay
+from .resume import resume_recorder
 
 __all__ = ["DOF_LAYOUT", "Frame", "MultiRecorder", "NullRecorder", "Recorder", "RunMeta",
            "make_recorder", "read_run", "iter_records", "last_state", "read_meta", "resume_state",
-           "replay"]
+           "replay", "resume_recorder"]

@@ -181,6 +181,12 @@ class MultiRecorder:
         for r in self.recorders:
             r.event(t, kind, payload)
 
+    def flush(self) -> None:
+        """Make everything recorded so far durable where a backend can (the MCAP's chunk)."""
+        for r in self.recorders:
+            if hasattr(r, "flush"):
+                r.flush()
+
     def close(self) -> None:
         for r in self.recorders:
             r.close()

@@ -223,3 +223,44 @@ def test_recorder_interface():
         make_recorder(["video"], "/nonexistent")
     with pytest.raises(ValueError, match="arclength"):
         RunMeta(scene_name="x", scene={}, closed=True, n_vertices=4, n_edges=4, width=0.1, arclength=[0, 1])
+
+
+def _feed(rec, meta, ks, event_at=(12, 30)):
+    from logs.synthetic import ring_frame
+    for k in ks:
+        f = ring_frame(meta, 0.05 * k)
+        rec.frame(f)
+        if k in event_at:
+            rec.event(f.t, "snap", {"k": k, "from": "inverted", "to": "folded"})
+
+
+@needs_rerun_cli
+def test_resume_continues_an_interrupted_recording(tmp_path):
+    from logs import resume_recorder
+    meta = ring_meta(20)
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    rec = make_recorder(["mcap", "rrd"], full)
+    rec.open(meta)
+    _feed(rec, meta, range(50))
+    rec.close()
+    # an interrupted run: flushed every 4 frames, never closed, killed while writing its last chunk
+    path = cut / "trajectory.mcap"
+    sizes = []
+    rec = make_recorder(["mcap"], cut, mcap={"flush_every": 4, "on_flush": lambda n: sizes.append(path.stat().st_size)})
+    rec.open(meta)
+    _feed(rec, meta, range(31))  # flushes after frames 3,7,11,12(event),16,...,28; then 29,30+event
+    path.write_bytes(path.read_bytes()[: sizes[-2] + 100])
+    rec.recorders[0]._writer = None  # abandoned, as by a killed process
+    resumed, meta2, last = resume_recorder(["mcap", "rrd"], cut)
+    assert meta2.to_json() == meta.to_json()
+    assert last.index == 28  # the torn chunk (frames 29, 30, event at 30) is dropped
+    _feed(resumed, meta, range(last.index + 1, 50))
+    resumed.close()
+    assert not (cut / "trajectory.interrupted.mcap").exists()
+    a, b = read_run(full / "trajectory.mcap"), read_run(cut / "trajectory.mcap")
+    assert [f.index for f in b.frames] == list(range(50))
+    assert all(x.q.tobytes() == y.q.tobytes() and x.v.tobytes() == y.v.tobytes() for x, y in zip(a.frames, b.frames))
+    assert a.events == b.events and len(a.events) == 2
+    r = subprocess.run([RERUN, "rrd", "compare", "--unordered", str(full / "trajectory.rrd"),
+                        str(cut / "trajectory.rrd")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
