@@ -3,7 +3,7 @@
     python benchmarks/log_overhead.py [--quick]
 
 Writes benchmarks/results/log_overhead.json: for each N and backend ("null", "mcap", "rrd",
-"mcap+rrd") the wall time per frame (median of repeats, frames pre-built so only recording is
+"mcap+rrd") the wall time per frame (median and minimum of repeats, frames pre-built so only recording is
 timed, open and close included) and the file bytes per frame and per frame per vertex. Compare
 ``seconds_per_frame`` with a real run's wall time per output frame (step cost × output stride) to
 get the overhead fraction.
@@ -48,7 +48,8 @@ def measure(n_vertices: int, n_frames: int, kinds: list[str], repeats: int) -> d
     times.sort()
     total = sum(sizes.values())
     return {"n_vertices": n_vertices, "n_frames": n_frames, "backend": "+".join(kinds),
-            "seconds_per_frame": times[len(times) // 2] / n_frames, "file_bytes": sizes,
+            "seconds_per_frame": times[len(times) // 2] / n_frames,
+            "seconds_per_frame_min": times[0] / n_frames, "repeats": repeats, "file_bytes": sizes,
             "bytes_per_frame": total / n_frames, "bytes_per_frame_per_vertex": total / n_frames / n_vertices}
 
 
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "log_overhead.json"))
     args = ap.parse_args(argv)
     sizes = [16, 64, 256] if args.quick else [16, 64, 256, 1024, 4096]
-    n_frames, repeats = (100, 1) if args.quick else (300, 3)
+    n_frames, repeats = (100, 1) if args.quick else (300, 5)
     for kinds in KINDS.values():  # warm-up: imports, rerun's first recording stream
         measure(16, 10, kinds, 1)
     rows = []
@@ -66,7 +67,8 @@ def main(argv=None) -> int:
         for name, kinds in KINDS.items():
             r = measure(n, n_frames, kinds, repeats)
             rows.append(r)
-            print(f"N={n:5d} {name:9s} {1e6 * r['seconds_per_frame']:9.1f} us/frame "
+            print(f"N={n:5d} {name:9s} {1e6 * r['seconds_per_frame']:9.1f} us/frame (min "
+                  f"{1e6 * r['seconds_per_frame_min']:.1f}) "
                   f"{r['bytes_per_frame_per_vertex']:7.1f} B/frame/vertex", flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

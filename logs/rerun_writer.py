@@ -28,6 +28,20 @@ from .recorder import Frame, RunMeta, normalize_payload
 APP_ID = "dersim"
 
 
+def default_blueprint():
+    """3D view of the rod beside the scalar plots and the event log."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(rrb.Horizontal(
+        rrb.Spatial3DView(name="rod", origin="/rod"),
+        rrb.Vertical(rrb.TimeSeriesView(name="energies", origin="/scalars",
+                                        contents=["+ /scalars/**", "- /scalars/kappa20a/**"]),
+                     rrb.TimeSeriesView(name="kappa20a", origin="/scalars/kappa20a"),
+                     rrb.TextLogView(name="events", origin="/events"),
+                     row_shares=[2, 1, 1]),
+        column_shares=[3, 2]), collapse_panels=True)
+
+
 class RerunRecorder:
     """Writes the rerun view to ``path`` (``spawn=True`` also opens a viewer)."""
 
@@ -41,11 +55,16 @@ class RerunRecorder:
     def open(self, meta: RunMeta) -> None:
         self.meta = meta
         rec = rr.RecordingStream(APP_ID, recording_id=meta.recording_id, send_properties=False)
+        blueprint = default_blueprint()
+        sinks = []
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            rec.save(str(self.path))
+            sinks.append(rr.FileSink(str(self.path)))
         if self.spawn:
-            rec.spawn(connect=self.path is None)
+            rec.spawn(connect=False)
+            sinks.append(rr.GrpcSink())
+        if sinks:
+            rec.set_sinks(*sinks, default_blueprint=blueprint)
         self._rec = rec
         rec.log("scene", rr.TextDocument(json.dumps({"scene_name": meta.scene_name, "scene": meta.scene},
                                                     indent=2), media_type="text/plain"), static=True)
