@@ -122,7 +122,8 @@ def check_second_variation(energy: Callable[[np.ndarray], float], hessian, q: np
                            n_dirs: int = 3, eps0: float = 1e-2, n_eps: int = 6, rtol: float = 1e-5,
                            rng=0, mask=None) -> list[float]:
     """Assert δᵀHδ ≈ [E(q+εδ) − 2E(q) + E(q−εδ)]/ε² (the Hessian of the energy itself, not just the
-    Jacobian of the gradient).  Returns the best relative error per direction."""
+    Jacobian of the gradient).  Returns the best relative error per direction (relative to
+    max(|δᵀHδ|, 10⁻⁶(1 + |E|)), so a zero Hessian of a linear energy passes)."""
     rng = np.random.default_rng(rng)
     H0 = hessian(q)
     H0 = H0.copy() if hasattr(H0, "copy") else np.array(H0)
@@ -139,7 +140,7 @@ def check_second_variation(energy: Callable[[np.ndarray], float], hessian, q: np
                 ep = float(energy(q))
                 q[:] = q0 - h * d
                 em = float(energy(q))
-                errs.append(abs((ep - 2.0 * e0 + em) / h**2 - lin) / max(abs(lin), 1e-300))
+                errs.append(abs((ep - 2.0 * e0 + em) / h**2 - lin) / max(abs(lin), 1e-6 * (1.0 + abs(e0))))
             best.append(min(errs))
             assert best[-1] < rtol, f"second variation: best relative error {best[-1]:.3e}; {errs}"
     finally:

@@ -63,6 +63,21 @@ def curvature_diff(kb: wp.vec3d, te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf:
     return d
 
 
+@wp.func
+def add_curvature_hessian(o: StencilDiff, h: StencilDiff) -> StencilDiff:
+    """o with h's second derivatives added (h's value and gradient ignored)."""
+    o.hee = o.hee + h.hee
+    o.hef = o.hef + h.hef
+    o.hff = o.hff + h.hff
+    o.he_te = o.he_te + h.he_te
+    o.he_tf = o.he_tf + h.he_tf
+    o.hf_te = o.hf_te + h.hf_te
+    o.hf_tf = o.hf_tf + h.hf_tf
+    o.htt_ee = o.htt_ee + h.htt_ee
+    o.htt_ff = o.htt_ff + h.htt_ff
+    return o
+
+
 @wp.kernel
 def bend_kernel(
     stencil_edges: wp.array2d(dtype=wp.int32),
@@ -91,10 +106,24 @@ def bend_kernel(
     b = kb[s]
     c = coef[s]
     k0 = rest_kappa[s]
-    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1
-    k1 = curvature_diff(b, te, tf, ne, nf, d1[e], d1[f], d2[e], d2[f], hessian)
-    k2 = curvature_diff(b, te, tf, ne, nf, d2[e], d2[f], -d1[e], -d1[f], hessian)
-    o = add_diff(square_law(k1, k1.value - k0[0], c[0]), square_law(k2, k2.value - k0[1], c[1]))
+    d1e = d1[e]
+    d1f = d1[f]
+    d2e = d2[e]
+    d2f = d2[f]
+    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
+    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
+    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
+    r1 = k1.value - k0[0]
+    r2 = k2.value - k0[1]
+    o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
+    if hessian != 0:
+        # Σ_k c_k r_k ∇²k: every term of ∇²k is linear in (D, P) (k itself is), so the weighted sum
+        # is ∇² of the component with the combined director w1 d1 + w2 d2, computed once.
+        w1 = c[0] * r1
+        w2 = c[1] * r2
+        kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
+                            w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
+        o = add_curvature_hessian(o, kw)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
 
