@@ -5,11 +5,13 @@ All lengths are in the rod's nondimensional arclength (a facet of a creased annu
 
     Δ_C^{(l_b,l_e)}(s) = [tanh((s − l_b)/C) − tanh((s − l_e)/C)] / (2 (l_e − l_b))          (1)
 
-Every function is written in log-cosh form so that it neither overflows nor loses digits far from the
-profile: with w = (l_e − l_b)/C and u = (s − l_b)/C, the density is
-sinh(w) / (2 w C cosh(u) cosh(u − w)), and the cumulative integral on either side of the profile is a
-``log1p`` of an exactly computed small quantity, accurate to a few ulps for |s − l|/C up to 10⁶ and
-beyond.
+Every function is written so that it neither overflows nor loses digits, near or far from the
+profile. With w = (l_e − l_b)/C and the distance v ≤ 0 (in units of C) from s to the nearer edge of the
+plateau, the density outside the plateau is t g(w) / (C (1 + t)(1 + t e^{−2w})) with t = e^{2v} and
+g(w) = (1 − e^{−2w})/w, and inside it is (tanh u_b + tanh(−u_e)) / (2wC), sums of positive terms. The mass
+beyond s on the near side is a ``log1p`` of an exactly computed small quantity, measured from the
+nearer edge itself (never from a rounded centre), so both tails keep full relative accuracy for
+|s − l|/C up to 10⁶ and beyond (until the value underflows).
 
 A profile is any object with ``density(s)`` and ``cell_integral(s0, s1)`` (the exact ∫_{s0}^{s1}, computed
 without cancellation); the rest-curvature code integrates κ over Voronoi cells through that method only.
@@ -33,18 +35,9 @@ def logcosh(u: ArrayLike) -> NDArray[np.float64]:
     return a + np.log1p(np.exp(-2.0 * a)) - LOG2
 
 
-def logsinh(w: ArrayLike) -> NDArray[np.float64]:
-    """log(sinh(w)) for w > 0, without overflow."""
-    w = np.asarray(w, dtype=np.float64)
-    return w + np.log1p(-np.exp(-2.0 * w)) - LOG2
-
-
-def _sinhc(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    """sinh(w)/w with its limit 1 at w = 0 (used only for w small enough not to overflow)."""
-    out = np.ones_like(w)
-    nz = w != 0.0
-    out[nz] = np.sinh(w[nz]) / w[nz]
-    return out
+def _g(w: float) -> float:
+    """(1 − e^{−2w})/w with its limit 2 at w = 0."""
+    return -math.expm1(-2.0 * w) / w if w > 0.0 else 2.0
 
 
 def delta(s: ArrayLike, l_b: float, l_e: float, C: float) -> NDArray[np.float64]:
@@ -53,48 +46,53 @@ def delta(s: ArrayLike, l_b: float, l_e: float, C: float) -> NDArray[np.float64]
     s = np.asarray(s, dtype=np.float64)
     w = (l_e - l_b) / C
     u_b = (s - l_b) / C
-    u_e = u_b - w
-    if w < 20.0:
-        amp = np.log(_sinhc(np.atleast_1d(np.float64(w))))[0]
-    else:
-        amp = float(logsinh(w)) - math.log(w)
-    return np.exp(amp - logcosh(u_b) - logcosh(u_e)) / (2.0 * C)
+    u_e = (s - l_e) / C
+    v = np.minimum(np.minimum(u_b, -u_e), 0.0)  # ≤ 0: distance outside the plateau, nearer edge
+    t = np.exp(2.0 * v)
+    out = t * (_g(w) / C) / ((1.0 + t) * (1.0 + t * math.exp(-2.0 * w)))
+    if w > 0.0:
+        inside = (u_b > 0.0) & (u_e < 0.0)
+        plateau = (np.tanh(np.maximum(u_b, 0.0)) + np.tanh(np.maximum(-u_e, 0.0))) / (2.0 * w * C)
+        out = np.where(inside, plateau, out)
+    return out
 
 
-def _left_mass(u_b: NDArray[np.float64], w: float) -> NDArray[np.float64]:
-    """∫_{-∞}^{s} Δ ds for s ≤ l_b (u_b = (s − l_b)/C ≤ 0), accurate relative to its own size.
+def _mass_below(u: NDArray[np.float64], w: float) -> NDArray[np.float64]:
+    """The mass of Δ beyond a point at distance u·C inside the near edge (u ≤ w; u < 0 outside).
 
-    Equals log1p(e^{2u_b}(1 − e^{−2w}) / (1 + e^{2(u_b − w)})) / (2w); every factor is at most 1.
+    Outside (u ≤ 0) it is log1p(e^{2u}(1 − e^{−2w}) / (1 + e^{2(u − w)})) / (2w), every factor positive;
+    inside the plateau 0.5 + log(cosh u / cosh(u − w)) / (2w) (a log1p form for w ≤ 1).
     """
-    x_b = np.exp(2.0 * u_b)
-    x_e = np.exp(2.0 * (u_b - w))
+    u_out = np.minimum(u, 0.0)
+    x_b = np.exp(2.0 * u_out)
     if w == 0.0:
         return x_b / (1.0 + x_b)
-    return np.log1p(-x_b * math.expm1(-2.0 * w) / (1.0 + x_e)) / (2.0 * w)
+    x_e = np.exp(2.0 * (u_out - w))
+    outside = np.log1p(x_b * (w * _g(w)) / (1.0 + x_e)) / (2.0 * w)
+    u_in = np.clip(u, 0.0, w)
+    if w <= 1.0:
+        # log(cosh u / cosh(u − w)) = log1p(2 sinh²(w/2) + tanh(u − w) sinh w), no cancellation
+        ratio = np.log1p(2.0 * math.sinh(0.5 * w) ** 2 + np.tanh(u_in - w) * math.sinh(w))
+    else:
+        ratio = logcosh(u_in) - logcosh(u_in - w)
+    return np.where(u > 0.0, 0.5 + ratio / (2.0 * w), outside)
 
 
 def _cdf_below(s: NDArray[np.float64], l_b: float, l_e: float, C: float) -> NDArray[np.float64]:
     """∫_{-∞}^{s} Δ ds for s at or left of the centre, accurate relative to its own size."""
-    w = (l_e - l_b) / C
-    u_b = (s - l_b) / C
-    u_e = u_b - w
-    if w == 0.0:
-        return _left_mass(u_b, 0.0)
-    inside = s > l_b
-    out = _left_mass(np.minimum(u_b, 0.0), w)
-    return np.where(inside, 0.5 + (logcosh(u_b) - logcosh(u_e)) / (2.0 * w), out)
+    return _mass_below((s - l_b) / C, (l_e - l_b) / C)
 
 
 def _tail_above(s: NDArray[np.float64], l_b: float, l_e: float, C: float) -> NDArray[np.float64]:
-    """∫_{s}^{∞} Δ ds for s at or right of the centre: the mirror image of ``_cdf_below``."""
-    return _cdf_below(l_b + l_e - s, l_b, l_e, C)
+    """∫_{s}^{∞} Δ ds for s at or right of the centre, measured from l_e: the mirror of ``_cdf_below``."""
+    return _mass_below((l_e - s) / C, (l_e - l_b) / C)
 
 
 def delta_antiderivative(s: ArrayLike, l_b: float, l_e: float, C: float) -> NDArray[np.float64]:
     """The cumulative integral ∫_{-∞}^{s} Δ ds of SI eq. (S2), rising from 0 to 1.
 
     Left of the centre it is a log1p of an exactly computed small quantity; right of it, one minus the
-    equally exact right tail.
+    equally exact right tail (use ``delta_cell_integral(s, inf, ...)`` for that tail itself).
     """
     _check_profile(l_b, l_e, C)
     s = np.asarray(s, dtype=np.float64)
@@ -124,19 +122,21 @@ def delta_cell_integral(s0: ArrayLike, s1: ArrayLike, l_b: float, l_e: float, C:
 
 
 def crease_angle_error(beta: ArrayLike, ratio: ArrayLike) -> NDArray[np.float64]:
-    """E_r of SI eq. (S3): the part of ∫Δ lying outside [l_b − βC, l_e + βC], with ratio = (l_e − l_b)/C.
+    """E_r of SI eq. (S3): the part of ∫Δ lying outside [l_b − βC, l_e + βC], with ratio = (l_e − l_b)/C
+    ≥ 0 and β ≥ 0.
 
     E_r = 1 − ln(cosh(ratio + β)/cosh β)/ratio, whose maximum over ratio (at ratio → 0) is 1 − tanh β.
+    Evaluated as E_r = log1p(x)/ratio with x = e^{−2β}(1 − e^{−2 ratio})/(1 + e^{−2(β + ratio)}), the same
+    quantity without the cancellation of the log-cosh difference, to full relative accuracy.
     """
-    beta = np.asarray(beta, dtype=np.float64)
-    r = np.asarray(ratio, dtype=np.float64)
-    r, beta = np.broadcast_arrays(r, beta)
-    out = np.empty(r.shape)
-    small = r < 1e-8
-    out[small] = 1.0 - np.tanh(beta[small]) - 0.5 * r[small] / np.cosh(beta[small]) ** 2
-    big = ~small
-    out[big] = 1.0 - (logcosh(r[big] + beta[big]) - logcosh(beta[big])) / r[big]
-    return out
+    beta, r = np.broadcast_arrays(np.asarray(beta, dtype=np.float64), np.asarray(ratio, dtype=np.float64))
+    q = np.exp(-2.0 * beta)
+    positive = r > 0.0
+    g = np.where(positive, -np.expm1(-2.0 * r) / np.where(positive, r, 1.0), 2.0)  # (1 − e^{−2r})/r
+    y = q * g / (1.0 + q * np.exp(-2.0 * r))  # x / r
+    x = y * r
+    h = np.where(x > 0.0, np.log1p(x) / np.where(x > 0.0, x, 1.0), 1.0)  # log1p(x)/x
+    return y * h
 
 
 def _check_profile(l_b: float, l_e: float, C: float) -> None:
@@ -190,12 +190,13 @@ class LorentzProfile:
     C: float
 
     def density(self, s: ArrayLike) -> NDArray[np.float64]:
-        x = np.asarray(s, dtype=np.float64) - self.centre
+        x = np.minimum(np.abs(np.asarray(s, dtype=np.float64) - self.centre), 1e150)
         return self.C / (math.pi * (x * x + self.C * self.C))
 
     def cell_integral(self, s0: ArrayLike, s1: ArrayLike) -> NDArray[np.float64]:
-        a = (np.asarray(s0, dtype=np.float64) - self.centre) / self.C
-        b = (np.asarray(s1, dtype=np.float64) - self.centre) / self.C
+        # |x| is capped at 1e150 (the mass beyond is below 1e-150) so that ±inf limits stay finite.
+        a = np.clip((np.asarray(s0, dtype=np.float64) - self.centre) / self.C, -1e150, 1e150)
+        b = np.clip((np.asarray(s1, dtype=np.float64) - self.centre) / self.C, -1e150, 1e150)
         # atan(b) − atan(a) = atan((b − a)/(1 + ab)) when ab > −1, exact for far tails.
         same_side = a * b > 0.0
         diff = np.where(same_side, np.arctan((b - a) / (1.0 + a * b)), np.arctan(b) - np.arctan(a))
@@ -215,21 +216,22 @@ class Power6Profile:
 
     def density(self, s: ArrayLike) -> NDArray[np.float64]:
         x = (np.asarray(s, dtype=np.float64) - self.centre) / self.C
-        return 1.0 / (2.0 * self.C) * np.exp(-7.0 / 6.0 * np.log1p(np.minimum(x, 1e50) ** 6))
+        return 1.0 / (2.0 * self.C) * np.exp(-7.0 / 6.0 * np.log1p(np.minimum(np.abs(x), 1e50) ** 6))
 
     @staticmethod
     def _half_cdf(x: NDArray[np.float64]) -> NDArray[np.float64]:
         """½ x (1 + x⁶)^(−1/6), odd, tending to ±½."""
         ax = np.abs(x)
-        inner = np.where(ax <= 1.0, ax * (1.0 + ax ** 6) ** (-1.0 / 6.0),
-                         (1.0 + np.minimum(ax, 1e50) ** -6.0) ** (-1.0 / 6.0))
+        near, far = np.minimum(ax, 1.0), np.clip(ax, 1.0, 1e50)
+        inner = np.where(ax <= 1.0, near * (1.0 + near ** 6) ** (-1.0 / 6.0),
+                         (1.0 + far ** -6.0) ** (-1.0 / 6.0))
         return 0.5 * np.sign(x) * inner
 
     @staticmethod
     def _tail(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """∫_{|x|}^{∞} of the unit density in x: ½ (1 − (1 + x⁻⁶)^(−1/6)), without cancellation."""
-        ax = np.maximum(np.abs(x), 1e-300)
-        t = ax ** -6.0
+        """∫_{|x|}^{∞} of the unit density in x for |x| ≥ 1: ½ (1 − (1 + x⁻⁶)^(−1/6)), without
+        cancellation."""
+        t = np.maximum(np.abs(x), 1.0) ** -6.0  # used only for |x| ≥ 1
         return -0.5 * np.expm1(-np.log1p(t) / 6.0)
 
     def cell_integral(self, s0: ArrayLike, s1: ArrayLike) -> NDArray[np.float64]:
