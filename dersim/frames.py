@@ -24,6 +24,10 @@ from dersim.effects.base import RodArrays
 
 wp.set_module_options({"enable_backward": False})
 
+# float64 constants (a bare Python float in a kernel is a float32 literal)
+PI = wp.constant(wp.float64(math.pi))
+TWO_PI = wp.constant(wp.float64(2.0 * math.pi))
+
 
 @wp.func
 def transport_direct(u: wp.vec3d, t0: wp.vec3d, t1: wp.vec3d) -> wp.vec3d:
@@ -35,10 +39,22 @@ def transport_direct(u: wp.vec3d, t0: wp.vec3d, t1: wp.vec3d) -> wp.vec3d:
 
 
 @wp.func
+def perpendicular(t: wp.vec3d) -> wp.vec3d:
+    """A unit vector ⟂ t, depending on t only (cross with the axis of t's smallest component)."""
+    a = wp.vec3d(wp.float64(1.0), wp.float64(0.0), wp.float64(0.0))
+    if wp.abs(t[1]) < wp.abs(t[0]) and wp.abs(t[1]) <= wp.abs(t[2]):
+        a = wp.vec3d(wp.float64(0.0), wp.float64(1.0), wp.float64(0.0))
+    elif wp.abs(t[2]) < wp.abs(t[0]) and wp.abs(t[2]) < wp.abs(t[1]):
+        a = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
+    return wp.normalize(wp.cross(t, a))
+
+
+@wp.func
 def transport(u: wp.vec3d, t0: wp.vec3d, t1: wp.vec3d) -> wp.vec3d:
     """Parallel transport robust for nearly antiparallel tangents: for t0·t1 < 0 go through the
-    midpoint w = (t0 + t1)/|t0 + t1| (same rotation axis, so the same map), or through u itself when
-    t1 ≈ −t0 (then the axis is undetermined and any great circle is a valid transport)."""
+    midpoint w = (t0 + t1)/|t0 + t1| (same rotation axis, so the same map), or through a fixed unit
+    vector ⟂ t0 when t1 ≈ −t0 (the axis is then undetermined and any great circle is a valid
+    transport; the map stays a rotation)."""
     if wp.dot(t0, t1) >= wp.float64(0.0):
         return transport_direct(u, t0, t1)
     w = t0 + t1
@@ -46,15 +62,14 @@ def transport(u: wp.vec3d, t0: wp.vec3d, t1: wp.vec3d) -> wp.vec3d:
     if lw > wp.float64(1.0e-6):
         w = w / lw
     else:
-        w = wp.normalize(u)
+        w = perpendicular(t0)
     return transport_direct(transport_direct(u, t0, w), w, t1)
 
 
 @wp.func
 def wrap_angle(a: wp.float64) -> wp.float64:
     """a mapped into (−π, π]."""
-    two_pi = wp.float64(2.0 * math.pi)
-    return a - two_pi * wp.ceil((a - wp.float64(math.pi)) / two_pi)
+    return a - TWO_PI * wp.ceil((a - PI) / TWO_PI)
 
 
 @wp.func
