@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
-from dersim.effects.base import Buffers, Effect
+from dersim.effects.base import Buffers, Effect, LaunchCache
 from dersim.frames import apply_holonomy
 
 
@@ -31,6 +31,7 @@ class Assembly:
         self.n_dof = int(n_dof)
         self.effects = list(effects)
         self.device = wp.get_device(device)
+        self._launches = LaunchCache()
         n = self.n_dof
         keys = [np.arange(n, dtype=np.int64) * (n + 1)]  # the diagonal
         self._keys: dict[int, np.ndarray] = {}
@@ -82,7 +83,7 @@ class Assembly:
         for eff in self.effects if effects is None else effects:
             eff.accumulate(geometry, rest_kappa, buffers, hessian)
         if exact_gradient:
-            apply_holonomy(geometry, buffers.grad)
+            apply_holonomy(geometry, buffers.grad, self._launches)
         return buffers
 
     def csr(self, buffers: Buffers) -> sp.csr_matrix:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from dersim.effects.base import RodArrays
+from dersim.effects.base import LaunchCache, RodArrays
 
 wp.set_module_options({"enable_backward": False})
 
@@ -207,15 +207,19 @@ class Geometry:
     edge_vertices: wp.array
 
 
-def apply_holonomy(geometry: Geometry, grad: wp.array) -> None:
+def apply_holonomy(geometry: Geometry, grad: wp.array, cache: LaunchCache | None = None) -> None:
     """Make ``grad`` (after all effects) the exact gradient of ε(q) with frames transported from the
     step start: the effects' formulas give the gradient with frames updated at q (Bergou et al.
     2010), which differs by (∂ε/∂θ_j) ∂φ_j/∂x away from the step start.  Without it the Jacobian of
     the gradient differs from the (exact, symmetric) Hessian by an antisymmetric term ∝ ∂ε/∂θ."""
     n = geometry.holonomy.shape[0]
     if n:
-        wp.launch(holonomy_gradient_kernel, dim=n, device=grad.device,
-                  inputs=[geometry.edge_vertices, geometry.holonomy], outputs=[grad])
+        inputs, outputs = [geometry.edge_vertices, geometry.holonomy], [grad]
+        if cache is None:
+            wp.launch(holonomy_gradient_kernel, dim=n, device=grad.device, inputs=inputs,
+                      outputs=outputs)
+        else:
+            cache.launch(holonomy_gradient_kernel, n, inputs, outputs, grad.device)
 
 
 def _perpendicular(t: np.ndarray) -> np.ndarray:
@@ -246,6 +250,7 @@ class FrameTracker:
         self.edge_vertices = wp.array(rod.edge_vertices, dtype=wp.int32, device=dev)
         self.stencil_edges = wp.array(rod.stencil_edges.reshape(-1, 2), dtype=wp.int32, device=dev)
         self.reference = ReferenceFrames.empty(E, S, dev)
+        self._launches = LaunchCache()
         z3 = lambda n: wp.zeros(n, dtype=wp.vec3d, device=dev)  # noqa: E731
         self.geometry = Geometry(
             q=wp.zeros(rod.n_dof, dtype=wp.float64, device=dev),
@@ -257,13 +262,13 @@ class FrameTracker:
         """Frames of q, transported from the step-start reference (which is left unchanged)."""
         g, r, rod = self.geometry, self.reference, self.rod
         g.q = q
-        wp.launch(edge_frames_kernel, dim=rod.n_edges, device=self.device,
-                  inputs=[q, self.edge_vertices, r.tangent, r.u],
-                  outputs=[g.tangent, g.length, g.u, g.v, g.d1, g.d2, g.holonomy])
+        self._launches.launch(edge_frames_kernel, rod.n_edges,
+                              [q, self.edge_vertices, r.tangent, r.u],
+                              [g.tangent, g.length, g.u, g.v, g.d1, g.d2, g.holonomy], self.device)
         if rod.n_stencils:
-            wp.launch(stencil_frames_kernel, dim=rod.n_stencils, device=self.device,
-                      inputs=[self.stencil_edges, g.tangent, g.u, r.twist],
-                      outputs=[g.kb, g.ref_twist])
+            self._launches.launch(stencil_frames_kernel, rod.n_stencils,
+                                  [self.stencil_edges, g.tangent, g.u, r.twist],
+                                  [g.kb, g.ref_twist], self.device)
         return g
 
     def commit(self) -> None:

@@ -300,6 +300,30 @@ def scatter_stencil(s: int, d: StencilDiff, dofs: wp.array2d(dtype=wp.int32),
 
 
 # --------------------------------------------------------------------------------------------------
+# Launching.
+# --------------------------------------------------------------------------------------------------
+class LaunchCache:
+    """``wp.launch`` with the argument packing done once: the recorded launch is replayed while the
+    same arrays and scalars are passed again (the usual case: fixed buffers, one step after another).
+    The cache keeps the arrays alive, so their ids cannot be reused while they are keys."""
+
+    def __init__(self):
+        self._entries: dict = {}
+
+    def launch(self, kernel, dim: int, inputs: list, outputs: list, device) -> None:
+        args = (*inputs, *outputs)
+        key = tuple(id(a) if isinstance(a, wp.array) else a for a in args)
+        hit = self._entries.get(kernel.key)
+        if hit is not None and hit[0] == key and hit[1] == dim:
+            hit[2].launch()
+            return
+        cmd = wp.launch(kernel, dim=dim, inputs=list(inputs), outputs=list(outputs), device=device,
+                        record_cmd=True)
+        cmd.launch()
+        self._entries[kernel.key] = (key, dim, cmd, args)
+
+
+# --------------------------------------------------------------------------------------------------
 # Effect base class and registry.
 # --------------------------------------------------------------------------------------------------
 class Effect:
@@ -316,6 +340,11 @@ class Effect:
         self.device = wp.get_device(device)
         self.slot = -1
         self.positions: wp.array | None = None
+        self._launches = LaunchCache()
+
+    def launch(self, kernel, dim: int, inputs: list, outputs: list) -> None:
+        """Launch one of this effect's kernels on its device (argument packing cached)."""
+        self._launches.launch(kernel, dim, inputs, outputs, self.device)
 
     def dof_stencils(self) -> np.ndarray | None:
         """(n_stencils, n_local) int32 global DoFs whose Hessian block this effect writes, or None

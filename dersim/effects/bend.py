@@ -157,7 +157,7 @@ class BendEffect(Effect):
             return
         g = geometry
         k0 = self._zero_kappa if rest_kappa is None else rest_kappa
-        wp.launch(bend_kernel, dim=n, device=self.device,
-                  inputs=[self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, k0, self.coef,
-                          self.dofs, self.positions, self.slot, int(bool(hessian))],
-                  outputs=[buffers.energy, buffers.grad, buffers.hess])
+        self.launch(bend_kernel, n,
+                    [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, k0, self.coef,
+                     self.dofs, self.positions, self.slot, int(bool(hessian))],
+                    [buffers.energy, buffers.grad, buffers.hess])

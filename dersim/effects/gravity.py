@@ -48,6 +48,6 @@ class GravityEffect(Effect):
     def accumulate(self, geometry, rest_kappa, buffers, hessian):
         if self.rod.n_vertices == 0 or not any(self.g):
             return
-        wp.launch(gravity_kernel, dim=self.rod.n_vertices, device=self.device,
-                  inputs=[geometry.q, self.mass, self.g, self.slot],
-                  outputs=[buffers.energy, buffers.grad])
+        self.launch(gravity_kernel, self.rod.n_vertices,
+                    [geometry.q, self.mass, self.g, self.slot],
+                    [buffers.energy, buffers.grad])

@@ -80,7 +80,7 @@ class StretchEffect(Effect):
         n = self.rod.n_edges
         if n == 0:
             return
-        wp.launch(stretch_kernel, dim=n, device=self.device,
-                  inputs=[geometry.tangent, geometry.length, self.rest_length, self.stiffness,
-                          self.dofs, self.positions, self.slot, int(bool(hessian))],
-                  outputs=[buffers.energy, buffers.grad, buffers.hess])
+        self.launch(stretch_kernel, n,
+                    [geometry.tangent, geometry.length, self.rest_length, self.stiffness,
+                     self.dofs, self.positions, self.slot, int(bool(hessian))],
+                    [buffers.energy, buffers.grad, buffers.hess])

@@ -84,8 +84,8 @@ class TwistEffect(Effect):
         if n == 0:
             return
         g = geometry
-        wp.launch(twist_kernel, dim=n, device=self.device,
-                  inputs=[g.q, self.stencil_edges, g.tangent, g.length, g.kb, g.ref_twist,
-                          self.rest_twist, self.coef, self.dofs, self.positions, self.slot,
+        self.launch(twist_kernel, n,
+                    [g.q, self.stencil_edges, g.tangent, g.length, g.kb, g.ref_twist,
+                     self.rest_twist, self.coef, self.dofs, self.positions, self.slot,
                           int(bool(hessian))],
-                  outputs=[buffers.energy, buffers.grad, buffers.hess])
+                    [buffers.energy, buffers.grad, buffers.hess])
