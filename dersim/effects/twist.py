@@ -87,5 +87,5 @@ class TwistEffect(Effect):
         self.launch(twist_kernel, n,
                     [g.q, self.stencil_edges, g.tangent, g.length, g.kb, g.ref_twist,
                      self.rest_twist, self.coef, self.dofs, self.positions, self.slot,
-                          int(bool(hessian))],
+                     int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])
