@@ -13,8 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
-from dersim.effects.base import Buffers, Effect, LaunchCache
-from dersim.frames import apply_holonomy
+from dersim.effects.base import Buffers, Effect
 
 
 class Assembly:
@@ -31,7 +30,6 @@ class Assembly:
         self.n_dof = int(n_dof)
         self.effects = list(effects)
         self.device = wp.get_device(device)
-        self._launches = LaunchCache()
         n = self.n_dof
         keys = [np.arange(n, dtype=np.int64) * (n + 1)]  # the diagonal
         self._keys: dict[int, np.ndarray] = {}
@@ -71,19 +69,11 @@ class Assembly:
                        hess=wp.zeros(self.nnz, dtype=wp.float64, device=dev))
 
     def evaluate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool = True,
-                 effects: list[Effect] | None = None, exact_gradient: bool = True) -> Buffers:
-        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``.
-
-        exact_gradient: add the holonomy term (:func:`dersim.frames.apply_holonomy`) so that the
-        gradient is exactly ∂ε/∂q of the energy with frames transported from the step start (what
-        a line search on ε evaluates); False gives the classic frame-updated DER gradient.  The two
-        agree at the step start and wherever ∂ε/∂θ = 0.
-        """
+                 effects: list[Effect] | None = None) -> Buffers:
+        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``."""
         buffers.zero()
         for eff in self.effects if effects is None else effects:
             eff.accumulate(geometry, rest_kappa, buffers, hessian)
-        if exact_gradient:
-            apply_holonomy(geometry, buffers.grad, self._launches)
         return buffers
 
     def csr(self, buffers: Buffers) -> sp.csr_matrix:

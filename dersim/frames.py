@@ -74,29 +74,29 @@ def wrap_angle(a: wp.float64) -> wp.float64:
 
 @wp.func
 def holonomy_rate(t0: wp.vec3d, t: wp.vec3d, ell: wp.float64) -> wp.vec3d:
-    """∂φ/∂e of the twist φ of u = P_{t0→t} u0 about t (δu = −(u·δt) t + φ v):
-    φ' = −(t0 × t)/((1 + t0·t)|e|); zero at t = t0 and set to zero at the antipode."""
+    """∇φ(e) at the current e of φ, the angle about t(e') from u*(e') = P_{t→t(e')} u (transport
+    from the current frame) to u(e') = P_{t0→t(e')} u0 (transport from the step start):
+    ∇φ = G/|e|, G = −(t0 × t)/(1 + t0·t).  Zero at t = t0; set to zero at the antipode."""
     c1 = wp.float64(1.0) + wp.dot(t0, t)
     if c1 < wp.float64(1.0e-8):
         return wp.vec3d()
     return wp.cross(t0, t) / (-c1 * ell)
 
 
-@wp.kernel
-def holonomy_gradient_kernel(
-    edge_vertices: wp.array2d(dtype=wp.int32),
-    holonomy: wp.array(dtype=wp.vec3d),
-    grad: wp.array(dtype=wp.float64),
-):
-    """grad_x += (∂ε/∂θ_j) ∂φ_j/∂x: turns the frame-updated gradient into the exact gradient of
-    ε(q) with frames transported from the step start (rotating u_j by φ equals θ_j += φ)."""
-    j = wp.tid()
-    a = edge_vertices[j, 0] * 4
-    b = edge_vertices[j, 1] * 4
-    w = grad[4 * j + 3] * holonomy[j]
-    for k in range(3):
-        grad[b + k] = grad[b + k] + w[k]
-        grad[a + k] = grad[a + k] - w[k]
+@wp.func
+def holonomy_hessian(t0: wp.vec3d, t: wp.vec3d, ell: wp.float64) -> wp.mat33d:
+    """∇²φ(e) for the φ of :func:`holonomy_rate` (symmetric):
+    ∇²φ = [DG (I − t tᵀ) − G tᵀ]/|e|²,  DG = −[t0]ₓ/(1+c) + (t0×t) t0ᵀ/(1+c)² + [t]ₓ/2, c = t0·t
+    (the tangential derivative of G − ω_t, with ω_a(t) = −(a×t)/(1+a·t) the twist rate of P_{a→t})."""
+    c1 = wp.float64(1.0) + wp.dot(t0, t)
+    if c1 < wp.float64(1.0e-8):
+        return wp.mat33d()
+    b = wp.cross(t0, t)
+    G = b / (-c1)
+    DG = wp.skew(t0) / (-c1) + wp.outer(b, t0) / (c1 * c1) + wp.float64(0.5) * wp.skew(t)
+    eye = wp.identity(n=3, dtype=wp.float64)
+    h = (DG * (eye - wp.outer(t, t)) - wp.outer(G, t)) / (ell * ell)
+    return wp.float64(0.5) * (h + wp.transpose(h))
 
 
 @wp.kernel
@@ -111,7 +111,9 @@ def edge_frames_kernel(
     v_out: wp.array(dtype=wp.vec3d),
     d1_out: wp.array(dtype=wp.vec3d),
     d2_out: wp.array(dtype=wp.vec3d),
+    exact: int,
     holonomy_out: wp.array(dtype=wp.vec3d),
+    holonomy_hess_out: wp.array(dtype=wp.mat33d),
 ):
     j = wp.tid()
     a = edge_vertices[j, 0] * 4
@@ -132,7 +134,12 @@ def edge_frames_kernel(
     v_out[j] = v
     d1_out[j] = c * u + s * v
     d2_out[j] = c * v - s * u
-    holonomy_out[j] = holonomy_rate(t0, t, ell)
+    if exact != 0:
+        holonomy_out[j] = holonomy_rate(t0, t, ell)
+        holonomy_hess_out[j] = holonomy_hessian(t0, t, ell)
+    else:
+        holonomy_out[j] = wp.vec3d()
+        holonomy_hess_out[j] = wp.mat33d()
 
 
 @wp.kernel
@@ -189,9 +196,13 @@ class Geometry:
     q: (n_dof,) the DoF vector these frames were computed from.
     tangent, u, v, d1, d2: (E,) vec3d.  length: (E,) |e_j|.
     kb: (S,) vec3d curvature binormal.  ref_twist: (S,) reference twist m_ref.
-    holonomy: (E,) vec3d ∂φ_j/∂e_j, the rate at which the transported u_j twists about t_j
-        (zero at the step start; see :func:`apply_holonomy`).
-    edge_vertices: (E, 2) int32 (for the holonomy correction).
+    holonomy: (E,) vec3d ∇φ_j and holonomy_hess: (E,) mat33d ∇²φ_j, where φ_j(e_j) is the angle by
+        which the step-start-transported u_j is turned about t_j from the frame transported from
+        the current configuration.  The effects' formulas are the exact derivatives of the energy
+        with frames transported from the *current* configuration (Bergou et al. 2010); with
+        θ_j → θ_j + φ_j (:func:`dersim.effects.base.regauge`) they become the exact gradient and
+        Hessian of the energy with frames transported from the step start, which is what ``update``
+        evaluates.  Both are zero at the step start (and when the tracker is not ``exact``).
     """
 
     q: wp.array
@@ -204,22 +215,7 @@ class Geometry:
     kb: wp.array
     ref_twist: wp.array
     holonomy: wp.array
-    edge_vertices: wp.array
-
-
-def apply_holonomy(geometry: Geometry, grad: wp.array, cache: LaunchCache | None = None) -> None:
-    """Make ``grad`` (after all effects) the exact gradient of ε(q) with frames transported from the
-    step start: the effects' formulas give the gradient with frames updated at q (Bergou et al.
-    2010), which differs by (∂ε/∂θ_j) ∂φ_j/∂x away from the step start.  Without it the Jacobian of
-    the gradient differs from the (exact, symmetric) Hessian by an antisymmetric term ∝ ∂ε/∂θ."""
-    n = geometry.holonomy.shape[0]
-    if n:
-        inputs, outputs = [geometry.edge_vertices, geometry.holonomy], [grad]
-        if cache is None:
-            wp.launch(holonomy_gradient_kernel, dim=n, device=grad.device, inputs=inputs,
-                      outputs=outputs)
-        else:
-            cache.launch(holonomy_gradient_kernel, n, inputs, outputs, grad.device)
+    holonomy_hess: wp.array
 
 
 def _perpendicular(t: np.ndarray) -> np.ndarray:
@@ -241,10 +237,13 @@ class FrameTracker:
     """Computes the :class:`Geometry` of q from the step-start :attr:`reference` frames.
 
     ``reference`` may be replaced by (or ``assign``-ed from) a State's ReferenceFrames.
+    exact: derivatives of the energy actually evaluated (frames transported from the step start);
+    False gives the classic frame-updated DER gradient and Hessian (they agree at the step start).
     """
 
-    def __init__(self, rod: RodArrays, device: str | None = None):
+    def __init__(self, rod: RodArrays, device: str | None = None, exact: bool = True):
         self.rod = rod
+        self.exact = bool(exact)
         self.device = wp.get_device(device)
         E, S, dev = rod.n_edges, rod.n_stencils, self.device
         self.edge_vertices = wp.array(rod.edge_vertices, dtype=wp.int32, device=dev)
@@ -256,7 +255,7 @@ class FrameTracker:
             q=wp.zeros(rod.n_dof, dtype=wp.float64, device=dev),
             tangent=z3(E), length=wp.zeros(E, dtype=wp.float64, device=dev), u=z3(E), v=z3(E),
             d1=z3(E), d2=z3(E), kb=z3(S), ref_twist=wp.zeros(S, dtype=wp.float64, device=dev),
-            holonomy=z3(E), edge_vertices=self.edge_vertices)
+            holonomy=z3(E), holonomy_hess=wp.zeros(E, dtype=wp.mat33d, device=dev))
 
     def update(self, q: wp.array) -> Geometry:
         """Frames of q, transported from the step-start reference (which is left unchanged)."""
@@ -264,7 +263,8 @@ class FrameTracker:
         g.q = q
         self._launches.launch(edge_frames_kernel, rod.n_edges,
                               [q, self.edge_vertices, r.tangent, r.u],
-                              [g.tangent, g.length, g.u, g.v, g.d1, g.d2, g.holonomy], self.device)
+                              [g.tangent, g.length, g.u, g.v, g.d1, g.d2, int(self.exact),
+                               g.holonomy, g.holonomy_hess], self.device)
         if rod.n_stencils:
             self._launches.launch(stencil_frames_kernel, rod.n_stencils,
                                   [self.stencil_edges, g.tangent, g.u, r.twist],

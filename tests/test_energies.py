@@ -36,9 +36,9 @@ class Rig:
         self.buf = self.asm.new_buffers()
         self.kappa = None if rest_kappa is None else wp.array(rest_kappa, dtype=wp.vec2d)
 
-    def eval(self, hessian=False, names=None, exact=True):
+    def eval(self, hessian=False, names=None):
         effs = None if names is None else [e for e in self.effects if e.name in names]
-        self.asm.evaluate(self.tracker.update(self.qa), self.kappa, self.buf, hessian, effs, exact)
+        self.asm.evaluate(self.tracker.update(self.qa), self.kappa, self.buf, hessian, effs)
         return self.buf
 
     def energy(self, names=None):
@@ -93,16 +93,25 @@ def test_gradient_and_hessian_fd(rig, term):
     fd.check_second_variation(lambda q: rig.energy(names), lambda q: rig.hess(names), rig.q, n_dirs=2)
 
 
-def test_gradient_exact_away_from_step_start(rig):
-    """With frames transported from a step start that differs from q, the gradient (with the
-    holonomy term) is still the exact gradient of the energy being evaluated."""
+@pytest.mark.parametrize("term", ["bend", "twist", "total"])
+def test_exact_away_from_step_start(rig, term):
+    """With frames transported from a step start that differs from q (a Newton iterate), gradient
+    and Hessian are still the exact derivatives of the energy being evaluated; the classic
+    frame-updated DER derivatives (``exact=False``) are not."""
+    names = None if term == "total" else [term]
     q0 = rig.q.copy()
     rng = np.random.default_rng(7)
     try:
         rig.q += 0.1 * rng.standard_normal(len(rig.q))
-        fd.check_gradient(lambda q: rig.energy(), lambda q: rig.grad(), rig.q, n_dirs=3)
-        g_classic = rig.eval(exact=False).grad.numpy().copy()
-        assert np.linalg.norm(g_classic - rig.grad()) > 1e-6  # the correction matters here
+        fd.check_gradient(lambda q: rig.energy(names), lambda q: rig.grad(names), rig.q)
+        fd.check_hessian(lambda q: rig.grad(names), lambda q: rig.hess(names), rig.q)
+        g, H = rig.grad(names), rig.hess(names)
+        rig.tracker.exact = False
+        try:
+            assert np.linalg.norm(rig.grad(names) - g) > 1e-4 * np.linalg.norm(g)
+            assert np.abs(rig.hess(names) - H).max() > 1e-4 * np.abs(H).max()
+        finally:
+            rig.tracker.exact = True
     finally:
         rig.q[:] = q0
 

@@ -245,6 +245,35 @@ def add_diff(a: StencilDiff, b: StencilDiff) -> StencilDiff:
 
 
 @wp.func
+def regauge(d: StencilDiff, we: wp.vec3d, wf: wp.vec3d, He: wp.mat33d, Hf: wp.mat33d,
+            hessian: int) -> StencilDiff:
+    """Derivatives of F(e, f, θ_e + φ_e(e), θ_f + φ_f(f)) from those of F (chain rule), with
+    ∇φ = w, ∇²φ = H per edge (:class:`dersim.frames.Geometry` ``holonomy``, ``holonomy_hess``):
+    g_e += g_θe w_e;  H_ee += h_eθe w_eᵀ + w_e h_eθeᵀ + h_θeθe w_e w_eᵀ + g_θe H_e;
+    H_ef += h_eθf w_fᵀ + w_e h_fθeᵀ + h_θeθf w_e w_fᵀ;  h_eθe += h_θeθe w_e;  h_fθe += h_θeθf w_f; …"""
+    o = StencilDiff()
+    o.value = d.value
+    o.gte = d.gte
+    o.gtf = d.gtf
+    o.htt_ee = d.htt_ee
+    o.htt_ef = d.htt_ef
+    o.htt_ff = d.htt_ff
+    o.ge = d.ge + d.gte * we
+    o.gf = d.gf + d.gtf * wf
+    if hessian != 0:
+        o.hee = d.hee + wp.outer(d.he_te, we) + wp.outer(we, d.he_te) \
+            + d.htt_ee * wp.outer(we, we) + d.gte * He
+        o.hef = d.hef + wp.outer(d.he_tf, wf) + wp.outer(we, d.hf_te) + d.htt_ef * wp.outer(we, wf)
+        o.hff = d.hff + wp.outer(d.hf_tf, wf) + wp.outer(wf, d.hf_tf) \
+            + d.htt_ff * wp.outer(wf, wf) + d.gtf * Hf
+        o.he_te = d.he_te + d.htt_ee * we
+        o.he_tf = d.he_tf + d.htt_ef * we
+        o.hf_te = d.hf_te + d.htt_ef * wf
+        o.hf_tf = d.hf_tf + d.htt_ff * wf
+    return o
+
+
+@wp.func
 def add_block33(hess: wp.array(dtype=wp.float64), pos: wp.array3d(dtype=wp.int32), s: int,
                 i0: int, j0: int, m: wp.mat33d):
     """hess[pos[s, i0+i, j0+j]] += m[i, j] and the transposed block at (j0, i0)."""

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from dersim.effects.base import (Effect, StencilDiff, add_diff, register_effect, scatter_stencil,
-                                 square_law)
+from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, register_effect,
+                                 scatter_stencil, square_law)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -86,6 +86,8 @@ def bend_kernel(
     d1: wp.array(dtype=wp.vec3d),
     d2: wp.array(dtype=wp.vec3d),
     kb: wp.array(dtype=wp.vec3d),
+    holonomy: wp.array(dtype=wp.vec3d),
+    holonomy_hess: wp.array(dtype=wp.mat33d),
     rest_kappa: wp.array(dtype=wp.vec2d),
     coef: wp.array(dtype=wp.vec2d),
     dofs: wp.array2d(dtype=wp.int32),
@@ -124,6 +126,7 @@ def bend_kernel(
         kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
                             w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
         o = add_curvature_hessian(o, kw)
+    o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
 
@@ -158,6 +161,6 @@ class BendEffect(Effect):
         g = geometry
         k0 = self._zero_kappa if rest_kappa is None else rest_kappa
         self.launch(bend_kernel, n,
-                    [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, k0, self.coef,
-                     self.dofs, self.positions, self.slot, int(bool(hessian))],
+                    [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.holonomy,
+                     g.holonomy_hess, k0, self.coef, self.dofs, self.positions, self.slot, int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import warp as wp
 
-from dersim.effects.base import Effect, StencilDiff, register_effect, scatter_stencil, square_law
+from dersim.effects.base import (Effect, StencilDiff, regauge, register_effect, scatter_stencil,
+                                 square_law)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -40,6 +41,8 @@ def twist_kernel(
     tangent: wp.array(dtype=wp.vec3d),
     length: wp.array(dtype=wp.float64),
     kb: wp.array(dtype=wp.vec3d),
+    holonomy: wp.array(dtype=wp.vec3d),
+    holonomy_hess: wp.array(dtype=wp.mat33d),
     ref_twist: wp.array(dtype=wp.float64),
     rest_twist: wp.array(dtype=wp.float64),
     coef: wp.array(dtype=wp.float64),
@@ -57,6 +60,7 @@ def twist_kernel(
     m = q[4 * f + 3] - q[4 * e + 3] + ref_twist[s]
     d = twist_diff(kb[s], tangent[e], tangent[f], length[e], length[f], m)
     o = square_law(d, m - rest_twist[s], coef[s])
+    o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
 
@@ -85,7 +89,8 @@ class TwistEffect(Effect):
             return
         g = geometry
         self.launch(twist_kernel, n,
-                    [g.q, self.stencil_edges, g.tangent, g.length, g.kb, g.ref_twist,
+                    [g.q, self.stencil_edges, g.tangent, g.length, g.kb, g.holonomy,
+                     g.holonomy_hess, g.ref_twist,
                      self.rest_twist, self.coef, self.dofs, self.positions, self.slot,
                      int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])
