@@ -28,7 +28,8 @@ def bounds(centre: float, plateau: float) -> tuple[float, float]:
 
 def quad_delta(s0: float, s1: float, l_b: float, l_e: float, C: float) -> float:
     """∫_{s0}^{s1} Δ by adaptive quadrature, split at the profile's edges."""
-    pts = sorted({s0, s1, *[p for p in (l_b - 2 * C, l_b, l_e, l_e + 2 * C) if s0 < p < s1]})
+    marks = [l_b - k * C for k in (40, 20, 10, 5, 2)] + [l_b, l_e] + [l_e + k * C for k in (2, 5, 10, 20, 40)]
+    pts = sorted({s0, s1, *[p for p in marks if s0 < p < s1]})
     return sum(quad(lambda x: float(delta(x, l_b, l_e, C)), a, b, epsabs=1e-15, epsrel=1e-13,
                     limit=200)[0] for a, b in zip(pts, pts[1:]))
 
