@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-from mcap.records import Channel, Footer, Message, Metadata
+from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap_protobuf.decoder import DecoderFactory
 from mcap.stream_reader import StreamReader
 
 from . import schemas
@@ -38,6 +39,16 @@ def iter_records(path) -> Iterator[tuple[str, object]]:
     """Yield ("meta", RunMeta), ("frame", Frame), ("event", (t, kind, payload)) in file order,
     and finally ("end", truncated: bool). Tolerates a truncated or partly written file."""
     channels: dict[int, Channel] = {}
+    schemas_by_id: dict[int, Schema] = {}
+    decoders: dict[int, object] = {}
+    factory = DecoderFactory()
+
+    def decode(rec: Message):
+        """Decode with the schema stored in the file (so older files keep reading)."""
+        if rec.channel_id not in decoders:
+            ch = channels[rec.channel_id]
+            decoders[rec.channel_id] = factory.decoder_for(ch.message_encoding, schemas_by_id.get(ch.schema_id))
+        return decoders[rec.channel_id](rec.data)
     pending: Frame | None = None
     truncated = True
     with open(path, "rb") as f:
@@ -46,6 +57,8 @@ def iter_records(path) -> Iterator[tuple[str, object]]:
                 truncated = False
             elif isinstance(rec, Metadata) and rec.name == META_NAME:
                 yield "meta", RunMeta.from_json(rec.metadata["meta"])
+            elif isinstance(rec, Schema):
+                schemas_by_id[rec.id] = rec
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
             elif isinstance(rec, Message):
@@ -53,11 +66,11 @@ def iter_records(path) -> Iterator[tuple[str, object]]:
                 if topic == STATE_TOPIC:
                     if pending is not None:
                         yield "frame", pending
-                    pending = _frame(schemas.decode_state(rec.data))
+                    pending = _frame(schemas.decode_state(decode(rec)))
                 elif topic.startswith(SCALAR_PREFIX) and pending is not None:
                     name = topic[len(SCALAR_PREFIX):]
                     if not name.startswith("kappa20a/"):
-                        pending.scalars[name] = schemas.decode_scalar(rec.data)[1]
+                        pending.scalars[name] = schemas.decode_scalar(decode(rec))[1]
                 elif topic == EVENT_TOPIC:
                     if pending is not None:
                         yield "frame", pending

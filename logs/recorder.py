@@ -98,7 +98,8 @@ class Frame:
     """One output frame.
 
     t: simulated time. q, v: (n_dof,) float64, layout as in the module docstring.
-    d1, d2: (E,3) float64 material directors (d1 the strip's surface normal, d2 along its width).
+    d1, d2: (E,3) material directors (d1 the strip's surface normal, d2 along its width); they only
+    draw the ribbon, so the MCAP keeps them as float32 (everything else float64-exact).
     kappa20a: (n_segments,) actuation values at t. scalars: named floats (elastic_energy,
     kinetic_energy, newton_iterations, dt, ...). extra: named float64 arrays a restart needs and
     that q cannot give back (e.g. the reference frame ``a1`` (E,3), ``ref_twist`` (E,)); recorded

@@ -42,6 +42,11 @@ def default_blueprint():
         column_shares=[3, 2]), collapse_panels=True)
 
 
+def view_directors(d) -> np.ndarray:
+    """Directors as the MCAP stores them (float32, view only), so a replay draws the same ribbon."""
+    return np.asarray(d, dtype=np.float32).astype(np.float64)
+
+
 class RerunRecorder:
     """Writes the rerun view to ``path`` (``spawn=True`` also opens a viewer)."""
 
@@ -101,10 +106,12 @@ class RerunRecorder:
         idx = [rr.TimeColumn("sim_time", duration=np.array([f.t for f in frames], dtype=np.float64)),
                rr.TimeColumn("frame", sequence=np.array([f.index for f in frames], dtype=np.int64))]
         pos = [f.positions for f in frames]
+        d1 = [view_directors(f.d1) for f in frames]
+        d2 = [view_directors(f.d2) for f in frames]
         rec.send_columns("rod/centreline", indexes=idx, columns=rr.LineStrips3D.columns(
             strips=[ribbon.centreline(p, m.closed) for p in pos]))
-        verts = np.concatenate([ribbon.ribbon_vertices(p, f.d2, m.width, m.closed) for p, f in zip(pos, frames)])
-        norms = np.concatenate([ribbon.ribbon_normals(f.d1, m.closed) for f in frames])
+        verts = np.concatenate([ribbon.ribbon_vertices(p, b, m.width, m.closed) for p, b in zip(pos, d2)])
+        norms = np.concatenate([ribbon.ribbon_normals(a, m.closed) for a in d1])
         rec.send_columns("rod/ribbon", indexes=idx, columns=rr.Mesh3D.columns(
             vertex_positions=verts, vertex_normals=norms).partition([2 * m.n_vertices] * len(frames)))
         names = list(dict.fromkeys(k for f in frames for k in f.scalars))

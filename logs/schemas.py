@@ -1,8 +1,8 @@
 """Schemas of dersim's own MCAP channels, and a fast exact encoder for them.
 
 The lossless state is a protobuf message (so Foxglove, ``rerun mcap convert`` and any protobuf
-tool can decode it) whose array fields are *packed doubles*: on the wire a packed double field is
-the tag, a varint byte count, then the raw little-endian IEEE-754 float64 values. We write those
+tool can decode it) whose array fields are *packed doubles* (packed floats for the view-only directors): on the wire a
+packed field is the tag, a varint byte count, then the raw little-endian IEEE-754 values. We write those
 bytes straight from numpy (``ndarray.astype('<f8').tobytes()``), which is exact and far cheaper than
 filling protobuf repeated fields element by element; we read with the protobuf runtime, so every
 file we write is checked to be valid protobuf whenever it is read.
@@ -20,8 +20,8 @@ Equivalent ``.proto`` (proto3, package ``dersim``)::
       repeated double q = 3;        // (n_dof,) interleaved DoFs: x_i = q[4i:4i+3], theta_j = q[4j+3]
       repeated double v = 4;        // (n_dof,) velocities, same layout
       repeated double kappa20a = 5; // (n_segments,) actuation values at t
-      repeated double d1 = 6;       // (E,3) row-major material director d1 (surface normal)
-      repeated double d2 = 7;       // (E,3) row-major material director d2 (along the width)
+      repeated float d1 = 6;        // (E,3) row-major director d1 (surface normal), float32: view only
+      repeated float d2 = 7;        // (E,3) row-major director d2 (along the width), float32: view only
       repeated NamedArray extra = 8;
     }
     message Scalar {                // topics /dersim/scalars/<name>
@@ -63,8 +63,8 @@ def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:
                       ("q", _F.TYPE_DOUBLE, rep, None),
                       ("v", _F.TYPE_DOUBLE, rep, None),
                       ("kappa20a", _F.TYPE_DOUBLE, rep, None),
-                      ("d1", _F.TYPE_DOUBLE, rep, None),
-                      ("d2", _F.TYPE_DOUBLE, rep, None),
+                      ("d1", _F.TYPE_FLOAT, rep, None),
+                      ("d2", _F.TYPE_FLOAT, rep, None),
                       ("extra", _F.TYPE_MESSAGE, rep, ".dersim.NamedArray")])
     message("Scalar", [("t", _F.TYPE_DOUBLE, opt, None),
                        ("value", _F.TYPE_DOUBLE, opt, None)])
@@ -107,8 +107,8 @@ def _varint(n: int) -> bytes:
             return bytes(out)
 
 
-def _packed(field: int, a) -> bytes:
-    data = np.ascontiguousarray(a, dtype="<f8").tobytes()
+def _packed(field: int, a, dtype: str = "<f8") -> bytes:
+    data = np.ascontiguousarray(a, dtype=dtype).tobytes()
     if not data:
         return b""
     return _varint(field << 3 | 2) + _varint(len(data)) + data
@@ -124,9 +124,11 @@ def _string(field: int, s: str) -> bytes:
 
 
 def encode_state(t, frame_index, q, v, kappa20a, d1, d2, extra) -> bytes:
-    """Encode one ``dersim.State`` message exactly (float64 bit patterns preserved)."""
+    """Encode one ``dersim.State`` message: t, q, v, kappa20a, extra exactly (float64 bit
+    patterns preserved); the directors d1, d2 rounded to float32 (they only draw the ribbon)."""
     parts = [_fixed64(1, float(t)), _varint(2 << 3 | 0) + _varint(int(frame_index)),
-             _packed(3, q), _packed(4, v), _packed(5, kappa20a), _packed(6, d1), _packed(7, d2)]
+             _packed(3, q), _packed(4, v), _packed(5, kappa20a),
+             _packed(6, d1, "<f4"), _packed(7, d2, "<f4")]
     for name, arr in (extra or {}).items():
         arr = np.asarray(arr, dtype=np.float64)
         shape = b"".join(_varint(int(n)) for n in arr.shape)
@@ -142,9 +144,11 @@ def encode_scalar(t: float, value: float) -> bytes:
     return struct.pack("<BdBd", 0x09, float(t), 0x11, float(value))
 
 
-def decode_state(data: bytes) -> dict:
-    """Decode a ``dersim.State`` into numpy arrays (float64, exact)."""
-    m = StateMsg.FromString(data)
+def decode_state(m) -> dict:
+    """A ``dersim.State`` (bytes, or a message decoded with the file's own schema) as float64 numpy
+    arrays (d1, d2: float32 values widened)."""
+    if isinstance(m, (bytes, bytearray, memoryview)):
+        m = StateMsg.FromString(bytes(m))
     extra = {e.name: np.array(e.data, dtype=np.float64).reshape(tuple(e.shape)) for e in m.extra}
     return {"t": m.t, "frame_index": m.frame_index,
             "q": np.array(m.q, dtype=np.float64), "v": np.array(m.v, dtype=np.float64),
@@ -153,6 +157,7 @@ def decode_state(data: bytes) -> dict:
             "d2": np.array(m.d2, dtype=np.float64).reshape(-1, 3), "extra": extra}
 
 
-def decode_scalar(data: bytes) -> tuple[float, float]:
-    m = ScalarMsg.FromString(data)
+def decode_scalar(m) -> tuple[float, float]:
+    if isinstance(m, (bytes, bytearray, memoryview)):
+        m = ScalarMsg.FromString(bytes(m))
     return m.t, m.value

@@ -64,10 +64,13 @@ def test_mcap_round_trip_is_bit_exact(tmp_path, closed):
     assert len(run.frames) == len(frames)
     for got, want in zip(run.frames, frames):
         assert got.t == want.t and got.index == want.index
-        for name in ("q", "v", "d1", "d2", "kappa20a"):
+        for name in ("q", "v", "kappa20a"):
             a, b = getattr(got, name), np.asarray(getattr(want, name))
             assert a.dtype == np.float64 and a.shape == b.shape
             assert a.tobytes() == b.tobytes(), name  # bit-exact, including signed zeros
+        for name in ("d1", "d2"):  # view-only directors: float32 exact
+            a, b = getattr(got, name), np.asarray(getattr(want, name))
+            assert a.shape == b.shape and np.array_equal(a.astype(np.float32), b.astype(np.float32))
         assert got.scalars == want.scalars
         assert set(got.extra) == set(want.extra)
         for k in want.extra:
