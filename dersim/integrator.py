@@ -41,7 +41,8 @@ class System(Protocol):
 
     def evaluate(self, q: NDArray[np.float64], hessian: bool) -> Evaluation: ...
 
-    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Solve with the CSR values ``data``; None when the matrix is not positive definite."""
 
 
 SCHEMES: dict[str, tuple[float, float]] = {
@@ -148,7 +149,7 @@ class ImplicitStepper:
             data[self.system.diagonal_index] += c * M + damping_diag
             if damping_data is not None:
                 data += damping_data
-            dz = self._descent_direction(data, r, c * M + damping_diag)
+            dz = self._descent_direction(data, r)
             t, accepted = 1.0, False
             slope = float(r @ dz)
             for _ in range(self.options.max_line_search):
@@ -184,23 +185,28 @@ class ImplicitStepper:
         sys = self.system
         return sp.csr_matrix((data, sys.indices, sys.indptr), shape=(sys.n_dof, sys.n_dof)) @ x
 
-    def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64],
-                           diagonal: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Newton direction −J⁻¹r with prescribed DoFs eliminated; shift J by μ·diag until it descends."""
+    def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64]
+                           ) -> NDArray[np.float64]:
+        """Newton direction −J⁻¹r with prescribed DoFs eliminated.
+
+        When J is not positive definite (an unstable configuration and a step long against its growth
+        time), the diagonal is shifted by τ·|J_ii| with τ = 10⁻⁸, 10⁻⁶, … until the banded Cholesky
+        succeeds and the direction descends (Levenberg–Marquardt on the incremental potential).
+        """
         data[self._fixed_entries] = 0.0
         data[self._fixed_diagonal] = 1.0
-        shift = 0.0
-        base = np.where(diagonal > 0.0, diagonal, 1.0)
-        for _ in range(12):
+        diag_free = self.system.diagonal_index[self._free]
+        scale = np.abs(data[diag_free]) + 1e-12
+        tau = 0.0
+        for _ in range(14):
             trial = data
-            if shift > 0.0:
+            if tau > 0.0:
                 trial = data.copy()
-                trial[self.system.diagonal_index[self._free]] += shift * base[self._free]
-            dz = -self.system.solve(trial, r)
-            dz[~self._free] = 0.0
-            if np.all(np.isfinite(dz)) and float(r @ dz) < 0.0:
-                return dz
-            if not np.any(r):
-                return np.zeros_like(r)
-            shift = 1.0 if shift == 0.0 else 10.0 * shift
+                trial[diag_free] += tau * scale
+            dz = self.system.solve_pd(trial, -r)
+            if dz is not None:
+                dz[~self._free] = 0.0
+                if np.all(np.isfinite(dz)) and float(r @ dz) <= 0.0:
+                    return dz
+            tau = 1e-8 if tau == 0.0 else 100.0 * tau
         raise StepFailure("no descent direction found")

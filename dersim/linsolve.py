@@ -16,6 +16,12 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dpbsv as _dpbsv
+from threadpoolctl import threadpool_limits
+
+# The band solves are far too small to gain from BLAS threads, and on a loaded machine a threaded
+# OpenBLAS spins: limit it to one thread for the whole process.
+threadpool_limits(limits=1, user_api="blas")
 
 
 def fold_permutation(n_vertices: int, n_dof: int) -> NDArray[np.int64]:
@@ -52,16 +58,25 @@ class BandedSolver:
         self._sym = np.zeros((k + 1, n))
         self._gen = np.zeros((2 * k + 1, n))
 
-    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Solve A x = rhs for the CSR values ``data`` of the fixed pattern."""
-        k = self.bandwidth
-        b = rhs[self.perm]
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Solve A x = rhs by banded Cholesky; None when A is not positive definite."""
+        self._sym.fill(0.0)
         self._sym[self._upper_dst] = data[self._upper_src]
-        try:
-            x = sla.solveh_banded(self._sym, b, check_finite=False)
-        except np.linalg.LinAlgError:
-            self._gen[self._full_dst] = data
-            x = sla.solve_banded((k, k), self._gen, b, check_finite=False)
+        _, x, info = _dpbsv(self._sym, rhs[self.perm], lower=0, overwrite_ab=1, overwrite_b=1)
+        if info != 0:
+            return None
+        out = np.empty_like(x)
+        out[self.perm] = x
+        return out
+
+    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Solve A x = rhs for the CSR values ``data``: Cholesky, or banded LU when A is indefinite."""
+        x = self.solve_pd(data, rhs)
+        if x is not None:
+            return x
+        k = self.bandwidth
+        self._gen[self._full_dst] = data
+        x = sla.solve_banded((k, k), self._gen, rhs[self.perm], check_finite=False)
         out = np.empty_like(x)
         out[self.perm] = x
         return out
@@ -76,6 +91,10 @@ class SuperLUSolver:
     def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
         A = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
         return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """SuperLU has no definiteness test: the LU solution, left to the caller's descent check."""
+        return self.solve(data, rhs)
 
 
 def make_solver(indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int, n_vertices: int,

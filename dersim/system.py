@@ -1,0 +1,124 @@
+"""The rod system: frames, the active effects and their fixed-pattern assembly, and the linear solver.
+
+``RodSystem`` is the one object the stepper talks to (``integrator.System``). It owns the Warp arrays
+of the configuration, the step-start reference frames (``FrameTracker``), the effects the scene lists
+(and only those: an effect that is not listed is never imported, compiled or launched), the CSR pattern
+and the solver built once from that pattern.
+
+Arrays returned by ``evaluate`` are views of the system's buffers, valid until the next ``evaluate``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+from numpy.typing import NDArray
+
+from dersim.assembly import Assembly
+from dersim.effects import RodArrays, make_effects
+from dersim.frames import FrameTracker
+from dersim.linsolve import make_solver
+from dersim.model import Model
+
+#: Scene effects that are energy terms (damping enters the stepper, not the energy).
+ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity")
+
+
+def rod_arrays(model: Model) -> RodArrays:
+    """The effects' view of a Model."""
+    eff = model.scene.effects
+    return RodArrays(
+        n_vertices=model.n_vertices, closed=model.closed,
+        edge_vertices=model.edge_vertices.astype(np.int32),
+        stencil_vertices=model.stencil_vertices.astype(np.int32),
+        stencil_edges=model.stencil_edges.astype(np.int32),
+        rest_length=model.rest_length, voronoi_length=model.voronoi_length,
+        stretch_stiffness=model.stretch_stiffness, bend_stiffness=model.bend_stiffness,
+        twist_stiffness=model.twist_stiffness, rest_twist=np.zeros(model.n_stencils),
+        vertex_mass=model.vertex_mass,
+        gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None)
+
+
+@dataclass
+class SystemEvaluation:
+    """ε summed over the active terms, its gradient (n_dof,) and Hessian CSR data (nnz,)."""
+
+    energy: float
+    gradient: NDArray[np.float64]
+    hessian_data: NDArray[np.float64]
+
+
+class RodSystem:
+    """Energy, gradient and Hessian of a Model's active effects on a fixed CSR pattern.
+
+    ``q0`` (n_dof,) and ``d1`` (E, 3) give the initial configuration and the director field from
+    which the edges' twist angles are measured.
+    """
+
+    def __init__(self, model: Model, q0: NDArray[np.float64], d1: NDArray[np.float64],
+                 solver: str = "auto") -> None:
+        self.model = model
+        self.rod = rod_arrays(model)
+        names = [n for n in model.effects if n in ENERGY_EFFECTS]
+        self.effects = make_effects(names, self.rod)
+        self.assembly = Assembly(model.n_dof, self.effects)
+        self.buffers = self.assembly.new_buffers()
+        self.frames = FrameTracker(self.rod)
+        self._q = wp.zeros(model.n_dof, dtype=wp.float64)
+        self._q_host = self._q.numpy()
+        self._q_host[:] = q0
+        self.frames.initialize(self._q, d1)
+        self._rest_kappa = wp.zeros(model.n_stencils, dtype=wp.vec2d)
+        self._rest_host = self._rest_kappa.numpy().reshape(model.n_stencils, 2) if model.n_stencils \
+            else np.zeros((0, 2))
+        self.n_dof = model.n_dof
+        self.indptr = self.assembly.indptr
+        self.indices = self.assembly.indices
+        self.diagonal_index = self.assembly.diagonal.astype(np.int64)
+        self._solver = make_solver(self.indptr, self.indices, self.n_dof, model.n_vertices,
+                                   model.closed, solver)
+        self._energy = self.buffers.energy.numpy()
+        self._grad = self.buffers.grad.numpy()
+        self._hess = self.buffers.hess.numpy()
+
+    # -- the System protocol -----------------------------------------------------------------------
+    def set_rest_kappa(self, rest_kappa: NDArray[np.float64]) -> None:
+        """Set the discrete rest curvature (S, 2) used by the bending term."""
+        self._rest_host[:] = rest_kappa
+
+    def evaluate(self, q: NDArray[np.float64], hessian: bool) -> SystemEvaluation:
+        """Energy, gradient and (when ``hessian``) Hessian at q, frames transported from the step start."""
+        self._q_host[:] = q
+        geometry = self.frames.update(self._q)
+        self.assembly.evaluate(geometry, self._rest_kappa, self.buffers, hessian)
+        return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
+
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Positive-definite solve on the fixed pattern (None when the matrix is not PD)."""
+        return self._solver.solve_pd(data, rhs)
+
+    def commit(self, q: NDArray[np.float64]) -> None:
+        """Transport the frames to the accepted configuration q and make them the new step start."""
+        self._q_host[:] = q
+        self.frames.update(self._q)
+        self.frames.commit()
+
+    # -- diagnostics -------------------------------------------------------------------------------
+    def energy_terms(self, q: NDArray[np.float64]) -> dict[str, float]:
+        """Energy of each active term at q (no Hessian)."""
+        self.evaluate(q, False)
+        return self.assembly.energies(self.buffers)
+
+    def material_frames(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Material directors d1, d2 (E, 3) at q."""
+        self._q_host[:] = q
+        g = self.frames.update(self._q)
+        return g.d1.numpy().copy(), g.d2.numpy().copy()
+
+    def restart_arrays(self) -> dict[str, NDArray[np.float64]]:
+        """What a lossless restart needs beyond q and v: the step-start reference frames."""
+        ref = self.frames.reference
+        return {"ref_tangent": ref.tangent.numpy().copy(), "ref_u": ref.u.numpy().copy(),
+                "ref_twist": ref.twist.numpy().copy()}
