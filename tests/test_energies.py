@@ -243,3 +243,22 @@ def test_effects_not_listed_cost_nothing():
     if res["loaded"] is not None:
         assert not any(m.startswith("dersim.effects.") and not m.endswith("stretch")
                        for m in res["loaded"])
+
+
+def test_fd_utility_catches_errors_and_restores_dofs():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((6, 6))
+    A = A @ A.T
+    E = lambda q: 0.5 * q @ A @ q + np.sin(q).sum()  # noqa: E731
+    G = lambda q: A @ q + np.cos(q)  # noqa: E731
+    H = lambda q: A - np.diag(np.sin(q))  # noqa: E731
+    q = rng.standard_normal(6)
+    q0 = q.copy()
+    r = fd.check_gradient(E, G, q)
+    assert r.best < 1e-8 and min(r.order) > 1.9
+    fd.check_hessian(G, H, q)
+    with pytest.raises(AssertionError):
+        fd.check_gradient(E, lambda q: 1.001 * G(q), q)
+    with pytest.raises(AssertionError):
+        fd.check_hessian(G, lambda q: A, q)
+    assert np.array_equal(q, q0)
