@@ -224,7 +224,8 @@ LAZY_SCRIPT = textwrap.dedent("""
     buf = asm.new_buffers()
     asm.evaluate(tr.update(qa), None, buf, True)
     import warp._src.context as ctx
-    loaded = sorted(m.name for m in ctx.user_modules.values() if m.execs) if hasattr(ctx, "user_modules") else None
+    modules = getattr(ctx, "user_modules", None)
+    loaded = None if modules is None else sorted(m.name for m in modules.values() if m.execs)
     mods = [m for m in sys.modules if m.startswith("dersim.effects.")]
     print(json.dumps({"launched": sorted(set(launched)), "imported": sorted(mods), "loaded": loaded}))
 """)

@@ -162,5 +162,6 @@ class BendEffect(Effect):
         k0 = self._zero_kappa if rest_kappa is None else rest_kappa
         self.launch(bend_kernel, n,
                     [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.holonomy,
-                     g.holonomy_hess, k0, self.coef, self.dofs, self.positions, self.slot, int(bool(hessian))],
+                     g.holonomy_hess, k0, self.coef, self.dofs, self.positions, self.slot,
+                     int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])
