@@ -1,0 +1,324 @@
+"""Pseudo-arclength continuation with step control, fold and branch-point detection, branch switching.
+
+u = (X, λ) with X the collocation unknowns and λ one parameter. Tangent and corrector use the weighted
+inner product ⟨u, v⟩ = Σ w_i u_i v_i + u_λ v_λ (w from the problem's variable scales, averaged over the
+collocation points, so ‖·‖ is an RMS over the rod). A step predicts u0 + ds t0 and corrects with Newton on
+
+    G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
+
+whose bordered Jacobian A = [[G_X, G_λ], [w t0ᵀ, t0_λ]] is factorized by SuperLU. The new tangent solves
+A t = (0, 1) at the new point, so ⟨t0, t⟩ > 0 and sign det A (from the LU factors) is a consistent
+orientation along the branch: it changes sign at a simple branch point and not at a fold (Keller).
+A fold is a sign change of t_λ; both are located by the Illinois (regula-falsi) method on the step length
+from the last point before them. At a located branch point the second null vector φ of [G_X, G_λ]
+(⟨φ, t⟩ = 0) is the inverse-iteration null vector of A, and the new branch starts along ±φ.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.linalg import splu
+
+from statics.collocation import Collocation, lu_det_sign
+
+
+@dataclass
+class Point:
+    """One converged equilibrium on a branch: X the collocation unknowns, lam the parameter value,
+    t the unit tangent (len(X)+1,), det_sign the sign of the bordered determinant, info the analysis
+    (energy, μ, stability …) attached by the caller's ``analyse``."""
+
+    X: NDArray
+    lam: float
+    t: NDArray
+    det_sign: float
+    info: dict = field(default_factory=dict)
+
+
+@dataclass
+class Special:
+    """A fold ("fold") or simple branch point ("branch") located between points[index−1] and
+    points[index] of its branch (the located point itself is ``point``)."""
+
+    kind: str
+    index: int
+    point: Point
+
+
+@dataclass
+class Branch:
+    """An ordered list of points of one solution branch in parameter ``param``."""
+
+    name: str
+    param: str
+    points: list[Point] = field(default_factory=list)
+    specials: list[Special] = field(default_factory=list)
+    stop_reason: str = ""
+
+
+@dataclass
+class Settings:
+    ds: float = 0.02
+    ds_min: float = 1e-7
+    ds_max: float = 0.2
+    dlam_max: float = 0.05
+    max_steps: int = 400
+    newton_tol: float = 1e-10
+    max_newton: int = 8
+    max_turn: float = 0.35
+    locate_tol: float = 1e-9
+    locate_iter: int = 40
+
+
+class Continuer:
+    """Continuation of ``col``'s problem in parameter index ``k`` about base parameters ``p``."""
+
+    def __init__(self, col: Collocation, p: NDArray, k: int, scales: NDArray,
+                 settings: Settings | None = None,
+                 analyse: Callable[["Continuer", NDArray, float], dict] | None = None,
+                 progress: Callable[[str], None] | None = None):
+        self.col = col
+        self.p = np.asarray(p, dtype=float).copy()
+        self.k = k
+        self.set = settings or Settings()
+        self.analyse = analyse
+        self.progress = progress
+        w_node = 1.0 / np.asarray(scales, dtype=float) ** 2
+        nX = col.size
+        W = np.empty(nX + 1)
+        npts = col.N * (col.m + 1) + 1
+        y_w = np.tile(w_node, col.N * (col.m + 1) + 1) / npts
+        W[:y_w.size] = y_w
+        W[y_w.size:nX] = 1.0
+        W[nX] = 1.0
+        self.W = W
+
+    # ---- algebra ------------------------------------------------------------------------------
+    def params(self, lam: float) -> NDArray:
+        p = self.p.copy()
+        p[self.k] = lam
+        return p
+
+    def G(self, u: NDArray) -> NDArray:
+        return self.col.residual(u[:-1], self.params(u[-1]))
+
+    def bordered(self, u: NDArray, row: NDArray) -> sp.csc_matrix:
+        p = self.params(u[-1])
+        J = self.col.jacobian(u[:-1], p)
+        g = self.col.param_derivative(u[:-1], p, self.k)
+        return sp.bmat([[J, sp.csc_matrix(g[:, None])],
+                        [sp.csr_matrix(row[None, :-1]), sp.csr_matrix([[row[-1]]])]], format="csc")
+
+    def dot(self, a: NDArray, b: NDArray) -> float:
+        return float(np.sum(self.W * a * b))
+
+    def normalize(self, t: NDArray) -> NDArray:
+        return t / math.sqrt(self.dot(t, t))
+
+    def tangent(self, u: NDArray, t_prev: NDArray) -> tuple[NDArray, float]:
+        lu = splu(self.bordered(u, self.W * t_prev))
+        rhs = np.zeros(u.size)
+        rhs[-1] = 1.0
+        t = self.normalize(lu.solve(rhs))
+        return t, lu_det_sign(lu)[0]
+
+    def initial_tangent(self, u: NDArray, direction: float = 1.0) -> NDArray:
+        """Tangent at u oriented so that its λ component has the sign of ``direction``."""
+        e = np.zeros(u.size)
+        e[-1] = 1.0
+        t, _ = self.tangent(u, e)
+        return t if direction * t[-1] >= 0 else -t
+
+    def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None
+                ) -> tuple[NDArray, bool, int]:
+        u = (u0 + ds * t0) if u_guess is None else u_guess.copy()
+        row = self.W * t0
+        for it in range(1, self.set.max_newton + 1):
+            r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
+            lu = splu(self.bordered(u, row))
+            du = lu.solve(-r)
+            u += du
+            if not np.all(np.isfinite(u)):
+                return u, False, it
+            scale = 1.0 + np.max(np.abs(u))
+            if np.max(np.abs(du)) < self.set.newton_tol * scale:
+                res = np.max(np.abs(self.G(u)))
+                return u, bool(res < 1e-8 * scale), it
+        return u, False, self.set.max_newton
+
+    def solve_fixed(self, u_guess: NDArray) -> tuple[NDArray, bool]:
+        X, ok, _ = self.col.newton(u_guess[:-1], self.params(u_guess[-1]), tol=self.set.newton_tol)
+        return np.concatenate([X, [u_guess[-1]]]), ok
+
+    def make_point(self, u: NDArray, t_prev: NDArray) -> Point:
+        t, sgn = self.tangent(u, t_prev)
+        info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
+        return Point(u[:-1].copy(), float(u[-1]), t, sgn, info)
+
+    # ---- the continuation loop ------------------------------------------------------------------
+    def run(self, start: Point, name: str, param: str, to: float | None = None,
+            lam_bounds: tuple[float, float] = (-math.inf, math.inf), ds: float | None = None,
+            max_steps: int | None = None, locate: bool = True) -> Branch:
+        """Continue from ``start`` along start.t until λ reaches ``to`` (landing exactly on it), leaves
+        ``lam_bounds``, or ``max_steps`` points are computed."""
+        st = self.set
+        br = Branch(name, param, [start])
+        ds = ds or st.ds
+        n_max = max_steps or st.max_steps
+        cur = start
+        while len(br.points) < n_max:
+            u0 = np.concatenate([cur.X, [cur.lam]])
+            # step-length control: limit the parameter change per step
+            if abs(cur.t[-1]) * ds > st.dlam_max:
+                ds = st.dlam_max / abs(cur.t[-1])
+            u, ok, it = self.correct(u0, cur.t, ds)
+            turn = 0.0
+            if ok:
+                new = self.make_point(u, cur.t)
+                cosang = self.dot(new.t, cur.t)
+                turn = math.acos(max(-1.0, min(1.0, cosang)))
+                ok = turn < st.max_turn
+            if not ok:
+                ds *= 0.5
+                if ds < st.ds_min:
+                    br.stop_reason = "step too small"
+                    break
+                continue
+            # target reached?
+            if to is not None and (cur.lam - to) * (new.lam - to) <= 0 and new.lam != cur.lam:
+                w = (to - cur.lam) / (new.lam - cur.lam)
+                guess = (1 - w) * u0 + w * u
+                guess[-1] = to
+                uf, okf = self.solve_fixed(guess)
+                if okf:
+                    new = self.make_point(uf, cur.t)
+                self._detect(br, cur, new, ds * w, locate)
+                br.points.append(new)
+                br.stop_reason = "target"
+                break
+            self._detect(br, cur, new, ds, locate)
+            br.points.append(new)
+            cur = new
+            if self.progress and len(br.points) % 10 == 0:
+                self.progress(f"{name}: {len(br.points)} points, {param} = {cur.lam:.6g}, ds = {ds:.3g}")
+            if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
+                br.stop_reason = "bounds"
+                break
+            if it <= 2:
+                ds = min(ds * 1.6, st.ds_max)
+            elif it <= 3:
+                ds = min(ds * 1.25, st.ds_max)
+            elif it >= 6:
+                ds *= 0.7
+        else:
+            br.stop_reason = "max steps"
+        return br
+
+    def _detect(self, br: Branch, a: Point, b: Point, ds: float, locate: bool) -> None:
+        ua = np.concatenate([a.X, [a.lam]])
+        kind = None
+        if a.det_sign != b.det_sign:
+            kind = "branch"
+        elif np.sign(a.t[-1]) != np.sign(b.t[-1]) and a.t[-1] != 0.0:
+            kind = "fold"
+        if kind is None:
+            return
+        sp_pt = b
+        if locate:
+            try:
+                sp_pt = self._locate(ua, a, ds, kind)
+            except (RuntimeError, ValueError, ZeroDivisionError):
+                sp_pt = b
+                sp_pt.info = dict(sp_pt.info, located=False)
+        br.specials.append(Special(kind, len(br.points), sp_pt))
+
+    def _locate(self, ua: NDArray, a: Point, ds: float, kind: str) -> Point:
+        """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch)."""
+        ref = None
+
+        def g(sigma: float) -> tuple[float, NDArray]:
+            nonlocal ref
+            u, ok, _ = self.correct(ua, a.t, sigma)
+            if not ok:
+                raise RuntimeError("corrector failed while locating a special point")
+            row = self.W * a.t
+            lu = splu(self.bordered(u, row))
+            if kind == "fold":
+                rhs = np.zeros(u.size)
+                rhs[-1] = 1.0
+                t = self.normalize(lu.solve(rhs))
+                return float(t[-1]), u
+            sgn, logdet = lu_det_sign(lu)
+            if ref is None:
+                ref = logdet
+            return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u
+
+        lo, hi = 0.0, ds
+        glo = a.t[-1] if kind == "fold" else a.det_sign * math.exp(0.0)
+        if kind == "branch":
+            glo, _ = g(1e-3 * ds)
+            lo = 1e-3 * ds
+        ghi, u_hi = g(hi)
+        u_best = u_hi
+        side = 0
+        for _ in range(self.set.locate_iter):
+            if ghi == glo:
+                break
+            mid = hi - ghi * (hi - lo) / (ghi - glo)
+            if not (min(lo, hi) < mid < max(lo, hi)):
+                mid = 0.5 * (lo + hi)
+            gm, um = g(mid)
+            u_best = um
+            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12) or gm == 0.0:
+                break
+            if np.sign(gm) == np.sign(ghi):
+                hi, ghi = mid, gm
+                if side == 1:
+                    glo *= 0.5
+                side = 1
+            else:
+                lo, glo = mid, gm
+                if side == -1:
+                    ghi *= 0.5
+                side = -1
+            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12):
+                break
+        return self.make_point(u_best, a.t)
+
+    # ---- branch switching ---------------------------------------------------------------------
+    def switch_direction(self, bp: Point, seed: int = 0) -> NDArray:
+        """The second null direction φ of [G_X, G_λ] at a located simple branch point, ⟨φ, t⟩ = 0,
+        ‖φ‖ = 1 (inverse iteration with the bordered matrix, which is singular exactly there)."""
+        u = np.concatenate([bp.X, [bp.lam]])
+        lu = splu(self.bordered(u, self.W * bp.t))
+        z = np.random.default_rng(seed).standard_normal(u.size)
+        for _ in range(4):
+            z = self.normalize(lu.solve(z))
+        z -= self.dot(z, bp.t) * bp.t
+        return self.normalize(z)
+
+    def start_point(self, X: NDArray, lam: float, direction: float = 1.0) -> Point:
+        """A converged point at parameter lam (Newton at fixed λ) with tangent along ``direction``."""
+        u, ok = self.solve_fixed(np.concatenate([X, [lam]]))
+        if not ok:
+            raise RuntimeError(f"Newton failed at the start point λ = {lam}")
+        t = self.initial_tangent(u, direction)
+        info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
+        return Point(u[:-1].copy(), lam, t, self.tangent(u, t)[1], info)
+
+    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0) -> Point:
+        """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch."""
+        phi = sign * self.switch_direction(bp, seed)
+        return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
+                     dict(bp.info))
+
+
+def stderr_progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)

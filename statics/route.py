@@ -1,0 +1,198 @@
+"""The paper's route to the bistable states (SI section 4) and continuation of a Scene's annulus.
+
+Planar circle (S8) at O_c = 1, γ = π → decrease O_c to the branch point O_c* = 1 − b/a → switch onto the
+two conical branches → continue each to the route overcurvature → continue the crease angle from π down
+to the scene's γ → the folded and the inverted state → continue in O_c (and κ20a) to the scene's values.
+
+"folded" is the state reached from the cone whose out-of-plane curvature κ2 has the sign of the creases'
+turning sign·(π − γ) (the creases bend the strip the way the cone already does: a pyramid frustum);
+"inverted" the one from the opposite cone.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scenarios.spec import Scene
+from statics.collocation import Collocation, Mesh, graded_mesh
+from statics.continuation import Branch, Continuer, Point, Settings
+from statics.rod import PARAMS, ClosedRod, body_state, frames
+from statics.stability import conjugate_point_test
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    """Crease-refined mesh: spacing h_min within ``core`` of a crease centre (and of an actuation
+    boundary), growing by ``ratio`` per interval to h_max; degree m; ``refine`` halvings on top."""
+
+    h_max: float = 1.0 / 24.0
+    h_min_over_C: float = 0.5
+    core_over_C: float = 4.0
+    ratio: float = 1.2
+    m: int = 4
+    refine: int = 0
+
+
+def scene_mesh(scene: Scene, ms: MeshSettings = MeshSettings()) -> Mesh:
+    feats, widths = [], []
+    for c in scene.rest.creases:
+        feats.append(c.centre)
+        widths.append(c.C)
+    for a in scene.actuation:
+        for s in (a.begin, a.end):
+            feats.append(math.fmod(s, scene.rod.length))
+            widths.append(a.C)
+    C = min(widths) if widths else 0.05
+    mesh = graded_mesh(scene.rod.length, feats, ms.h_max, ms.h_min_over_C * C, ms.ratio,
+                       core=ms.core_over_C * C + 0.5 * max([c.plateau for c in scene.rest.creases] + [0.0]),
+                       m=ms.m)
+    for _ in range(ms.refine):
+        mesh = mesh.doubled()
+    return mesh
+
+
+@dataclass
+class RodStatics:
+    """The continuum problem of one Scene on one mesh, with the analysis attached to every point."""
+
+    scene: Scene
+    mesh_settings: MeshSettings = field(default_factory=MeshSettings)
+    settings: Settings = field(default_factory=Settings)
+    progress: Callable[[str], None] | None = None
+
+    def __post_init__(self) -> None:
+        self.rod = ClosedRod(self.scene)
+        self.mesh = scene_mesh(self.scene, self.mesh_settings)
+        self.col = Collocation(self.rod, self.mesh)
+        a = self.rod.a
+        self.scales = np.array([a] * 6 + [1.0] * 4 + [self.rod.l] * 3)
+
+    def continuer(self, param: str, p: NDArray) -> Continuer:
+        return Continuer(self.col, p, PARAMS.index(param), self.scales, self.settings,
+                         analyse=self.analyse, progress=self.progress)
+
+    def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
+        p = cont.params(lam)
+        _, Y, z = self.col.split(X)
+        Yf = Y.reshape(-1, self.rod.n)
+        energy = self.col.quadrature(self.rod.energy_density(Yf).reshape(self.col.N, self.col.m))
+        test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
+        y = self.col.split(X)[0]
+        return {"energy": energy, "mu": float(z[0]), "stable": test.stable, "index": test.index,
+                "logdetP_end": float(test.logdet[-1]),
+                "kappa2_mean": float(np.mean(Yf[:, 4]) / self.rod.b),
+                "z_max": float(np.max(np.abs(y[:, 12])))}
+
+    def circle_X(self, overcurvature: float) -> NDArray:
+        p = np.array([overcurvature, math.pi, 0.0])
+        return self.col.from_function(lambda s: self.rod.circle(s, p), np.zeros(1))
+
+    def state_arrays(self, X: NDArray, s: NDArray | None = None) -> tuple[NDArray, ...]:
+        """(s, positions, d1, d2) on the mesh points (or at the given s)."""
+        s = self.mesh.t if s is None else np.asarray(s, dtype=float)
+        Y = self.col.evaluate(X, s)
+        r, d1, d2, _ = frames(Y)
+        return s, r, d1, d2
+
+
+@dataclass
+class RouteResult:
+    """Branches computed along the route and the end states by name ("folded", "inverted",
+    "cone_plus", "cone_minus", "circle"), each as (X, p)."""
+
+    branches: list[Branch]
+    states: dict[str, tuple[NDArray, NDArray]]
+    wall: dict[str, float]
+
+
+ROUTE_OVERCURVATURES = (0.9, 0.7, 0.5, 0.3)
+
+
+def route_overcurvatures(rs: RodStatics, target: float) -> list[float]:
+    """Overcurvatures at which the crease angle is added, tried in turn: the target itself when it is on
+    the conical side (below O_c* − 0.01), then 0.9, 0.7, 0.5, 0.3 (an inverted state folds back in γ
+    on shallow cones: for n_c = 2 at O_c = 0.9 the γ-continuation turns at γ ≈ 131°)."""
+    first = [target] if target < rs.rod.cone_branch_point() - 0.01 else []
+    return first + [o for o in ROUTE_OVERCURVATURES if o not in first]
+
+
+def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> RouteResult:
+    """Run the route to the scene's parameters (or ``targets``: overcurvature, crease_angle, kappa20a)."""
+    tgt = dict(zip(PARAMS, rs.rod.scene_params()))
+    tgt.update(targets or {})
+    ocs = rs.rod.cone_branch_point()
+    branches, states, wall = [], {}, {}
+    t0 = time.perf_counter()
+    base = np.array([1.0, math.pi, 0.0])
+    cont = rs.continuer("overcurvature", base)
+    start = cont.start_point(rs.circle_X(1.0), 1.0, direction=-1.0)
+    planar = cont.run(start, "planar", "overcurvature", to=ocs - 0.003)
+    branches.append(planar)
+    states["circle"] = (start.X, base.copy())
+    bps = [sp for sp in planar.specials if sp.kind == "branch"]
+    if not bps:
+        raise RuntimeError("no branch point found on the planar circle")
+    bp = bps[0].point
+    wall["planar"] = time.perf_counter() - t0
+    crease_sign = rs.rod.signs[0] if len(rs.rod.signs) else 1.0
+    for sgn in (1.0, -1.0):
+        t1 = time.perf_counter()
+        c_o = rs.continuer("overcurvature", base)
+        cur = c_o.branch_start(bp, sgn)
+        p = base.copy()
+        state = None
+        for o_route in route_overcurvatures(rs, tgt["overcurvature"]):
+            cone = c_o.run(cur, "cone", "overcurvature", to=o_route)
+            end = cone.points[-1]
+            cur = end
+            k2 = end.info["kappa2_mean"]
+            cone.name = "cone_plus" if k2 > 0 else "cone_minus"
+            branches.append(cone)
+            p[0] = end.lam
+            states.setdefault(cone.name, (end.X, p.copy()))
+            state = "folded" if k2 * crease_sign * (math.pi - tgt["crease_angle"]) > 0 else "inverted"
+            X = end.X
+            if len(rs.rod.signs) and abs(tgt["crease_angle"] - math.pi) > 0:
+                try:
+                    X, p, br = _continue_to(rs, "crease_angle", X, p, tgt["crease_angle"],
+                                            f"{state}:gamma", bounds=(0.05, math.pi + 1e-6))
+                except RuntimeError as err:
+                    if rs.progress:
+                        rs.progress(f"{state}: crease angle not reached at O_c = {o_route}: {err}")
+                    continue
+                branches.append(br)
+            break
+        else:
+            raise RuntimeError(f"{state}: the crease angle {tgt['crease_angle']} was not reached from any "
+                               f"route overcurvature")
+        if abs(tgt["overcurvature"] - p[0]) > 0:
+            X, p, br = _continue_to(rs, "overcurvature", X, p, tgt["overcurvature"], f"{state}:Oc",
+                                    bounds=(0.01, 10.0))
+            branches.append(br)
+        if abs(tgt["kappa20a"] - p[2]) > 0:
+            X, p, br = _continue_to(rs, "kappa20a", X, p, tgt["kappa20a"], f"{state}:kappa20a")
+            branches.append(br)
+        states[state] = (X, p.copy())
+        wall[state] = time.perf_counter() - t1
+    return RouteResult(branches, states, wall)
+
+
+def _continue_to(rs: RodStatics, param: str, X: NDArray, p: NDArray, to: float, name: str,
+                 bounds: tuple[float, float] = (-math.inf, math.inf)) -> tuple[NDArray, NDArray, Branch]:
+    k = PARAMS.index(param)
+    cont = rs.continuer(param, p)
+    start = cont.start_point(X, p[k], direction=np.sign(to - p[k]))
+    br = cont.run(start, name, param, to=to, lam_bounds=bounds)
+    if br.stop_reason != "target":
+        raise RuntimeError(f"{name}: continuation in {param} to {to} stopped ({br.stop_reason}) at "
+                           f"{br.points[-1].lam}")
+    end = br.points[-1]
+    q = p.copy()
+    q[k] = end.lam
+    return end.X, q, br
