@@ -16,6 +16,7 @@ the same code path serves a live run and :func:`logs.replay.replay`, so both wri
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,18 @@ def default_blueprint():
         column_shares=[3, 2]), collapse_panels=True)
 
 
+@dataclass
+class _ViewRow:
+    """One frame's view data, ready to send."""
+    t: float
+    index: int
+    strip: np.ndarray
+    verts: np.ndarray
+    normals: np.ndarray
+    scalars: dict[str, float]
+    kappa20a: np.ndarray
+
+
 def view_directors(d) -> np.ndarray:
     """Directors as the MCAP stores them (float32, view only), so a replay draws the same ribbon."""
     return np.asarray(d, dtype=np.float32).astype(np.float64)
@@ -53,7 +66,7 @@ class RerunRecorder:
     def __init__(self, path=None, *, spawn: bool = False, batch: int = 64, radius: float = 0.01):
         self.path = None if path is None else Path(path)
         self.spawn, self.batch, self.radius = spawn, batch, radius
-        self._buf: list[Frame] = []
+        self._buf: list[_ViewRow] = []
         self._rec: rr.RecordingStream | None = None
         self._next_index = 0
 
@@ -82,10 +95,18 @@ class RerunRecorder:
         rec.flush()  # row-logged data is flushed at fixed points so chunking is deterministic
 
     def frame(self, frame: Frame) -> None:
+        """Build this frame's geometry now (so the caller may reuse its arrays) and buffer it."""
         if frame.index is None:
             frame.index = self._next_index
         self._next_index = frame.index + 1
-        self._buf.append(frame)
+        m = self.meta
+        pos = frame.positions
+        self._buf.append(_ViewRow(
+            t=float(frame.t), index=int(frame.index), strip=ribbon.centreline(pos, m.closed),
+            verts=ribbon.ribbon_vertices(pos, view_directors(frame.d2), m.width, m.closed),
+            normals=ribbon.ribbon_normals(view_directors(frame.d1), m.closed),
+            scalars={k: float(v) for k, v in frame.scalars.items()},
+            kappa20a=np.array(np.atleast_1d(frame.kappa20a), dtype=np.float64)))
         if len(self._buf) >= self.batch:
             self._send()
 
@@ -101,30 +122,29 @@ class RerunRecorder:
     def _send(self) -> None:
         if not self._buf:
             return
-        frames, self._buf = self._buf, []
-        m, rec = self.meta, self._rec
-        idx = [rr.TimeColumn("sim_time", duration=np.array([f.t for f in frames], dtype=np.float64)),
-               rr.TimeColumn("frame", sequence=np.array([f.index for f in frames], dtype=np.int64))]
-        pos = [f.positions for f in frames]
-        d1 = [view_directors(f.d1) for f in frames]
-        d2 = [view_directors(f.d2) for f in frames]
-        rec.send_columns("rod/centreline", indexes=idx, columns=rr.LineStrips3D.columns(
-            strips=[ribbon.centreline(p, m.closed) for p in pos]))
-        verts = np.concatenate([ribbon.ribbon_vertices(p, b, m.width, m.closed) for p, b in zip(pos, d2)])
-        norms = np.concatenate([ribbon.ribbon_normals(a, m.closed) for a in d1])
+        rows, self._buf = self._buf, []
+        rec = self._rec
+
+        def index(sel):
+            return [rr.TimeColumn("sim_time", duration=np.array([rows[i].t for i in sel], dtype=np.float64)),
+                    rr.TimeColumn("frame", sequence=np.array([rows[i].index for i in sel], dtype=np.int64))]
+
+        idx = index(range(len(rows)))
+        rec.send_columns("rod/centreline", indexes=idx,
+                         columns=rr.LineStrips3D.columns(strips=[r.strip for r in rows]))
         rec.send_columns("rod/ribbon", indexes=idx, columns=rr.Mesh3D.columns(
-            vertex_positions=verts, vertex_normals=norms).partition([2 * m.n_vertices] * len(frames)))
-        names = list(dict.fromkeys(k for f in frames for k in f.scalars))
-        for name in names:
-            sel = [i for i, f in enumerate(frames) if name in f.scalars]
-            sub = idx if len(sel) == len(frames) else [
-                rr.TimeColumn("sim_time", duration=np.array([frames[i].t for i in sel])),
-                rr.TimeColumn("frame", sequence=np.array([frames[i].index for i in sel], dtype=np.int64))]
-            vals = np.array([float(frames[i].scalars[name]) for i in sel], dtype=np.float64)
-            rec.send_columns(f"scalars/{name}", indexes=sub, columns=rr.Scalars.columns(scalars=vals))
-        ka = np.array([np.atleast_1d(f.kappa20a) for f in frames], dtype=np.float64)
-        for k in range(ka.shape[1] if ka.ndim == 2 else 0):
-            rec.send_columns(f"scalars/kappa20a/{k}", indexes=idx, columns=rr.Scalars.columns(scalars=ka[:, k]))
+            vertex_positions=np.concatenate([r.verts for r in rows]),
+            vertex_normals=np.concatenate([r.normals for r in rows])).partition([len(r.verts) for r in rows]))
+        for name in dict.fromkeys(k for r in rows for k in r.scalars):
+            sel = [i for i, r in enumerate(rows) if name in r.scalars]
+            vals = np.array([rows[i].scalars[name] for i in sel], dtype=np.float64)
+            rec.send_columns(f"scalars/{name}", indexes=idx if len(sel) == len(rows) else index(sel),
+                             columns=rr.Scalars.columns(scalars=vals))
+        for k in range(max(len(r.kappa20a) for r in rows)):
+            sel = [i for i, r in enumerate(rows) if len(r.kappa20a) > k]
+            vals = np.array([rows[i].kappa20a[k] for i in sel], dtype=np.float64)
+            rec.send_columns(f"scalars/kappa20a/{k}", indexes=idx if len(sel) == len(rows) else index(sel),
+                             columns=rr.Scalars.columns(scalars=vals))
 
     def close(self) -> None:
         if self._rec is None:
