@@ -101,6 +101,18 @@ class Simulation:
         self.last_newton = 0
         self.system.set_rest_kappa(self.control.rest_kappa(0.0))
 
+    def reset_state(self, q: NDArray[np.float64], v: NDArray[np.float64] | None = None,
+                    d1: NDArray[np.float64] | None = None) -> None:
+        """Replace the state at the current time: q, v (n_dof,), and the director field d1 (E, 3)
+        from which twist angles are measured (default: the current material d1). Clamps and pins
+        are re-anchored at the new q."""
+        if d1 is None:
+            d1, _ = self.material_frames()
+        self.q = np.array(q, dtype=np.float64)
+        self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=np.float64)
+        self.system.reinitialize(self.q, d1)
+        self.control = Control.from_initial(self.model, self.q)
+
     # -- energies ------------------------------------------------------------------------------
     def kinetic_energy(self) -> float:
         return 0.5 * float(self.v @ (self.model.mass_diagonal * self.v))

@@ -68,8 +68,7 @@ class RodSystem:
         self.frames = FrameTracker(self.rod)
         self._q = wp.zeros(model.n_dof, dtype=wp.float64)
         self._q_host = self._q.numpy()
-        self._q_host[:] = q0
-        self.frames.initialize(self._q, d1)
+        self.reinitialize(q0, d1)
         self._rest_kappa = wp.zeros(model.n_stencils, dtype=wp.vec2d)
         self._rest_host = self._rest_kappa.numpy().reshape(model.n_stencils, 2) if model.n_stencils \
             else np.zeros((0, 2))
@@ -104,6 +103,11 @@ class RodSystem:
         self._q_host[:] = q
         self.frames.update(self._q)
         self.frames.commit()
+
+    def reinitialize(self, q: NDArray[np.float64], d1: NDArray[np.float64]) -> None:
+        """Fresh reference frames at q from the director field d1 (E, 3)."""
+        self._q_host[:] = q
+        self.frames.initialize(self._q, d1)
 
     # -- diagnostics -------------------------------------------------------------------------------
     def energy_terms(self, q: NDArray[np.float64]) -> dict[str, float]:

@@ -1,0 +1,164 @@
+"""Dynamics against mechanics: momentum and energy laws, vibration and buckling of strips, settling.
+
+Each test states its resolution; tolerances are the issue's (1 % for frequencies, buckling and energy
+drift), not widened to pass.
+"""
+
+import math
+
+import numpy as np
+
+from dersim.simulation import Simulation
+from scenarios.build import scene_from_dict
+
+
+def ring_scene(**tables):
+    data = {"rod": {"closed": True, "length": 1.0, "vertices": 40},
+            "section": {"a": 2.0, "b": 1.0, "stretch_stiffness": 1.0e3},
+            "rest": {"overcurvature": 1.0},
+            "initial": {"shape": "circle"},
+            "effects": {"enabled": ["stretch", "bend", "twist"]},
+            "time": {"duration": 1.0, "dt": 1e-3, "integrator": "implicit_midpoint", "adaptive": False},
+            "output": {"logs": []}}
+    for k, v in tables.items():
+        data[k] = {**data.get(k, {}), **v}
+    return scene_from_dict(data, name="test_ring")
+
+
+def momenta(sim):
+    model = sim.model
+    x = model.positions(sim.q)
+    v = model.positions(sim.v)
+    m = model.vertex_mass[:, None]
+    linear = (m * v).sum(axis=0)
+    angular = (m * np.cross(x, v)).sum(axis=0)
+    d1, d2 = sim.material_frames()
+    t = np.cross(d1, d2)
+    angular = angular + (model.edge_inertia * model.thetas(sim.v))[:, None].T @ t
+    return linear, angular.ravel()
+
+
+def give_ring_velocity(sim, amplitude=0.05, seed=0):
+    """A smooth, generic initial velocity: low Fourier modes in all directions plus a spin."""
+    rng = np.random.default_rng(seed)
+    phase = 2 * np.pi * sim.model.s
+    v = np.zeros((sim.model.n_vertices, 3))
+    for k in range(0, 4):
+        v += np.outer(np.cos(k * phase), rng.normal(size=3)) + np.outer(np.sin(k * phase), rng.normal(size=3))
+    sim.model.positions(sim.v)[:] = amplitude * v
+    sim.model.thetas(sim.v)[:] = amplitude * rng.normal(size=sim.model.n_edges)
+
+
+def angular_drift(width, steps=300, h=2e-3):
+    sim = Simulation(ring_scene(rest={"overcurvature": 1.5}, section={"width": width}))
+    give_ring_velocity(sim)
+    p0, l0 = momenta(sim)
+    for _ in range(steps):
+        sim.advance(h)
+    p1, l1 = momenta(sim)
+    return np.linalg.norm(p1 - p0) / np.linalg.norm(p0), np.linalg.norm(l1 - l0) / np.linalg.norm(l0)
+
+
+def test_free_ring_conserves_linear_and_angular_momentum():
+    """A free, prestressed ring (O_c = 1.5) with a generic velocity, implicit midpoint, no damping.
+
+    Linear momentum is conserved to round-off. Angular momentum L = Σ m x × v + Σ I θ̇ t is conserved
+    up to the cross-section's rotational kinetic energy that DER neglects (½ I θ̇² is not invariant
+    under the rotation θ → θ + ω·t), so its drift must vanish like I ∝ width²: it falls by 4 when the
+    width halves, and is below 10⁻⁴ of L at width 0.0125.
+    """
+    drifts = [angular_drift(w) for w in (0.05, 0.025, 0.0125)]
+    for linear, _ in drifts:
+        assert linear < 1e-10
+    angular = np.array([a for _, a in drifts])
+    assert np.allclose(angular[:-1] / angular[1:], 4.0, rtol=0.1)
+    assert angular[-1] < 1e-4
+
+
+def test_midpoint_energy_bounded_over_100_periods():
+    """Ring at O_c = 1 (stress free), ovalized by a small velocity; slowest in-plane mode n = 2 has
+    ω² = (a/R⁴) n²(n²−1)²/(n²+1) for unit mass per length; 40 steps per period, 100 periods."""
+    a, radius = 2.0, 1.0 / (2 * np.pi)
+    omega = math.sqrt(a / radius ** 4 * 4 * 9 / 5)
+    period = 2 * np.pi / omega
+    h = period / 40
+    sim = Simulation(ring_scene(time={"dt": h}))
+    phase = 2 * np.pi * sim.model.s
+    x = sim.model.positions(sim.q) - np.array([0.0, radius, 0.0])
+    radial = x / np.linalg.norm(x, axis=1, keepdims=True)
+    sim.model.positions(sim.v)[:] = 0.02 * np.cos(2 * phase)[:, None] * radial
+    sim.model.positions(sim.v)[:, 2] = 0.02 * np.sin(3 * phase)
+    e0 = sum(sim.energies()[k] for k in ("stretch", "bend", "twist", "kinetic"))
+    worst = 0.0
+    for _ in range(100 * 40):
+        sim.advance(h)
+        if sim.stats.steps % 20 == 0:
+            e = sum(sim.energies()[k] for k in ("stretch", "bend", "twist", "kinetic"))
+            worst = max(worst, abs(e - e0) / e0)
+    assert worst < 0.01
+
+
+def cantilever(vertices):
+    return scene_from_dict({
+        "rod": {"closed": False, "length": 1.0, "vertices": vertices},
+        "section": {"a": 50.0, "b": 1.0, "stretch_stiffness": 1e5},
+        "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight"},
+        "effects": {"enabled": ["stretch", "bend", "twist"]},
+        "boundary": {"clamp": [{"end": "start"}]},
+        "time": {"duration": 1.0, "dt": 1e-3, "integrator": "implicit_midpoint", "adaptive": False},
+        "output": {"logs": []}}, name="test_cantilever")
+
+
+def test_cantilever_first_frequency_matches_euler_bernoulli():
+    """Clamped–free strip, N = 81 vertices. The clamp holds vertices 0 and 1; the Voronoi cell of
+    vertex 1 (the first bending stencil, and its lumped mass) starts at s = h/2, so the discrete clamp
+    sits there and the free length is L = 1 − h/2. Released with a tip-load deflection in the soft direction (z, stiffness b = 1):
+    ω₁ = 3.516 √(b/L⁴) within 1 %."""
+    n = 81
+    sim = Simulation(cantilever(n))
+    h_edge = 1.0 / (n - 1)
+    length = 1.0 - 0.5 * h_edge
+    xi = np.clip((sim.model.s - 0.5 * h_edge) / length, 0.0, None)
+    shape = xi ** 2 * (3 - xi)  # static tip-load deflection, close to the first mode
+    q = sim.q.copy()
+    sim.model.positions(q)[:, 2] = 1e-4 * shape
+    sim.reset_state(q)
+    omega_expected = 3.516 * math.sqrt(1.0 / length ** 4)
+    period = 2 * math.pi / omega_expected
+    h = period / 200
+    tip = []
+    for _ in range(int(3.2 * period / h)):
+        sim.advance(h)
+        tip.append((sim.t, sim.model.positions(sim.q)[-1, 2]))
+    t_arr, z = np.array(tip).T
+    crossings = t_arr[1:][np.diff(np.sign(z)) != 0]
+    measured = 2 * math.pi / (2 * np.mean(np.diff(crossings)))
+    assert abs(measured / omega_expected - 1) < 0.01
+
+
+def test_clamped_strip_buckles_at_four_pi_squared():
+    """Clamped–clamped strip, N = 61, slowly shortened with damping; the clamps sit at the Voronoi
+    boundaries s = h/2 and 1 − h/2 (see the cantilever test), so the free length is L = 1 − h. The compressive reaction settles on the plateau 4π² b/L² (1 %)."""
+    n, b = 61, 1.0
+    h_edge = 1.0 / (n - 1)
+    length = 1.0 - h_edge
+    k_s = 1e4
+    delta_cr = 4 * math.pi ** 2 * b / length ** 2 / k_s * 1.0
+    scene = scene_from_dict({
+        "rod": {"closed": False, "length": 1.0, "vertices": n},
+        "section": {"a": 50.0, "b": b, "stretch_stiffness": k_s},
+        "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight", "perturbation": 1e-5},
+        "effects": {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": 4.0},
+        "boundary": {"clamp": [{"end": "start"},
+                               {"end": "end", "shortening": {"times": [0.0, 40.0],
+                                                             "values": [0.0, 4 * delta_cr]}}]},
+        "time": {"duration": 40.0, "dt": 0.02, "integrator": "implicit_euler"},
+        "output": {"logs": []}}, name="test_buckling")
+    sim = Simulation(scene)
+    sim.run()
+    sim.system.set_rest_kappa(sim.control.rest_kappa(sim.t))
+    grad = sim.system.evaluate(sim.q, False).gradient
+    end_force = -(grad[4 * (n - 1)] + grad[4 * (n - 2)])
+    ratio = end_force * length ** 2 / (4 * math.pi ** 2 * b)
+    assert abs(ratio - 1) < 0.01
+    assert np.max(np.abs(sim.model.positions(sim.q)[:, 2])) > 0.02  # it did buckle out of plane
