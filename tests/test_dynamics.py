@@ -162,3 +162,47 @@ def test_clamped_strip_buckles_at_four_pi_squared():
     ratio = end_force * length ** 2 / (4 * math.pi ** 2 * b)
     assert abs(ratio - 1) < 0.01
     assert np.max(np.abs(sim.model.positions(sim.q)[:, 2])) > 0.02  # it did buckle out of plane
+
+
+def rigid_modes(sim):
+    """(n_dof, 6) orthonormal basis of the infinitesimal rigid motions: translations, and rotations
+    δx = ω × x with δθ = ω·t (the material frames rotate rigidly)."""
+    model = sim.model
+    x = model.positions(sim.q)
+    d1, d2 = sim.material_frames()
+    t = np.cross(d1, d2)
+    modes = np.zeros((model.n_dof, 6))
+    for k in range(3):
+        e = np.eye(3)[k]
+        model.positions(modes[:, k])[:] = e
+        model.positions(modes[:, 3 + k])[:] = np.cross(e, x)
+        model.thetas(modes[:, 3 + k])[:] = t @ e
+    q, _ = np.linalg.qr(modes)
+    return q
+
+
+def test_creased_annulus_settles_into_a_stable_state():
+    """The library's one-crease annulus (O_c = 0.7, γ = 90°) from a perturbed circle: the crease
+    forms violently at the grid scale, then damping brings the rod to rest. It must finish without
+    NaN, its kinetic energy must decay to rest, and the final state must be stable: the Hessian,
+    rigid modes removed, positive definite."""
+    from scenarios.loader import load_scene
+    import scipy.sparse as sp
+
+    sim = Simulation(load_scene("annulus_1crease_bistable", ["output.logs=[]"]))
+    e_start = sim.energies()["elastic"]
+    kinetic = []
+    sim.on_frame = lambda s: kinetic.append(s.kinetic_energy())
+    sim.run()
+    assert np.all(np.isfinite(sim.q))
+    assert max(kinetic) > 1e-3
+    assert kinetic[-1] < 1e-10 * max(kinetic)
+    assert sim.energies()["elastic"] < 0.1 * e_start
+    ev = sim.system.evaluate(sim.q, True)
+    n = sim.model.n_dof
+    K = sp.csr_matrix((ev.hessian_data, sim.system.indices, sim.system.indptr), shape=(n, n)).toarray()
+    R = rigid_modes(sim)
+    Z = np.linalg.svd(np.eye(n) - R @ R.T)[0][:, : n - 6]
+    lowest = np.linalg.eigvalsh(Z.T @ K @ Z)[0]
+    assert lowest > 0.0
+    assert np.max(np.abs(ev.gradient)) < 1e-6 * np.max(np.abs(np.diag(K)))
