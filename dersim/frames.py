@@ -229,7 +229,8 @@ def _transport_np(u, t0, t1):
     b = np.cross(t0, t1)
     c = float(np.dot(t0, t1))
     if c < -1.0 + 1e-12:
-        return _transport_np(_transport_np(u, t0, u), u, t1)
+        w = _perpendicular(t0)
+        return _transport_np(_transport_np(u, t0, w), w, t1)
     return c * u + np.cross(b, u) + (np.dot(b, u) / (1.0 + c)) * b
 
 

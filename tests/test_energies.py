@@ -12,6 +12,8 @@ import textwrap
 import numpy as np
 import pytest
 import warp as wp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dersim import finite_diff as fd
 from dersim.assembly import Assembly
@@ -114,6 +116,36 @@ def test_exact_away_from_step_start(rig, term):
             rig.tracker.exact = True
     finally:
         rig.q[:] = q0
+
+
+@pytest.mark.parametrize("term", ["stretch", "bend", "twist"])
+def test_every_hessian_entry_fd(rig, term):
+    """Entry by entry (so every block of the stencil Hessian): H vs central differences of the
+    gradient along each DoF, at a configuration away from the step start."""
+    q0 = rig.q.copy()
+    try:
+        rig.q += 0.03 * np.random.default_rng(11).standard_normal(len(q0))
+        H = rig.hess([term])
+        base = rig.q.copy()
+        J = np.zeros_like(H)
+        h = 1e-5
+        for i in range(len(base)):
+            rig.q[:] = base
+            rig.q[i] += h
+            gp = rig.grad([term])
+            rig.q[i] -= 2 * h
+            J[:, i] = (gp - rig.grad([term])) / (2 * h)
+        assert np.abs(J - H).max() < 1e-6 * np.abs(H).max()
+    finally:
+        rig.q[:] = q0
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), closed=st.booleans())
+def test_total_derivatives_fd_random_rods(seed, closed):
+    rig = random_rig(closed, seed=seed, N=6)
+    fd.check_gradient(lambda q: rig.energy(), lambda q: rig.grad(), rig.q, n_dirs=2, rng=seed)
+    fd.check_hessian(lambda q: rig.grad(), lambda q: rig.hess(), rig.q, n_dirs=2, rng=seed)
 
 
 def test_hessian_symmetric_and_terms_sum(rig):
