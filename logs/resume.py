@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 from .mcap_reader import iter_records
 from .recorder import FILE_NAMES, Frame, MultiRecorder, RunMeta, make_recorder
@@ -42,8 +43,15 @@ def _source(out_dir: Path):
     return max(loaded, key=lambda x: sum(k == "frame" for k, _ in x[1]))
 
 
-def resume_recorder(kinds: list[str], out_dir, **options) -> tuple[MultiRecorder, RunMeta, Frame]:
-    """(recorder, meta, last_frame): recorders opened and already fed the recorded prefix.
+class Resumed(NamedTuple):
+    recorder: MultiRecorder  #: opened, fed the prefix; keep calling frame/event, then close
+    meta: RunMeta            #: as recorded (meta.scene: the resolved scene, to check against)
+    frame: Frame             #: the last complete frame: restore the engine from it
+    events: list             #: [(t, kind, payload)] recorded up to that frame (for summary.json)
+
+
+def resume_recorder(kinds: list[str], out_dir, **options) -> Resumed:
+    """(recorder, meta, last_frame, events): recorders opened and already fed the recorded prefix.
 
     The engine restores its state from ``last_frame`` (t, q, v, and whatever it put in ``extra``:
     reference frames, step size, counters), then keeps calling ``recorder.frame`` and
@@ -63,4 +71,4 @@ def resume_recorder(kinds: list[str], out_dir, **options) -> tuple[MultiRecorder
     rec.flush()
     if "mcap" in kinds:
         src.unlink()
-    return rec, meta, items[-1][1]
+    return Resumed(rec, meta, items[-1][1], [item for kind, item in items if kind == "event"])

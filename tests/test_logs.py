@@ -254,7 +254,8 @@ def test_resume_continues_an_interrupted_recording(tmp_path):
     _feed(rec, meta, range(31))  # flushes after frames 3,7,11,12(event),16,...,28; then 29,30+event
     path.write_bytes(path.read_bytes()[: sizes[-2] + 100])
     rec.recorders[0]._writer = None  # abandoned, as by a killed process
-    resumed, meta2, last = resume_recorder(["mcap", "rrd"], cut)
+    resumed, meta2, last, events = resume_recorder(["mcap", "rrd"], cut)
+    assert [e[2]["k"] for e in events] == [12]
     assert meta2.to_json() == meta.to_json()
     assert last.index == 28  # the torn chunk (frames 29, 30, event at 30) is dropped
     _feed(resumed, meta, range(last.index + 1, 50))
