@@ -49,24 +49,31 @@ class RunStats:
 
 
 class Progress:
-    """A one-line progress bar on stderr, redrawn at most every 0.2 s."""
+    """Progress on stderr: a bar redrawn every 0.2 s on a terminal, a line per 10 % otherwise."""
 
     def __init__(self, total: float, enabled: bool) -> None:
         self.total, self.enabled, self._last = total, enabled and total > 0, 0.0
+        self._tty = sys.stderr.isatty()
+        self._next_decile = 0.1
 
     def update(self, t: float, stats: RunStats, h: float, force: bool = False) -> None:
-        now = wallclock.perf_counter()
-        if not self.enabled or (not force and now - self._last < 0.2):
+        if not self.enabled:
             return
-        self._last = now
         frac = min(1.0, t / self.total)
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  t={t:.4g}/{self.total:.4g}  dt={h:.2e}  "
-                         f"steps={stats.steps} rejected={stats.rejected} newton={stats.newton_iterations}")
-        sys.stderr.flush()
+        text = (f"{100 * frac:5.1f}%  t={t:.4g}/{self.total:.4g}  dt={h:.2e}  steps={stats.steps} "
+                f"rejected={stats.rejected} newton={stats.newton_iterations}")
+        if self._tty:
+            now = wallclock.perf_counter()
+            if force or now - self._last >= 0.2:
+                self._last = now
+                sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {text}")
+                sys.stderr.flush()
+        elif frac >= self._next_decile or (force and frac >= 1.0 and self._next_decile <= 1.0):
+            self._next_decile = math.floor(frac * 10 + 1e-9) / 10 + 0.1
+            sys.stderr.write(text + "\n")
 
     def close(self) -> None:
-        if self.enabled:
+        if self.enabled and self._tty:
             sys.stderr.write("\n")
 
 

@@ -12,15 +12,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import logging
+
 import numpy as np
 import warp as wp
 from numpy.typing import NDArray
 
-from dersim.assembly import Assembly
-from dersim.effects import RodArrays, make_effects
-from dersim.frames import FrameTracker
-from dersim.linsolve import make_solver
-from dersim.model import Model
+wp.config.log_level = logging.WARNING  # no banner or module-load lines: the CLI prints its own results
+
+from dersim.assembly import Assembly  # noqa: E402
+from dersim.effects import RodArrays, make_effects  # noqa: E402
+from dersim.frames import FrameTracker  # noqa: E402
+from dersim.linsolve import make_solver  # noqa: E402
+from dersim.model import Model  # noqa: E402
 
 #: Scene effects that are energy terms (damping enters the stepper, not the energy).
 ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity")
