@@ -54,8 +54,8 @@ def sim_ns(t: float) -> int:
 class McapRecorder:
     """Writes the run to ``path`` (a :class:`~logs.recorder.Recorder`).
 
-    compression: "zstd" (default), "lz4" or "none". chunk_size: bytes of messages per chunk before
-    it is closed regardless of flushing. flush_every / flush_seconds: close the chunk and flush
+    compression: "zstd" (default), "lz4" or "none". chunk_size: message bytes after which the chunk
+    is closed at the end of the current frame (chunks never split a frame). flush_every / flush_seconds: close the chunk and flush
     after this many frames or this much wall time, whichever comes first. fsync: also fsync at each
     flush. foxglove: also write the Foxglove-schema channels. on_flush: callback(flushed_frames).
     """
@@ -104,13 +104,17 @@ class McapRecorder:
     def _add(self, channel: int, t: float, data: bytes) -> None:
         ns = sim_ns(t)
         self._writer.add_message(channel, log_time=ns, data=data, publish_time=ns)
+        self._chunk_bytes += len(data)
 
     # ------------------------------------------------------------ Recorder
     def open(self, meta: RunMeta) -> None:
         self.meta = meta
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
-        self._writer = Writer(self._file, chunk_size=self.chunk_size, compression=_COMPRESSION[self.compression])
+        # chunks are closed only by flush(), between frames, so no frame ever straddles two chunks
+        # and a torn file loses whole frames only
+        self._writer = Writer(self._file, chunk_size=1 << 62, compression=_COMPRESSION[self.compression])
+        self._chunk_bytes = 0
         self._writer.start(profile="", library="dersim.logs")
         self._writer.add_metadata(META_NAME, {"meta": meta.to_json(), "format": "dersim-logs 1"})
         self._state_ch = self._proto_channel(STATE_TOPIC, dersim_name="dersim.State")
@@ -137,7 +141,8 @@ class McapRecorder:
         if self.foxglove:
             self._foxglove_frame(frame)
         self._since_flush += 1
-        if self._since_flush >= self.flush_every or time.monotonic() - self._last_flush >= self.flush_seconds:
+        if (self._since_flush >= self.flush_every or self._chunk_bytes >= self.chunk_size
+                or time.monotonic() - self._last_flush >= self.flush_seconds):
             self.flush()
 
     def _foxglove_frame(self, frame: Frame) -> None:
@@ -170,6 +175,7 @@ class McapRecorder:
     def flush(self) -> None:
         """Close the chunk in progress and hand everything to the OS."""
         self._writer.flush()
+        self._chunk_bytes = 0
         if self.fsync:
             os.fsync(self._file.fileno())
         self.flushed_frames = self._next_index

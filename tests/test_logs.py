@@ -82,8 +82,9 @@ def test_mcap_round_trip_is_bit_exact(tmp_path, closed):
     assert last_state(tmp_path / "trajectory.mcap").q.tobytes() == frames[-1].q.tobytes()
 
 
-def test_truncated_file_reads_a_prefix(tmp_path):
-    _, frames = record(tmp_path, kinds=["mcap"], mcap={"flush_every": 4})
+@pytest.mark.parametrize("options", [{"flush_every": 4}, {"flush_every": 1000, "chunk_size": 3000}])
+def test_truncated_file_reads_a_prefix(tmp_path, options):
+    _, frames = record(tmp_path, kinds=["mcap"], mcap=options)
     data = (tmp_path / "trajectory.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
     counts = []
@@ -93,6 +94,7 @@ def test_truncated_file_reads_a_prefix(tmp_path):
         counts.append(len(run.frames))
         for got, want in zip(run.frames, frames):
             assert got.q.tobytes() == want.q.tobytes()
+            assert got.scalars == want.scalars  # frames are whole: never split across chunks
         if n < len(data):
             assert run.truncated
     assert counts == sorted(counts) and counts[-1] == len(frames)
@@ -144,8 +146,9 @@ def test_sigkill_leaves_a_readable_mcap(tmp_path):
 
 
 @needs_rerun_cli
-def test_rerun_cli_verifies_rrd_and_converts_mcap(tmp_path):
-    record(tmp_path)
+@pytest.mark.parametrize("closed", [True, False])
+def test_rerun_cli_verifies_rrd_and_converts_mcap(tmp_path, closed):
+    record(tmp_path, closed=closed)
     rrd, mcap = tmp_path / "trajectory.rrd", tmp_path / "trajectory.mcap"
     r = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
