@@ -334,22 +334,26 @@ def scatter_stencil(s: int, d: StencilDiff, dofs: wp.array2d(dtype=wp.int32),
 class LaunchCache:
     """``wp.launch`` with the argument packing done once: the recorded launch is replayed while the
     same arrays and scalars are passed again (the usual case: fixed buffers, one step after another).
-    The cache keeps the arrays alive, so their ids cannot be reused while they are keys."""
+    Arrays and other objects are keyed by identity (do not mutate a vector argument in place); the
+    cache keeps them alive, so their ids cannot be reused while they are keys."""
 
-    def __init__(self):
+    def __init__(self, max_entries: int = 16):
         self._entries: dict = {}
+        self.max_entries = max_entries
 
     def launch(self, kernel, dim: int, inputs: list, outputs: list, device) -> None:
         args = (*inputs, *outputs)
-        key = tuple(id(a) if isinstance(a, wp.array) else a for a in args)
-        hit = self._entries.get(kernel.key)
-        if hit is not None and hit[0] == key and hit[1] == dim:
-            hit[2].launch()
+        key = (kernel.key, dim, *(a if isinstance(a, (bool, int, float)) else id(a) for a in args))
+        hit = self._entries.get(key)
+        if hit is not None:
+            hit[0].launch()
             return
         cmd = wp.launch(kernel, dim=dim, inputs=list(inputs), outputs=list(outputs), device=device,
                         record_cmd=True)
         cmd.launch()
-        self._entries[kernel.key] = (key, dim, cmd, args)
+        if len(self._entries) >= self.max_entries:  # drop the oldest (e.g. after buffers changed)
+            self._entries.pop(next(iter(self._entries)))
+        self._entries[key] = (cmd, args)
 
 
 # --------------------------------------------------------------------------------------------------
