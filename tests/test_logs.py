@@ -271,3 +271,22 @@ def test_resume_continues_an_interrupted_recording(tmp_path):
     r = subprocess.run([RERUN, "rrd", "compare", "--unordered", str(full / "trajectory.rrd"),
                         str(cut / "trajectory.rrd")], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+def test_backends_import_only_what_they_need(tmp_path):
+    """STYLE item 8: `import logs` and an MCAP-only recorder never import rerun."""
+    code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(ROOT)!r})
+        import logs
+        from logs.synthetic import ring_meta, ring_frames
+        rec = logs.make_recorder(["mcap", "null"], {str(tmp_path)!r})
+        meta = ring_meta(8)
+        rec.open(meta)
+        for f in ring_frames(meta, 3):
+            rec.frame(f)
+        rec.close()
+        assert "rerun" not in sys.modules, "rerun imported"
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
