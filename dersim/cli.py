@@ -91,6 +91,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+BENCHMARKS = {"step_cost": "step_cost.py"}
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    import runpy
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks"
+    names = [args.study] if args.study else sorted(BENCHMARKS)
+    for name in names:
+        script = root / BENCHMARKS[name]
+        if not script.is_file():
+            raise UserError(f"bench: {script} not found (the benchmarks ship with a source checkout)")
+        module = runpy.run_path(str(script))
+        module["main"](["--quick"] if args.quick else [])
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dersim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -112,6 +129,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
     p.add_argument("--out")
     p.set_defaults(func=cmd_statics)
+
+    p = sub.add_parser("bench", help="accuracy-vs-time and speed studies (writes benchmarks/results)")
+    p.add_argument("study", nargs="?", choices=sorted(BENCHMARKS), help="one study (default: all)")
+    p.add_argument("--quick", action="store_true", help="fewer sizes and repeats")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("replay", help="replay a recorded MCAP in rerun")
     p.add_argument("file")
