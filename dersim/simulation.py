@@ -2,8 +2,8 @@
 
 A step is rejected and retried with half the step size when Newton fails, and, with ``time.adaptive``,
 when the local error estimate ½h‖v_{n+1} − v_n‖_∞ (the gap between the scheme's position update and the
-trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow back by at most 2× up to
-``time.dt_max`` (``time.dt`` when 0). When the step would fall below ``time.dt_min`` the run stops with a
+trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow by at most 2× up to
+``time.dt_max`` (no limit when 0). When the step would fall below ``time.dt_min`` the run stops with a
 ``SimulationError``; whatever was recorded up to then stays readable.
 """
 
@@ -158,7 +158,7 @@ class Simulation:
     def run(self) -> RunStats:
         ts = self.scene.time
         stride = self.scene.output.stride
-        h_max = ts.dt_max if ts.dt_max > 0.0 else ts.dt
+        h_max = ts.dt_max if ts.dt_max > 0.0 else math.inf
         start = wallclock.perf_counter()
         self._emit_frame()
         try:

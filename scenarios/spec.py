@@ -190,7 +190,8 @@ class BoundarySpec:
 @dataclass(frozen=True)
 class TimeSpec:
     """Time stepping. ``duration`` and ``dt`` in nondimensional time; ``adaptive`` halves the step on a
-    rejected step (Newton failure or error estimate above ``error_tolerance``) and grows it back."""
+    rejected step (Newton failure or error estimate above ``error_tolerance``) and grows it back,
+    up to ``dt_max`` (0: no limit)."""
 
     duration: float = 1.0
     dt: float = 1.0e-3
