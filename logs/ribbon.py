@@ -61,11 +61,15 @@ def _in_interval(s: np.ndarray, lo: float, hi: float, length: float, closed: boo
 
 
 def vertex_colors(meta: RunMeta) -> np.ndarray:
-    """(N,4) uint8 RGBA per vertex: creases red, actuated segments blue, both purple."""
+    """(N,4) uint8 RGBA per vertex: creases red, actuated segments blue, both purple.
+
+    A crease zone is at least 1.5 mean vertex spacings either side of its centre, so even a sharp
+    crease colours a few vertices and stands out."""
     s = meta.arclength
+    h = max(meta.crease_halfwidth, 1.5 * meta.length / max(meta.n_vertices, 1))
     crease = np.zeros(len(s), dtype=bool)
     for c in meta.crease_centres:
-        crease |= _in_interval(s, c - meta.crease_halfwidth, c + meta.crease_halfwidth, meta.length, meta.closed)
+        crease |= _in_interval(s, c - h, c + h, meta.length, meta.closed)
     act = np.zeros(len(s), dtype=bool)
     for lo, hi in meta.actuated_segments:
         act |= _in_interval(s, lo, hi, meta.length, meta.closed)
