@@ -202,6 +202,7 @@ def test_ribbon_geometry():
     tris = ribbon.ribbon_triangles(16, closed=True)
     assert tris.shape == (32, 3) and tris.max() == 31
     assert ribbon.ribbon_triangles(16, closed=False).shape == (30, 3)
+    meta = ring_meta(64)  # crease zones: at least 1.5 spacings (0.094) either side of the centre
     cols = ribbon.vertex_colors(meta)
     s = meta.arclength
     assert (cols[np.isclose(s, 1.5)] == ribbon.CREASE).all()
