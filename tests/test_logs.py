@@ -20,8 +20,14 @@ from logs import (Frame, MultiRecorder, NullRecorder, Recorder, RunMeta, last_st
                   make_recorder, read_run, replay)
 from logs.synthetic import ring_frames, ring_meta  # noqa: E402
 
-RERUN = shutil.which("rerun")
-needs_rerun_cli = pytest.mark.skipif(RERUN is None, reason="the `rerun` CLI (rerun-sdk) is not on PATH")
+def _rerun_cli() -> str | None:
+    """The `rerun` CLI of the rerun-sdk: on PATH, or beside this interpreter (an unactivated venv)."""
+    beside = Path(sys.executable).with_name("rerun")
+    return shutil.which("rerun") or (str(beside) if beside.exists() else None)
+
+
+RERUN = _rerun_cli()
+needs_rerun_cli = pytest.mark.skipif(RERUN is None, reason="the `rerun` CLI (installed with rerun-sdk) was not found")
 EVENT = (0.5, "snap", {"kappa20a": np.float64(0.3), "from": "inverted", "to": "folded"})
 
 
