@@ -90,7 +90,11 @@ class RunMeta:
     def from_json(cls, s: str) -> "RunMeta":
         d = json.loads(s)
         d["actuated_segments"] = [tuple(x) for x in d.get("actuated_segments", [])]
-        return cls(**d)
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        unknown = {k: v for k, v in d.items() if k not in cls.__dataclass_fields__}
+        if unknown:  # written by a newer version: keep, don't fail
+            known["extra"] = {**known.get("extra", {}), **unknown}
+        return cls(**known)
 
 
 @dataclass
