@@ -40,6 +40,16 @@ def evaluate(schedule: ScheduleSpec, t: float) -> float:
     return float(evaluate_many(schedule, t))
 
 
+def _checked(schedule: ScheduleSpec) -> ScheduleSpec:
+    """``schedule`` if its knots are valid (as the scene loader requires), else ValueError."""
+    t = schedule.times
+    if len(t) != len(schedule.values) or not t or any(b <= a for a, b in zip(t, t[1:])):
+        raise ValueError(f"schedule knots must be strictly increasing times with one value each: {schedule}")
+    if 0.0 < schedule.period < t[-1] - t[0] or schedule.period < 0.0:
+        raise ValueError(f"schedule period must be 0 or at least times[-1] − times[0]: {schedule}")
+    return schedule
+
+
 def constant(value: float) -> ScheduleSpec:
     """A schedule that is ``value`` at all times."""
     return ScheduleSpec(times=(0.0,), values=(float(value),))
@@ -47,7 +57,8 @@ def constant(value: float) -> ScheduleSpec:
 
 def ramp(start: float, end: float, t0: float, t1: float, smooth: bool = False) -> ScheduleSpec:
     """``start`` until t0, then a ramp to ``end`` reached at t1 (> t0), then held."""
-    return ScheduleSpec(times=(float(t0), float(t1)), values=(float(start), float(end)), smooth=smooth)
+    return _checked(ScheduleSpec(times=(float(t0), float(t1)), values=(float(start), float(end)),
+                                 smooth=smooth))
 
 
 def hold_release(peak: float, rise: float, hold: float, fall: float, start: float = 0.0,
@@ -61,8 +72,8 @@ def hold_release(peak: float, rise: float, hold: float, fall: float, start: floa
         v.append(peak)
     t.append(t[-1] + fall)
     v.append(base)
-    return ScheduleSpec(times=tuple(float(x) for x in t), values=tuple(float(x) for x in v),
-                        smooth=smooth)
+    return _checked(ScheduleSpec(times=tuple(float(x) for x in t), values=tuple(float(x) for x in v),
+                                 smooth=smooth))
 
 
 def cycle(levels: Sequence[float], ramp_time: float, hold_time: float, smooth: bool = False
@@ -84,4 +95,4 @@ def cycle(levels: Sequence[float], ramp_time: float, hold_time: float, smooth: b
             v.append(float(level))
     t.append(t[-1] + ramp_time)
     v.append(float(levels[0]))
-    return ScheduleSpec(times=tuple(t), values=tuple(v), smooth=smooth, period=t[-1])
+    return _checked(ScheduleSpec(times=tuple(t), values=tuple(v), smooth=smooth, period=t[-1]))

@@ -400,6 +400,10 @@ def test_schedule_helpers() -> None:
     assert hold_release(1.0, 1.0, 0.0, 1.0).times == (0.0, 1.0, 2.0)
     with pytest.raises(ValueError):
         cycle([], 1.0, 1.0)
+    with pytest.raises(ValueError, match="increasing"):
+        hold_release(1.0, rise=0.0, hold=1.0, fall=1.0)
+    with pytest.raises(ValueError, match="increasing"):
+        ramp(0.0, 1.0, 2.0, 2.0)
 
 
 # --- hypothesis ------------------------------------------------------------------------------------
