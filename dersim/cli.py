@@ -59,9 +59,16 @@ def cmd_scenes(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from dersim.run import run_scene
 
+    from dersim.run import ResumeError
+
     scene = _load(args.scene, args.set or [])
-    out = Path(args.out) if args.out else Path("runs") / scene.name
-    summary = run_scene(scene, out, progress=not args.quiet)
+    if args.resume and args.out and Path(args.out) != Path(args.resume):
+        raise UserError(f"--out {args.out!r} and --resume {args.resume!r} name different directories")
+    out = Path(args.resume or args.out or Path("runs") / scene.name)
+    try:
+        summary = run_scene(scene, out, progress=not args.quiet, resume=bool(args.resume))
+    except ResumeError as exc:
+        raise UserError(str(exc)) from None
     print(f"{scene.name}: {summary['steps']} steps ({summary['rejected']} rejected), "
           f"{summary['newton_iterations']} Newton iterations, {summary['wall_seconds']:.2f} s; "
           f"final ε = {summary['final_elastic_energy']:.6g}, state {summary['final_state']!r} → {out}")
@@ -119,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="library name or path to a scene file")
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")
     p.add_argument("--out", help="output directory (default runs/<scene name>)")
+    p.add_argument("--resume", metavar="DIR", help="continue the interrupted run recorded in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 

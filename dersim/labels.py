@@ -1,9 +1,18 @@
 """State labels from geometric invariants that do not change under rigid motion.
 
-A closed rod's label is its covering number — the winding number of the centreline about its centroid
-in the best-fit plane (1 for a circle or a folded/inverted annulus, 2 for a doubly covered loop, …) —
-with "planar" or "spatial" by the out-of-plane extent relative to the rod length. An open rod is
-"straight" or "buckled+"/"buckled-" by the sign of its largest deflection normal to the chord.
+Closed rods:
+  "loopK"     the centreline covers a circle K ≥ 2 times (winding number about its centroid in the
+              best-fit plane);
+  "circle"    singly covered and planar (out-of-plane extent below 10⁻³ l);
+  "folded"    singly covered, spatial, creased, and the facets bend about d2 (κ2 integrated away from
+              the creases) with the same sign as the creases' turning: the strip folds along its creases;
+  "inverted"  as folded but the facets bend against the creases;
+  "spatial"   singly covered, non-planar, without creases.
+Open rods: "straight", or "buckled+" / "buckled-" by the side of the largest deflection from the chord.
+
+The folded/inverted split follows the paper's one-crease annulus: from a perturbed circle at
+O_c = 0.7, γ = 90° the dynamics settles into one of two stable states, the lower-energy one with facets
+bent along the crease (folded, ε ≈ 5.17) and the other against it (inverted, ε ≈ 13.2).
 """
 
 from __future__ import annotations
@@ -39,13 +48,53 @@ def out_of_plane_extent(x: NDArray[np.float64]) -> float:
     return float(np.max(np.abs((x - centroid) @ vt[2])))
 
 
-def state_label(model: Model, q: NDArray[np.float64]) -> str:
-    """A rigid-motion-invariant label of the configuration q."""
+def material_curvature(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
+                       d2: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Integrated (κ1, κ2) per stencil (S, 2) from positions and the material directors (E, 3)."""
+    x = np.asarray(model.positions(q))
+    e_edges, f_edges = model.stencil_edges[:, 0], model.stencil_edges[:, 1]
+    ev = x[model.edge_vertices[:, 1]] - x[model.edge_vertices[:, 0]]
+    t = ev / np.linalg.norm(ev, axis=1, keepdims=True)
+    te, tf = t[e_edges], t[f_edges]
+    kb = 2.0 * np.cross(te, tf) / (1.0 + np.sum(te * tf, axis=1))[:, None]
+    k1 = 0.5 * np.sum(kb * (d1[e_edges] + d1[f_edges]), axis=1)
+    k2 = 0.5 * np.sum(kb * (d2[e_edges] + d2[f_edges]), axis=1)
+    return np.stack([k1, k2], axis=1)
+
+
+def facet_bending_sign(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
+                       d2: NDArray[np.float64]) -> int:
+    """Sign of ∫κ2 over the facets (stencils farther than 2C + plateau/2 + one cell from every crease
+    centre) relative to the sign of the creases' total turning; 0 without creases."""
+    creases = model.scene.rest.creases
+    if not creases:
+        return 0
+    length = model.scene.rod.length
+    s_c = model.s[model.stencil_vertices[:, 1]]
+    near = np.zeros(s_c.shape, dtype=bool)
+    for crease in creases:
+        d = np.abs(s_c - crease.centre)
+        if model.closed:
+            d = np.minimum(d, length - d)
+        near |= d <= 2.0 * crease.C + 0.5 * crease.plateau + 1.5 * model.rest_length.max()
+    k2 = material_curvature(model, q, d1, d2)[:, 1]
+    crease_sign = np.sign(sum(c.turning for c in creases))
+    return int(np.sign(k2[~near].sum()) * crease_sign)
+
+
+def state_label(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
+                d2: NDArray[np.float64]) -> str:
+    """A rigid-motion-invariant label of the configuration q with material directors d1, d2 (E, 3)."""
     x = np.array(model.positions(q))
     scale = model.length
     if model.closed:
-        flat = out_of_plane_extent(x) < PLANAR_TOLERANCE * scale
-        return f"covers{covering_number(x)}-{'planar' if flat else 'spatial'}"
+        covers = covering_number(x)
+        if covers >= 2:
+            return f"loop{covers}"
+        if out_of_plane_extent(x) < PLANAR_TOLERANCE * scale:
+            return "circle"
+        side = facet_bending_sign(model, q, d1, d2)
+        return {1: "folded", -1: "inverted"}.get(side, "spatial")
     chord = x[-1] - x[0]
     chord = chord / np.linalg.norm(chord)
     offsets = (x - x[0]) - np.outer((x - x[0]) @ chord, chord)

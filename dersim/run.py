@@ -1,16 +1,31 @@
-"""``dersim run``: simulate a scene, record it, and write ``summary.json`` (DESIGN.md §5)."""
+"""``dersim run``: simulate a scene, record it, detect snaps, and write ``summary.json`` (DESIGN.md §5).
+
+Every output frame goes to the recorders (MCAP, rerun) and to the snap detector; finished snaps are
+recorded as events and listed in the summary. ``resume=True`` continues an interrupted run in the same
+directory from the last complete frame of its MCAP, which holds the lossless state (q, v, t), the
+step-start reference frames, the step size and the run counters, so the continued run reproduces the
+uninterrupted one.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import warp as wp
 
+from dersim.events import SnapDetector
+from dersim.labels import state_label
 from dersim.simulation import Simulation, SimulationError
 from scenarios.loader import scene_to_dict
 from scenarios.spec import Scene
 
 SUMMARY_FORMAT = 1
+COUNTERS = ("steps", "rejected", "newton_iterations", "frames")
+
+
+class ResumeError(ValueError):
+    """A run directory that cannot be resumed (names the file and what is wrong)."""
 
 
 def run_meta(sim: Simulation):
@@ -27,33 +42,67 @@ def run_meta(sim: Simulation):
                    actuated_segments=[(a.begin, a.end) for a in scene.actuation])
 
 
-def make_frame(sim: Simulation):
-    """The recorder Frame of the simulation's current state."""
-    from logs.recorder import Frame
+class FrameObserver:
+    """Called at every output frame: energies, label, snap detection, recording."""
 
-    d1, d2 = sim.material_frames()
-    energies = sim.energies()
-    scalars = {"elastic_energy": energies["elastic"], "kinetic_energy": energies["kinetic"],
-               "stretch_energy": energies.get("stretch", 0.0), "newton_iterations": float(sim.last_newton),
-               "dt": float(sim.h)}
-    for k, value in enumerate(sim.control.kappa20a(sim.t)):
-        scalars[f"kappa20a_{k}"] = float(value)
-    return Frame(t=sim.t, q=sim.q.copy(), v=sim.v.copy(), d1=d1, d2=d2,
-                 kappa20a=sim.control.kappa20a(sim.t), scalars=scalars,
-                 extra=sim.system.restart_arrays())
+    def __init__(self, recorder, skip_first: bool = False) -> None:
+        self.recorder = recorder
+        self.detector = SnapDetector()
+        self.skip_first = skip_first
+
+    def __call__(self, sim: Simulation) -> None:
+        from logs.recorder import Frame
+
+        energies = sim.energies()
+        d1, d2 = sim.material_frames()
+        label = state_label(sim.model, sim.q, d1, d2)
+        kappa20a = sim.control.kappa20a(sim.t)
+        event = self.detector.update(sim.t, energies["kinetic"], energies["elastic"], kappa20a, label)
+        if event is not None:
+            sim.stats.events.append(event)
+            self.recorder.event(event["t"], event["kind"], event)
+        if self.skip_first:  # the resumed run's first frame is the recorded frame it restarts from
+            self.skip_first = False
+            sim.stats.frames -= 1
+            return
+        scalars = {"elastic_energy": energies["elastic"], "kinetic_energy": energies["kinetic"],
+                   "stretch_energy": energies.get("stretch", 0.0),
+                   "newton_iterations": float(sim.last_newton), "dt": float(sim.h)}
+        extra = dict(sim.system.restart_arrays())
+        extra["run_counters"] = np.array([float(getattr(sim.stats, c)) for c in COUNTERS])
+        self.recorder.frame(Frame(t=sim.t, q=sim.q.copy(), v=sim.v.copy(), d1=d1, d2=d2,
+                                  kappa20a=kappa20a, scalars=scalars, extra=extra))
 
 
-def run_scene(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
+def restore(sim: Simulation, frame) -> None:
+    """Put a recorded frame's lossless state back into a fresh simulation of the same scene."""
+    sim.q, sim.v, sim.t = frame.q.copy(), frame.v.copy(), float(frame.t)
+    sim.h = float(frame.scalars["dt"])
+    ref = sim.system.frames.reference
+    ref.tangent.assign(wp.array(frame.extra["ref_tangent"], dtype=wp.vec3d))
+    ref.u.assign(wp.array(frame.extra["ref_u"], dtype=wp.vec3d))
+    ref.twist.assign(wp.array(frame.extra["ref_twist"], dtype=wp.float64))
+    for name, value in zip(COUNTERS, frame.extra["run_counters"]):
+        setattr(sim.stats, name, int(value))
+
+
+def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool = False) -> dict:
     """Run ``scene``, writing its logs and ``summary.json`` into ``out_dir``; return the summary."""
     from dersim.cli import write_json_atomic
     from logs.recorder import make_recorder
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    kinds = [k for k in scene.output.logs]
-    recorder = make_recorder(kinds or ["null"], out_dir)
-    sim = Simulation(scene, on_frame=lambda s: recorder.frame(make_frame(s)), progress=progress)
-    recorder.open(run_meta(sim))
+    kinds = list(scene.output.logs) or ["null"]
+    sim = Simulation(scene, progress=progress)
+    if resume:
+        recorder, events = _resume(scene, kinds, out_dir, sim)
+    else:
+        recorder, events = make_recorder(kinds, out_dir), []
+        recorder.open(run_meta(sim))
+    observer = FrameObserver(recorder, skip_first=resume)
+    sim.on_frame = observer
+    sim.stats.events = list(events)
     error = None
     try:
         sim.run()
@@ -68,11 +117,27 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
     return summary
 
 
+def _resume(scene: Scene, kinds: list[str], out_dir: Path, sim: Simulation):
+    from logs.resume import resume_recorder
+
+    if "mcap" not in kinds:
+        raise ResumeError("--resume needs the MCAP record: output.logs must include \"mcap\"")
+    try:
+        resumed = resume_recorder(kinds, out_dir)
+    except (OSError, ValueError) as exc:
+        raise ResumeError(f"cannot resume from {out_dir}: {exc}") from None
+    if resumed.meta.scene != scene_to_dict(scene):
+        resumed.recorder.close()
+        raise ResumeError(f"{out_dir}/trajectory.mcap was recorded from a different scene or overrides")
+    restore(sim, resumed.frame)
+    events = [payload for _, _, payload in resumed.events]
+    return resumed.recorder, events
+
+
 def summarize(sim: Simulation, error: str | None) -> dict:
     """The summary.json payload (keys are stable; add, don't rename)."""
-    from dersim.labels import state_label
-
     energies = sim.energies()
+    d1, d2 = sim.material_frames()
     stats = sim.stats
     return {
         "format": SUMMARY_FORMAT,
@@ -91,8 +156,8 @@ def summarize(sim: Simulation, error: str | None) -> dict:
         "wall_seconds": stats.wall_seconds,
         "final_elastic_energy": energies["elastic"],
         "final_kinetic_energy": energies["kinetic"],
-        "final_energy_terms": {k: v for k, v in energies.items()},
-        "final_state": state_label(sim.model, sim.q),
+        "final_energy_terms": dict(energies),
+        "final_state": state_label(sim.model, sim.q, d1, d2),
         "events": stats.events,
         "final_max_speed": float(np.max(np.abs(sim.v))) if sim.v.size else 0.0,
     }
