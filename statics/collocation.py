@@ -205,8 +205,13 @@ class Collocation:
         if nz:
             rows.append(np.repeat(rb, nz))
             cols.append(np.tile(col_z + np.arange(nz), nb))
-        self._rows = np.concatenate(rows)
-        self._cols = np.concatenate(cols)
+        rows = np.concatenate(rows)
+        cols = np.concatenate(cols)
+        # the pattern has no duplicates: precompute the COO → CSC permutation once
+        order = np.lexsort((rows, cols))
+        self._csc_order = order
+        self._csc_indices = rows[order].astype(np.int32)
+        self._csc_indptr = np.searchsorted(cols[order], np.arange(self.size + 1)).astype(np.int32)
 
     # ---- residual and Jacobian ----------------------------------------------------------------
     def _f(self, Y: NDArray, z: NDArray, p: NDArray) -> NDArray:
@@ -251,8 +256,8 @@ class Collocation:
         vals += [Ba.ravel(), Bb.ravel()]
         if nz:
             vals.append(Bz.ravel())
-        data = np.concatenate(vals)
-        return sp.csc_matrix((data, (self._rows, self._cols)), shape=(self.size, self.size))
+        data = np.concatenate(vals)[self._csc_order]
+        return sp.csc_matrix((data, self._csc_indices, self._csc_indptr), shape=(self.size, self.size))
 
     def param_derivative(self, X: NDArray, p: NDArray, k: int, rel: float = 1e-6) -> NDArray:
         """∂G/∂p_k by central differences."""
@@ -325,3 +330,9 @@ def _perm_parity(perm: NDArray) -> float:
                 length += 1
             parity += length - 1
     return -1.0 if parity % 2 else 1.0
+
+
+def transfer(src: Collocation, X: NDArray, dst: Collocation) -> NDArray:
+    """X of ``src`` interpolated (collocation polynomials) onto the mesh of ``dst``."""
+    _, _, z = src.split(X)
+    return dst.from_function(lambda s: src.evaluate(X, s), z)

@@ -67,12 +67,13 @@ class Branch:
 class Settings:
     ds: float = 0.02
     ds_min: float = 1e-7
-    ds_max: float = 0.2
-    dlam_max: float = 0.05
+    ds_max: float = 0.1
+    dlam_max: float = 0.03
     max_steps: int = 400
     newton_tol: float = 1e-10
     max_newton: int = 8
-    max_turn: float = 0.35
+    max_turn: float = 0.3
+    max_correction: float = 0.3
     locate_tol: float = 1e-9
     locate_iter: int = 40
 
@@ -113,8 +114,23 @@ class Continuer:
         p = self.params(u[-1])
         J = self.col.jacobian(u[:-1], p)
         g = self.col.param_derivative(u[:-1], p, self.k)
-        return sp.bmat([[J, sp.csc_matrix(g[:, None])],
-                        [sp.csr_matrix(row[None, :-1]), sp.csr_matrix([[row[-1]]])]], format="csc")
+        n = J.shape[0]
+        # append the row (a dense last row) and the column g: CSC columns gain one entry each
+        indptr = J.indptr + np.arange(n + 1)
+        nnz = J.nnz + n
+        data = np.empty(nnz + n + 1)
+        indices = np.empty(nnz + n + 1, dtype=np.int32)
+        pos_last = indptr[1:] - 1
+        mask = np.ones(nnz, dtype=bool)
+        mask[pos_last] = False
+        data[:nnz][mask] = J.data
+        indices[:nnz][mask] = J.indices
+        data[pos_last] = row[:-1]
+        indices[pos_last] = n
+        data[nnz:] = np.append(g, row[-1])
+        indices[nnz:] = np.arange(n + 1)
+        indptr = np.append(indptr, nnz + n + 1)
+        return sp.csc_matrix((data, indices, indptr), shape=(n + 1, n + 1))
 
     def dot(self, a: NDArray, b: NDArray) -> float:
         return float(np.sum(self.W * a * b))
@@ -138,8 +154,10 @@ class Continuer:
 
     def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None
                 ) -> tuple[NDArray, bool, int]:
+        """Newton on (G, arclength); the factors of the last iterate are kept in ``self.last_lu``."""
         u = (u0 + ds * t0) if u_guess is None else u_guess.copy()
         row = self.W * t0
+        self.last_lu = None
         for it in range(1, self.set.max_newton + 1):
             r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
             lu = splu(self.bordered(u, row))
@@ -150,6 +168,7 @@ class Continuer:
             scale = 1.0 + np.max(np.abs(u))
             if np.max(np.abs(du)) < self.set.newton_tol * scale:
                 res = np.max(np.abs(self.G(u)))
+                self.last_lu = lu
                 return u, bool(res < 1e-8 * scale), it
         return u, False, self.set.max_newton
 
@@ -157,8 +176,13 @@ class Continuer:
         X, ok, _ = self.col.newton(u_guess[:-1], self.params(u_guess[-1]), tol=self.set.newton_tol)
         return np.concatenate([X, [u_guess[-1]]]), ok
 
-    def make_point(self, u: NDArray, t_prev: NDArray) -> Point:
-        t, sgn = self.tangent(u, t_prev)
+    def make_point(self, u: NDArray, t_prev: NDArray, lu=None) -> Point:
+        if lu is None:
+            t, sgn = self.tangent(u, t_prev)
+        else:  # factors of the last corrector iterate (|Δu| < tol): same tangent and orientation
+            rhs = np.zeros(u.size)
+            rhs[-1] = 1.0
+            t, sgn = self.normalize(lu.solve(rhs)), lu_det_sign(lu)[0]
         info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
         return Point(u[:-1].copy(), float(u[-1]), t, sgn, info)
 
@@ -179,9 +203,12 @@ class Continuer:
             if abs(cur.t[-1]) * ds > st.dlam_max:
                 ds = st.dlam_max / abs(cur.t[-1])
             u, ok, it = self.correct(u0, cur.t, ds)
-            turn = 0.0
             if ok:
-                new = self.make_point(u, cur.t)
+                # reject a corrector that wandered far from the predictor (a jump between branches)
+                d = u - (u0 + ds * cur.t)
+                ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
+            if ok:
+                new = self.make_point(u, cur.t, self.last_lu)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
                 ok = turn < st.max_turn
@@ -248,8 +275,7 @@ class Continuer:
             u, ok, _ = self.correct(ua, a.t, sigma)
             if not ok:
                 raise RuntimeError("corrector failed while locating a special point")
-            row = self.W * a.t
-            lu = splu(self.bordered(u, row))
+            lu = self.last_lu
             if kind == "fold":
                 rhs = np.zeros(u.size)
                 rhs[-1] = 1.0

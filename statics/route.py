@@ -156,7 +156,11 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> Rout
             branches.append(cone)
             p[0] = end.lam
             states.setdefault(cone.name, (end.X, p.copy()))
-            state = "folded" if k2 * crease_sign * (math.pi - tgt["crease_angle"]) > 0 else "inverted"
+            turning = crease_sign * (math.pi - tgt["crease_angle"]) if len(rs.rod.signs) else 0.0
+            if turning == 0.0:
+                state = cone.name
+            else:
+                state = "folded" if k2 * turning > 0 else "inverted"
             X = end.X
             if len(rs.rod.signs) and abs(tgt["crease_angle"] - math.pi) > 0:
                 try:

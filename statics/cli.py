@@ -1,0 +1,240 @@
+"""``dersim statics SCENE --param P --to X [--out DIR]``: continue a scene's equilibria in one parameter.
+
+``run_statics`` obtains the scene's static states (folded and inverted for a creased annulus, the cones
+or the circle for an uncreased one) by the paper's route (through the cache), continues each in the
+parameter from the scene's value to ``to`` (folds are passed; the run stops where the branch leaves the
+interval), switches at every simple branch point found onto the bifurcating branch (both directions,
+same interval), and writes
+
+    branches.csv          one row per computed point: branch, state, param, value, energy, mu, stable,
+                          index (number of conjugate points), and the other parameters;
+    special_points.json   every fold and branch point: branch, type, param, value, energy, stability and
+                          index on each side, whether it was located precisely;
+    diagram.png           ε against the parameter, stable black, unstable grey, branch points black
+                          dots, folds grey dots (the paper's Figure 4).
+
+Parameters: "overcurvature", "crease_angle" (degrees on the command line, every crease), "kappa20a"
+(every actuated segment); for an open rod (the SI's clamped–clamped elastica) "delta" (end shortening).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from scenarios.spec import Scene
+from statics.cache import static_solution
+from statics.continuation import Branch, Continuer, Settings, stderr_progress
+from statics.route import MeshSettings, RodStatics
+
+ALIASES = {"overcurvature": "overcurvature", "oc": "overcurvature", "rest.overcurvature": "overcurvature",
+           "crease_angle": "crease_angle", "gamma": "crease_angle", "angle_deg": "crease_angle",
+           "rest.angle_deg": "crease_angle", "kappa20a": "kappa20a", "actuation": "kappa20a",
+           "delta": "delta", "shortening": "delta"}
+
+
+def canonical_param(param: str) -> str:
+    try:
+        return ALIASES[param.lower()]
+    except KeyError:
+        raise ValueError(f"--param {param!r}: one of overcurvature, crease_angle, kappa20a, delta") from None
+
+
+def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
+                mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
+                progress=stderr_progress, cache=None) -> dict:
+    """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
+    {"param", "to", "branches": [{name, state, points, stop, wall_s}], "special_points": [...],
+    "files": {...}}."""
+    param = canonical_param(param)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not scene.rod.closed:
+        branches = _elastica_branches(param, to, progress)
+        display = 1.0
+    else:
+        branches = _rod_branches(scene, param, to, switch, mesh, settings, progress, cache)
+        display = 180.0 / math.pi if param == "crease_angle" else 1.0
+    specials = special_points(branches, display)
+    _write_csv(out / "branches.csv", branches, display)
+    (out / "special_points.json").write_text(json.dumps(specials, indent=2))
+    draw_diagram(out / "diagram.png", branches, param, display)
+    return {"param": param, "to": to,
+            "branches": [{"name": b.name, "state": b.name.split(":")[0], "points": len(b.points),
+                          "stop": b.stop_reason, "wall_s": getattr(b, "wall_s", None)} for b in branches],
+            "special_points": specials,
+            "files": {k: str(out / k) for k in ("branches.csv", "special_points.json", "diagram.png")}}
+
+
+def _rod_branches(scene, param, to, switch, mesh, settings, progress, cache) -> list[Branch]:
+    names = ("folded", "inverted") if scene.rest.creases else ("cone_plus", "cone_minus", "circle")
+    if param == "crease_angle":
+        to = math.radians(to)
+    branches = []
+    for name in names:
+        try:
+            rs, X, p = static_solution(scene, name, mesh, cache, progress)
+        except (ValueError, RuntimeError) as err:
+            if progress:
+                progress(f"{name}: not available ({err})")
+            continue
+        if settings is not None:
+            rs.settings = settings
+        k = rs.rod.param_names.index(param)
+        lo, hi = sorted((p[k], to))
+        bounds = (lo - 1e-9, hi + 1e-9)
+        t0 = time.perf_counter()
+        cont = rs.continuer(param, p)
+        start = cont.start_point(X, p[k], np.sign(to - p[k]) or 1.0)
+        br = cont.run(start, name, param, lam_bounds=bounds, to=to if _monotone_stop(param) else None)
+        br.wall_s = time.perf_counter() - t0
+        branches.append(br)
+        if progress:
+            progress(f"{name}: {len(br.points)} points in {br.wall_s:.1f} s, "
+                     f"{[(s.kind, round(s.point.lam, 6)) for s in br.specials]}")
+        if switch:
+            branches += _switch_all(cont, br, bounds, progress)
+    return branches
+
+
+def _monotone_stop(param: str) -> bool:
+    """Stop on reaching ``to`` only for parameters where continuing beyond is meaningless."""
+    return False
+
+
+def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 150) -> list[Branch]:
+    new = []
+    for i, sp_ in enumerate(s for s in br.specials if s.kind == "branch"):
+        if not sp_.point.info.get("located", True):
+            continue
+        for sgn in (1.0, -1.0):
+            t0 = time.perf_counter()
+            try:
+                b2 = cont.run(cont.branch_start(sp_.point, sgn), f"{br.name}:bp{i}{'+' if sgn > 0 else '-'}",
+                              br.param, lam_bounds=bounds, max_steps=max_steps)
+            except RuntimeError as err:
+                if progress:
+                    progress(f"switch at {sp_.point.lam}: {err}")
+                continue
+            b2.wall_s = time.perf_counter() - t0
+            new.append(b2)
+    return new
+
+
+def _elastica_branches(param: str, to: float, progress) -> list[Branch]:
+    from statics.collocation import Collocation
+    from statics.elastica import Elastica, ElasticaSpec, euler_load
+
+    if param != "delta":
+        raise ValueError(f"--param {param!r}: an open rod (the clamped–clamped elastica) continues in delta")
+    t0 = time.perf_counter()
+    P, (cont, bp, col, _) = euler_load(progress=progress)
+    straight = Branch("straight", "P", [bp])
+    straight.specials = []
+    straight.wall_s = time.perf_counter() - t0
+    buck = cont.run(cont.branch_start(bp, 1.0), "buckled:P", "P", max_steps=4)
+    prob = Elastica(ElasticaSpec(), "displacement")
+    cd = Collocation(prob, col.mesh)
+    q = buck.points[-1]
+    d0 = 1.0 - col.split(q.X)[0][-1, 4]
+    c2 = Continuer(cd, np.array([0.0, d0, 1.0]), 1, np.ones(6), Settings(ds=0.01, dlam_max=0.02),
+                   analyse=lambda c, X, lam: {"energy": _elastica_energy(cd, prob, X, c.params(lam)),
+                                              "P": Elastica.load(cd.split(X)[0][0])},
+                   progress=progress)
+    t1 = time.perf_counter()
+    b2 = c2.run(c2.start_point(q.X, d0, 1.0), "buckled", "delta", to=to)
+    b2.wall_s = time.perf_counter() - t1
+    return [b2]
+
+
+def _elastica_energy(col, prob, X, p) -> float:
+    _, Y, _ = col.split(X)
+    Yf = Y.reshape(-1, prob.n)
+    B, _ = prob.stiffness(p, col.aux)
+    f, _, _ = prob.law(Yf[:, 2])
+    return col.quadrature((0.5 * B * f * Yf[:, 2]).reshape(col.N, col.m))
+
+
+def special_points(branches: list[Branch], display: float = 1.0) -> list[dict]:
+    out = []
+    for br in branches:
+        for sp_ in br.specials:
+            before = br.points[sp_.index - 1].info if sp_.index >= 1 else {}
+            after = br.points[sp_.index].info if sp_.index < len(br.points) else {}
+            out.append({"branch": br.name, "type": sp_.kind, "param": br.param,
+                        "value": sp_.point.lam * display, "energy": sp_.point.info.get("energy"),
+                        "stable_before": before.get("stable"), "stable_after": after.get("stable"),
+                        "index_before": before.get("index"), "index_after": after.get("index"),
+                        "mu": sp_.point.info.get("mu"), "located": sp_.point.info.get("located", True)})
+    return out
+
+
+def _write_csv(path: Path, branches: list[Branch], display: float) -> None:
+    keys = ["energy", "mu", "stable", "index", "logdetP_end", "kappa2_mean", "P"]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["branch", "state", "point", "param", "value"] + keys)
+        for br in branches:
+            for i, pt in enumerate(br.points):
+                w.writerow([br.name, br.name.split(":")[0], i, br.param, repr(pt.lam * display)]
+                           + [pt.info.get(k, "") for k in keys])
+
+
+def draw_diagram(path: Path, branches: list[Branch], param: str, display: float = 1.0) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for br in branches:
+        lam = np.array([p.lam * display for p in br.points])
+        en = np.array([p.info.get("energy", np.nan) for p in br.points])
+        st = np.array([bool(p.info.get("stable", True)) for p in br.points])
+        for i in range(len(lam) - 1):
+            stable = st[i] and st[i + 1]
+            ax.plot(lam[i:i + 2], en[i:i + 2], color="black" if stable else "0.65",
+                    lw=1.8 if stable else 1.2, zorder=2 if stable else 1)
+        for sp_ in br.specials:
+            colour = "black" if sp_.kind == "branch" else "0.55"
+            ax.plot([sp_.point.lam * display], [sp_.point.info.get("energy", np.nan)], "o", color=colour,
+                    ms=6, zorder=3)
+    label = {"overcurvature": "$O_c$", "crease_angle": r"$\gamma$ (deg)", "kappa20a": r"$\kappa_{20a}$",
+             "delta": r"$\delta$"}.get(param, param)
+    ax.set_xlabel(label)
+    ax.set_ylabel(r"$\varepsilon$")
+    ax.set_title("black: stable, grey: unstable; ● branch point, ● (grey) fold", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="dersim statics", description=__doc__.splitlines()[0])
+    ap.add_argument("scene")
+    ap.add_argument("--param", required=True)
+    ap.add_argument("--to", type=float, required=True)
+    ap.add_argument("--out", default="out/statics")
+    ap.add_argument("--set", action="append", default=[], dest="overrides")
+    ap.add_argument("--refine", type=int, default=0, help="mesh halvings on top of the default mesh")
+    ap.add_argument("--no-switch", action="store_true")
+    args = ap.parse_args(argv)
+    from scenarios.loader import load_scene
+
+    scene = load_scene(args.scene, args.overrides)
+    summary = run_statics(scene, args.param, args.to, args.out, switch=not args.no_switch,
+                          mesh=MeshSettings(refine=args.refine))
+    json.dump({k: v for k, v in summary.items()}, sys.stdout, indent=2)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
