@@ -1,0 +1,190 @@
+"""Statics: Δ′, analytic Jacobians, the planar circle and its conical branch point, the conjugate-point
+test, the Euler load of the clamped–clamped elastica, the cache and the CLI (fast cases)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from statics.collocation import Collocation, Mesh, graded_mesh, lu_det_sign
+from statics.continuation import Continuer, Settings
+from statics.elastica import Elastica, ElasticaSpec, euler_load
+from statics.rest import delta_prime, rest_curvature
+from statics.rod import ClosedRod, body_state
+from statics.route import RodStatics
+from statics.scenes import annulus_scene
+from statics.stability import conjugate_point_test
+
+
+def test_delta_prime_is_the_derivative_of_delta():
+    from dersim.delta import delta
+
+    lb, le, C = 0.5 - 2e-7, 0.5 + 2e-7, 0.002
+    s = np.linspace(0.49, 0.51, 301)
+    h = 1e-7
+    fd = (delta(s + h, lb, le, C) - delta(s - h, lb, le, C)) / (2 * h)
+    scale = np.max(np.abs(fd))
+    assert np.max(np.abs(delta_prime(s, lb, le, C) - fd)) < 1e-6 * scale
+
+
+def test_rest_curvature_integrates_to_the_crease_angle():
+    scene = annulus_scene(2, 0.8, 90.0)
+    rest = rest_curvature(scene)
+    s = np.linspace(0.0, 2.0, 400001)
+    k = rest.kappa20(s)
+    total = np.sum(0.5 * (k[1:] + k[:-1]) * np.diff(s))
+    assert total == pytest.approx(2 * (math.pi / 2), rel=1e-6)
+    assert rest.kappa10 == pytest.approx(2 * math.pi * 0.8 / 2.0)
+
+
+def _fd_check(col, X, p, seed=0):
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(X.size)
+    e = 1e-6
+    fd = (col.residual(X + e * v, p) - col.residual(X - e * v, p)) / (2 * e)
+    Jv = col.jacobian(X, p) @ v
+    return np.max(np.abs(Jv - fd)) / np.max(np.abs(fd))
+
+
+def test_rod_jacobian_matches_finite_differences():
+    scene = annulus_scene(2, 0.9, 120.0, actuation=((0.2, 0.4),), kappa20a=3.0)
+    rod = ClosedRod(scene)
+    col = Collocation(rod, graded_mesh(2.0, [0.5, 1.5], 0.1, 0.002, core=0.004, m=3))
+    p = rod.scene_params()
+    rng = np.random.default_rng(3)
+    X = col.from_function(lambda s: rod.circle(s, p), np.array([0.01]))
+    X = X + 0.05 * rng.standard_normal(X.size)
+    assert _fd_check(col, X, p) < 1e-7
+
+
+def test_elastica_jacobian_matches_finite_differences():
+    for law in ("linear", "tanh"):
+        prob = Elastica(ElasticaSpec(wc_ratio=0.3, law=law), "displacement")
+        col = Collocation(prob, Mesh(np.linspace(0, 1, 41), 4))
+        rng = np.random.default_rng(1)
+        X = col.from_function(lambda s: prob.straight(s, 30.0), np.zeros(0))
+        X = X + 0.1 * rng.standard_normal(X.size)
+        assert _fd_check(col, X, np.array([0.0, 0.1, 0.3])) < 1e-7
+
+
+def test_lu_det_sign_matches_dense_determinant():
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        A = sp.random(40, 40, density=0.2, random_state=rng) + sp.eye(40) * rng.standard_normal()
+        A = sp.csc_matrix(A)
+        sign, logdet = lu_det_sign(splu(A))
+        ref_sign, ref_log = np.linalg.slogdet(A.toarray())
+        assert sign == ref_sign
+        assert logdet == pytest.approx(ref_log, rel=1e-10, abs=1e-10)
+
+
+@pytest.fixture(scope="module")
+def ring():
+    """The uncreased ring (l = 1): planar branch from O_c = 1 down past the branch point, both cones."""
+    scene = annulus_scene(0, 1.0)
+    rs = RodStatics(scene, settings=Settings(ds=0.01, dlam_max=0.002))
+    base = np.array([1.0, math.pi, 0.0])
+    cont = rs.continuer("overcurvature", base)
+    start = cont.start_point(rs.circle_X(1.0), 1.0, direction=-1.0)
+    planar = cont.run(start, "planar", "overcurvature", to=0.99)
+    bp = [s for s in planar.specials if s.kind == "branch"][0].point
+    cones = [cont.run(cont.branch_start(bp, sg), f"cone{sg:+.0f}", "overcurvature", to=0.95)
+             for sg in (1.0, -1.0)]
+    return rs, planar, bp, cones
+
+
+def test_planar_circle_branch_point_is_exact(ring):
+    rs, planar, bp, _ = ring
+    assert bp.lam == pytest.approx(1.0 - rs.rod.b / rs.rod.a, abs=1e-9)
+    assert [s.kind for s in planar.specials] == ["branch"]
+
+
+def test_both_conical_branches_are_reached_with_the_exact_energy(ring):
+    rs, _, _, cones = ring
+    a, b, l = rs.rod.a, rs.rod.b, rs.rod.l
+    k = 2 * math.pi / l
+    k2_signs = []
+    for cone in cones:
+        end = cone.points[-1]
+        assert cone.stop_reason == "target" and end.lam == pytest.approx(0.95, abs=1e-12)
+        k10 = k * end.lam
+        k1 = a * k10 / (a - b)
+        exact = 0.5 * l * (a * (k1 - k10) ** 2 + b * (k * k - k1 * k1))
+        assert end.info["energy"] == pytest.approx(exact, rel=1e-9)
+        assert abs(end.info["kappa2_mean"]) == pytest.approx(math.sqrt(k * k - k1 * k1), rel=1e-7)
+        k2_signs.append(np.sign(end.info["kappa2_mean"]))
+    assert sorted(k2_signs) == [-1.0, 1.0]
+
+
+def test_mu_vanishes_on_every_converged_point(ring):
+    _, planar, _, cones = ring
+    for br in [planar] + cones:
+        for pt in br.points:
+            assert abs(pt.info["mu"]) < 1e-10
+
+
+def test_conjugate_point_labels(ring):
+    rs, planar, bp, cones = ring
+    for pt in planar.points:
+        if abs(pt.lam - bp.lam) > 1e-6:
+            assert pt.info["stable"] == (pt.lam > bp.lam), pt.lam
+    for cone in cones:
+        assert all(pt.info["stable"] for pt in cone.points[1:])
+    # at the branch point det P(l) vanishes: far smaller than at its neighbours
+    assert bp.info["logdetP_end"] < min(p.info["logdetP_end"] for p in planar.points if
+                                        abs(p.lam - bp.lam) > 1e-3) - 10
+
+
+def test_conjugate_test_of_the_stress_free_circle_is_stable():
+    rs = RodStatics(annulus_scene(0, 1.0))
+    p = np.array([1.0, math.pi, 0.0])
+    X = rs.circle_X(1.0)
+    res = conjugate_point_test(rs.col, X, lambda s, Y: body_state(rs.rod, Y, p, rs.col.aux))
+    assert res.stable and res.index == 0
+
+
+def test_euler_load_of_the_clamped_clamped_elastica():
+    P, _ = euler_load(ElasticaSpec(wc_ratio=1.0))
+    assert P == pytest.approx(4 * math.pi ** 2, abs=1e-4)
+    assert abs(P - 39.4784) < 1e-4
+
+
+def test_narrow_creases_lower_the_buckling_load():
+    loads = [euler_load(ElasticaSpec(wc_ratio=r))[0] for r in (1.0, 0.5)]
+    assert loads[1] < loads[0]
+
+
+def test_equilibrium_state_cache_and_frame(tmp_path):
+    from statics.cache import _path, equilibrium_state, load_state
+    from statics.route import MeshSettings
+
+    scene = annulus_scene(0, 0.9)
+    s, r, d1, d2 = equilibrium_state(scene, "cone_plus", directory=tmp_path)
+    path = _path(scene, "cone_plus", MeshSettings(), tmp_path)
+    assert path.exists()
+    load_state(path)  # allow_pickle=False
+    assert np.allclose(r[0], 0.0, atol=1e-12) and np.allclose(r[-1], 0.0, atol=1e-9)
+    assert np.allclose(d1[0], [0, 0, 1], atol=1e-12) and np.allclose(d2[0], [0, -1, 0], atol=1e-12)
+    assert np.allclose(np.einsum("ij,ij->i", d1, d2), 0.0, atol=1e-12)
+    # the centreline of a cone is a circle of radius l/(2π)
+    centre = r[:-1].mean(axis=0)
+    assert np.allclose(np.linalg.norm(r - centre, axis=1), 1 / (2 * math.pi), rtol=1e-6)
+    s2, r2, _, _ = equilibrium_state(scene, "cone_plus", directory=tmp_path)
+    assert np.array_equal(r, r2)
+
+
+def test_run_statics_writes_its_files(tmp_path):
+    from statics.cli import run_statics
+
+    scene = annulus_scene(0, 0.95)
+    out = run_statics(scene, "overcurvature", 0.9, tmp_path / "out", cache=tmp_path / "cache",
+                      progress=None)
+    for name in ("branches.csv", "special_points.json", "diagram.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    json.loads((tmp_path / "out" / "special_points.json").read_text())
+    assert out["branches"] and out["param"] == "overcurvature"
