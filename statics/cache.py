@@ -95,7 +95,10 @@ def static_solution(scene: Scene, name: str, ms: MeshSettings = MeshSettings(), 
         X, ok, _ = rs.col.newton(rs.circle_X(p[0]), p)
         save_state(path, rs, name, X, p)
         return rs, X, p
-    states = compute_states(scene, ms, directory, progress)
+    try:
+        states = compute_states(scene, ms, directory, progress)
+    except RuntimeError as err:
+        raise ValueError(f"static state {name!r} of scene {scene.name!r}: the route failed ({err})") from None
     if name not in states:
         oc = scene.rest.overcurvature
         raise ValueError(f"static state {name!r} was not reached at overcurvature {oc} for scene "

@@ -189,9 +189,10 @@ class Continuer:
     # ---- the continuation loop ------------------------------------------------------------------
     def run(self, start: Point, name: str, param: str, to: float | None = None,
             lam_bounds: tuple[float, float] = (-math.inf, math.inf), ds: float | None = None,
-            max_steps: int | None = None, locate: bool = True) -> Branch:
+            max_steps: int | None = None, locate: bool = True, stop_after: int | None = None
+            ) -> Branch:
         """Continue from ``start`` along start.t until λ reaches ``to`` (landing exactly on it), leaves
-        ``lam_bounds``, or ``max_steps`` points are computed."""
+        ``lam_bounds``, ``max_steps`` points are computed, or ``stop_after`` special points are found."""
         st = self.set
         br = Branch(name, param, [start])
         ds = ds or st.ds
@@ -233,6 +234,9 @@ class Continuer:
             self._detect(br, cur, new, ds, locate)
             br.points.append(new)
             cur = new
+            if stop_after is not None and len(br.specials) >= stop_after:
+                br.stop_reason = "special"
+                break
             if self.progress and len(br.points) % 10 == 0:
                 self.progress(f"{name}: {len(br.points)} points, {param} = {cur.lam:.6g}, ds = {ds:.3g}")
             if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
@@ -348,3 +352,18 @@ class Continuer:
 
 def stderr_progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
+
+
+def label_violations(br: Branch, key: str = "stable") -> list[str]:
+    """Where the stability label of consecutive points changes without a fold or branch point located
+    between them (and where one changes across a special point by more than one conjugate point)."""
+    at = {sp.index for sp in br.specials}
+    out = []
+    for i in range(1, len(br.points)):
+        a, b = br.points[i - 1].info, br.points[i].info
+        if a.get(key) != b.get(key) and i not in at:
+            out.append(f"{br.name}: label changes between {br.points[i - 1].lam} and {br.points[i].lam} "
+                       f"with no special point")
+        if i in at and "index" in a and abs(a["index"] - b["index"]) > 2:
+            out.append(f"{br.name}: index jumps {a['index']} → {b['index']} at {br.points[i].lam}")
+    return out

@@ -188,3 +188,21 @@ def test_run_statics_writes_its_files(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0
     json.loads((tmp_path / "out" / "special_points.json").read_text())
     assert out["branches"] and out["param"] == "overcurvature"
+
+
+def test_discrete_hessian_labels_agree_with_conjugate_points(ring):
+    pytest.importorskip("warp")
+    from statics.discrete import discrete_stability_of
+
+    rs, planar, bp, cones = ring
+    checked = 0
+    for br in [planar, cones[0]]:
+        for pt in br.points[1::2]:
+            if abs(pt.lam - bp.lam) < 1e-3:
+                continue  # near a critical point the two discretizations may disagree
+            res = discrete_stability_of(rs, pt.X, rs.continuer("overcurvature", [pt.lam, math.pi, 0.0])
+                                        .params(pt.lam), vertices=100)
+            assert res.gradient_norm < 1e-6
+            assert res.stable == pt.info["stable"], (br.name, pt.lam, res.eigenvalues[:3])
+            checked += 1
+    assert checked >= 4
