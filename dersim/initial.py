@@ -97,13 +97,17 @@ def _smooth_perturbation(model: Model, scene: Scene, amplitude: float, seed: int
 
 
 def _static_state(model: Model, scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Positions at the vertices and d1 at the edge midpoints, evaluated by the statics' own
+    collocation polynomials (not interpolated between its nodes, which would kink the rod)."""
     from statics.cache import equilibrium_state
 
-    s, x, d1, _ = equilibrium_state(scene, scene.initial.state)
-    pos = np.stack([np.interp(model.s, s, x[:, k]) for k in range(3)], axis=1)
     s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
-    dirs = np.stack([np.interp(s_mid, s, d1[:, k]) for k in range(3)], axis=1)
-    return pos, dirs
+    n = model.n_vertices
+    try:
+        _, x, d1, _ = equilibrium_state(scene, scene.initial.state, s=np.concatenate([model.s, s_mid]))
+    except ValueError as exc:
+        raise InitialStateError(str(exc)) from None
+    return x[:n], d1[n:]
 
 
 def _file_state(model: Model, scene: Scene) -> InitialState:

@@ -64,8 +64,10 @@ def material_curvature(model: Model, q: NDArray[np.float64], d1: NDArray[np.floa
 
 def facet_bending_sign(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
                        d2: NDArray[np.float64]) -> int:
-    """Sign of ∫κ2 over the facets (stencils farther than 2C + plateau/2 + one cell from every crease
-    centre) relative to the sign of the creases' total turning; 0 without creases."""
+    """Sign of ∫κ2 over the passive facets relative to the sign of the creases' total turning; 0
+    without creases. Passive: farther than 2C + plateau/2 + 1.5 cells from every crease centre and
+    outside every actuated segment (so the label does not follow the actuation itself); when the
+    actuation covers all facets, every stencil away from the creases counts."""
     creases = model.scene.rest.creases
     if not creases:
         return 0
@@ -77,9 +79,16 @@ def facet_bending_sign(model: Model, q: NDArray[np.float64], d1: NDArray[np.floa
         if model.closed:
             d = np.minimum(d, length - d)
         near |= d <= 2.0 * crease.C + 0.5 * crease.plateau + 1.5 * model.rest_length.max()
+    actuated = np.zeros(s_c.shape, dtype=bool)
+    for seg in model.scene.actuation:
+        for shift in ((-length, 0.0, length) if model.closed else (0.0,)):
+            actuated |= (s_c + shift >= seg.begin) & (s_c + shift <= seg.end)
+    passive = ~near & ~actuated
+    if not np.any(passive):
+        passive = ~near
     k2 = material_curvature(model, q, d1, d2)[:, 1]
     crease_sign = np.sign(sum(c.turning for c in creases))
-    return int(np.sign(k2[~near].sum()) * crease_sign)
+    return int(np.sign(k2[passive].sum()) * crease_sign)
 
 
 def state_label(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
