@@ -347,7 +347,7 @@ class Continuer:
         """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch."""
         phi = sign * self.switch_direction(bp, seed)
         return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
-                     dict(bp.info))
+                     dict(bp.info, critical=True))
 
 
 def stderr_progress(msg: str) -> None:
@@ -361,6 +361,8 @@ def label_violations(br: Branch, key: str = "stable") -> list[str]:
     out = []
     for i in range(1, len(br.points)):
         a, b = br.points[i - 1].info, br.points[i].info
+        if a.get("critical") or b.get("critical"):
+            continue  # a branch point itself: det P(l) = 0, the label is undetermined there
         if a.get(key) != b.get(key) and i not in at:
             out.append(f"{br.name}: label changes between {br.points[i - 1].lam} and {br.points[i].lam} "
                        f"with no special point")
