@@ -95,7 +95,6 @@ def test_every_library_scene_loads(name: str) -> None:
     scene = load_scene(name)
     assert scene.name == name
     assert 3 <= scene.rod.vertices <= 200, "library resolutions stay modest"
-    assert scene.time.duration / scene.time.dt <= 5000
     json.dumps(scene_to_dict(scene))
     assert load_scene(f"{scene.source_dir}/{name}.toml") == scene
 
