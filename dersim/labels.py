@@ -112,3 +112,32 @@ def state_label(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
     if dist[k] < PLANAR_TOLERANCE * scale:
         return "straight"
     return "buckled+" if offsets[k, 2] + offsets[k, 1] >= 0.0 else "buckled-"
+
+
+def released_label(sim, release_time: float = 5.0, hold_time: float = 5.0) -> str:
+    """The label of the state a simulation's current configuration relaxes to when its actuation is
+    slowly released (κ20a → 0 linearly over ``release_time``, then held): the identity of an actuated
+    state is that of the unactuated equilibrium its branch connects to. Without actuation it is the
+    geometric label of the current configuration."""
+    import dataclasses
+
+    from dersim.simulation import Simulation
+    from scenarios.spec import ScheduleSpec
+
+    kappa = sim.control.kappa20a(sim.t)
+    if not np.any(kappa):
+        d1, d2 = sim.material_frames()
+        return state_label(sim.model, sim.q, d1, d2)
+    scene = sim.scene
+    actuation = tuple(dataclasses.replace(seg, kappa20a=ScheduleSpec(times=(0.0, release_time),
+                                                                      values=(float(k), 0.0)))
+                      for seg, k in zip(scene.actuation, kappa))
+    time = dataclasses.replace(scene.time, duration=release_time + hold_time, dt_max=0.0)
+    initial = dataclasses.replace(scene.initial, shape="circle" if scene.rod.closed else "straight",
+                                  perturbation=0.0, twist=0.0)
+    released = Simulation(dataclasses.replace(scene, actuation=actuation, time=time, initial=initial,
+                                              output=dataclasses.replace(scene.output, logs=())))
+    released.reset_state(sim.q, None, sim.system.frames.reference.u.numpy())
+    released.run()
+    d1, d2 = released.material_frames()
+    return state_label(released.model, released.q, d1, d2)

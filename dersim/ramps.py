@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.events import SnapDetector
-from dersim.labels import state_label
+from dersim.labels import released_label
 from dersim.simulation import Simulation
 from scenarios.spec import Scene, ScheduleSpec
 
@@ -72,22 +72,21 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
         if s.t < settle:
             return
         energies = s.energies()
-        d1, d2 = s.material_frames()
         kappa = s.control.kappa20a(s.t)
         trace.append((float(kappa[0]), energies["elastic"], energies["kinetic"]))
         event = detector.update(s.t, energies["kinetic"], energies["elastic"], kappa,
-                                state_label(s.model, s.q, d1, d2))
+                                lambda: released_label(s))
         if event is not None:
             events.append(event)
 
     sim.on_frame = observe
     stats = sim.run()
     snap = next((e for e in events if e["kind"] == "snap"), None)
-    d1, d2 = sim.material_frames()
+    final = released_label(sim) if snap is None else ""
     return RampResult(rate=rate, onset_kappa20a=None if snap is None else float(snap["kappa20a"]),
                       onset_t=None if snap is None else snap["t"],
-                      from_label=snap["from"] if snap else state_label(sim.model, sim.q, d1, d2),
-                      to_label=snap["to"] if snap else state_label(sim.model, sim.q, d1, d2),
+                      from_label=snap["from"] if snap else final,
+                      to_label=snap["to"] if snap else final,
                       settled_elastic=sim.energies()["elastic"],
                       settled_kappa20a=float(sim.control.kappa20a(sim.t)[0]), q=sim.q.copy(),
                       steps=stats.steps, rejected=stats.rejected, wall_seconds=stats.wall_seconds,

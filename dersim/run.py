@@ -15,7 +15,7 @@ import numpy as np
 import warp as wp
 
 from dersim.events import SnapDetector
-from dersim.labels import state_label
+from dersim.labels import released_label, state_label
 from dersim.simulation import Simulation, SimulationError
 from scenarios.loader import scene_to_dict
 from scenarios.spec import Scene
@@ -55,9 +55,9 @@ class FrameObserver:
 
         energies = sim.energies()
         d1, d2 = sim.material_frames()
-        label = state_label(sim.model, sim.q, d1, d2)
         kappa20a = sim.control.kappa20a(sim.t)
-        event = self.detector.update(sim.t, energies["kinetic"], energies["elastic"], kappa20a, label)
+        event = self.detector.update(sim.t, energies["kinetic"], energies["elastic"], kappa20a,
+                                     lambda: released_label(sim))
         if event is not None:
             sim.stats.events.append(event)
             self.recorder.event(event["t"], event["kind"], event)
