@@ -11,7 +11,13 @@ with q̂ = q_n + h v_n, Rayleigh damping D = α M + β K(q_n), and
 ∇Φ = 0 is exactly the discrete equation of motion M(v_{n+1} − v_n)/h = −∇E(q_eval) − D(z − q_n)/h; its
 Hessian c M + w K(q_eval) + D/h is the Newton matrix. Without inertia (c = 0, D = 0, w = 1) the same
 residual is the static equilibrium problem. Newton steps are globalised by a backtracking line search
-on Φ; an indefinite Newton matrix is shifted by a multiple of M until the step descends.
+on Φ; an indefinite Newton matrix is shifted by a multiple of its diagonal until the step descends.
+
+A step ends in one of three ways (see ``NewtonOptions``): converged (residual below tolerance, or the
+Newton decrement at the round-off floor of Φ so no further digit can be gained), or ``StepFailure``
+when the iteration budget is spent or Newton has stalled (Φ and the residual stop decreasing: typically
+a step much longer than the growth time of an instability, whose shifted directions are vanishingly
+short). Failing early lets the caller shrink the step instead of spending the whole budget.
 
 Prescribed DoFs (clamps, rigid-mode pins) are set before the solve and eliminated by identity rows.
 """
@@ -67,9 +73,20 @@ class StepResult:
 
 @dataclass
 class NewtonOptions:
+    """``tolerance``: residual ∞-norm relative to the force scale; ``max_iterations``: the budget per
+    step; ``stall_window``: Newton has stalled when, over this many iterations, the residual did not
+    halve and either Φ fell by less than ``stall_decrease``·(1 + |Φ|) or every Newton matrix was
+    indefinite (Levenberg–Marquardt shifted); ``roundoff``: an unshifted Newton
+    step whose predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|), or a stagnant Φ under
+    an unshifted (positive definite) Newton matrix, ends the iteration as converged: the residual is
+    at its floating-point floor and no further digit can be gained."""
+
     tolerance: float = 1e-8
     max_iterations: int = 25
     max_line_search: int = 30
+    stall_window: int = 5
+    stall_decrease: float = 1e-12
+    roundoff: float = 1e-14
 
 
 @dataclass
@@ -141,7 +158,12 @@ class ImplicitStepper:
 
         phi, r, ev = potential_parts(z, True)
         scale = self._force_scale(ev.gradient, c * M * (z - q_hat))
-        for it in range(1, self.options.max_iterations + 1):
+        opts = self.options
+        history: list[tuple[float, float, bool]] = []
+        res = float(np.max(np.abs(r)))
+        if not (np.isfinite(phi) and np.isfinite(res)):
+            raise StepFailure(f"non-finite energy or residual at the step start (h = {h:.3g})")
+        for it in range(1, opts.max_iterations + 1):
             if self.on_iteration is not None:
                 self.on_iteration()
             data = w * ev.hessian_data
@@ -149,10 +171,11 @@ class ImplicitStepper:
             data[self.system.diagonal_index] += c * M + damping_diag
             if damping_data is not None:
                 data += damping_data
-            dz = self._descent_direction(data, r)
+            dz, shifted = self._descent_direction(data, r)
+            history.append((phi, res, shifted))
             t, accepted = 1.0, False
             slope = float(r @ dz)
-            for _ in range(self.options.max_line_search):
+            for _ in range(opts.max_line_search):
                 z_try = z + t * dz
                 phi_try, r_try, ev_try = potential_parts(z_try, True)
                 if np.isfinite(phi_try) and phi_try <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
@@ -164,10 +187,20 @@ class ImplicitStepper:
             z, phi, r, ev = z_try, phi_try, r_try, ev_try
             res = float(np.max(np.abs(r)))
             if not np.isfinite(res):
-                raise StepFailure("non-finite residual")
-            if res <= self.options.tolerance * scale or float(np.max(np.abs(t * dz))) <= 1e-14:
+                raise StepFailure(f"non-finite residual (h = {h:.3g})")
+            at_floor = not shifted and -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy))
+            if res <= opts.tolerance * scale or at_floor or float(np.max(np.abs(t * dz))) <= 1e-14:
                 return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
-        raise StepFailure(f"Newton did not converge in {self.options.max_iterations} iterations "
+            if len(history) >= opts.stall_window:
+                phi_old, res_old, _ = history[-opts.stall_window]
+                all_shifted = all(sh for _, _, sh in history[-opts.stall_window:])
+                stagnant = phi_old - phi <= opts.stall_decrease * (1.0 + abs(phi))
+                if stagnant and not shifted:  # the residual's floating-point floor: nothing to gain
+                    return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
+                if (stagnant or all_shifted) and res > 0.5 * res_old:
+                    raise StepFailure(f"Newton stalled at iteration {it} (residual {res:.3g}, h = {h:.3g}; "
+                                      "the step is long against an instability's growth time)")
+        raise StepFailure(f"Newton did not converge in {opts.max_iterations} iterations "
                           f"(residual {res:.3g}, h = {h:.3g})")
 
     def _velocity(self, z, q_n, v_n, h) -> NDArray[np.float64]:
@@ -186,8 +219,8 @@ class ImplicitStepper:
         return sp.csr_matrix((data, sys.indices, sys.indptr), shape=(sys.n_dof, sys.n_dof)) @ x
 
     def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64]
-                           ) -> NDArray[np.float64]:
-        """Newton direction −J⁻¹r with prescribed DoFs eliminated.
+                           ) -> tuple[NDArray[np.float64], bool]:
+        """Newton direction −J⁻¹r with prescribed DoFs eliminated, and whether J had to be shifted.
 
         When J is not positive definite (an unstable configuration and a step long against its growth
         time), the diagonal is shifted by τ·|J_ii| with τ = 10⁻⁸, 10⁻⁶, … until the banded Cholesky
@@ -207,6 +240,6 @@ class ImplicitStepper:
             if dz is not None:
                 dz[~self._free] = 0.0
                 if np.all(np.isfinite(dz)) and float(r @ dz) <= 0.0:
-                    return dz
+                    return dz, tau > 0.0
             tau = 1e-8 if tau == 0.0 else 100.0 * tau
         raise StepFailure("no descent direction found")

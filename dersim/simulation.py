@@ -3,8 +3,14 @@
 A step is rejected and retried with half the step size when Newton fails, and, with ``time.adaptive``,
 when the local error estimate ½h‖v_{n+1} − v_n‖_∞ (the gap between the scheme's position update and the
 trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow by at most 2× up to
-``time.dt_max`` (no limit when 0). When the step would fall below ``time.dt_min`` the run stops with a
-``SimulationError``; whatever was recorded up to then stays readable.
+``time.dt_max`` (no limit when 0; without ``time.adaptive`` never past ``time.dt``). When the step would
+fall below ``time.dt_min`` the run stops with a ``SimulationError``; whatever was recorded up to then
+stays readable.
+
+A step size at which Newton failed is not tried again at once (``StepBackoff``): growth stops just
+below it for a number of accepted steps that doubles with every repeated failure, so a run whose step
+is limited by Newton (an instability resolved in time) does not alternate one success and one
+expensive failure. Non-finite states are rejected before they are committed.
 """
 
 from __future__ import annotations
@@ -46,6 +52,37 @@ class RunStats:
     wall_seconds: float = 0.0
     frames: int = 0
     events: list[dict] = field(default_factory=list)
+
+
+@dataclass
+class StepBackoff:
+    """Memory of Newton failures (exponential backoff). After a failure at h the retried step
+    (h/2) is not grown for ``hold`` accepted steps; ``hold`` doubles, up to ``max_hold``, each time a
+    failure follows within ``hold`` steps of growth resuming, and resets to ``initial_hold`` otherwise.
+    A step size that Newton cannot take is thus retried O(log n) times over n steps, not every other step.
+    """
+
+    initial_hold: int = 4
+    max_hold: int = 1024
+    hold: int = 0
+    remaining: int = 0
+    since_lift: int = -1
+
+    def failed(self) -> None:
+        recent = 0 <= self.since_lift <= self.hold
+        self.hold = min(self.max_hold, 2 * self.hold) if recent and self.hold else self.initial_hold
+        self.remaining, self.since_lift = self.hold, -1
+
+    def accepted(self) -> None:
+        if self.remaining > 0:
+            self.remaining -= 1
+            self.since_lift = 0 if self.remaining == 0 else -1
+        elif self.since_lift >= 0:
+            self.since_lift += 1
+
+    def limit(self, h_next: float, h: float) -> float:
+        """The next step: ``h_next`` proposed after an accepted step h, held at h while backing off."""
+        return min(h_next, h) if self.remaining > 0 else h_next
 
 
 class Progress:
@@ -105,6 +142,7 @@ class Simulation:
             beta=eff.damping_stiffness if damping else 0.0,
             options=NewtonOptions(tolerance=ts.newton_tolerance, max_iterations=ts.newton_max_iterations))
         self.h = ts.dt
+        self.backoff = StepBackoff()
         self.last_newton = 0
         self.system.set_rest_kappa(self.control.rest_kappa(0.0))
 
@@ -146,6 +184,8 @@ class Simulation:
         self.stats.newton_iterations += result.newton_iterations
         dv = self.model.positions(result.v) - self.model.positions(self.v)
         err = 0.5 * h * float(np.max(np.abs(dv)))
+        if not (np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.v)) and math.isfinite(err)):
+            raise StepFailure(f"non-finite state after a converged step (h = {h:.3g})")
         if ts.adaptive and err > ts.error_tolerance:
             raise ErrorTooLarge(err, ts.error_tolerance)
         self.system.commit(result.q)
@@ -159,6 +199,8 @@ class Simulation:
         ts = self.scene.time
         stride = self.scene.output.stride
         h_max = ts.dt_max if ts.dt_max > 0.0 else math.inf
+        if not ts.adaptive:
+            h_max = min(h_max, ts.dt)
         start = wallclock.perf_counter()
         self._emit_frame()
         try:
@@ -168,8 +210,10 @@ class Simulation:
                     err = self.advance(h)
                 except StepFailure as failure:
                     self.stats.rejected += 1
-                    shrink = (growth_factor(failure.error, ts.error_tolerance)
-                              if isinstance(failure, ErrorTooLarge) else 0.5)
+                    too_large = isinstance(failure, ErrorTooLarge)
+                    shrink = growth_factor(failure.error, ts.error_tolerance) if too_large else 0.5
+                    if not too_large:
+                        self.backoff.failed()
                     self.h = min(0.5, shrink) * h
                     if self.h < ts.dt_min:
                         raise SimulationError(
@@ -179,7 +223,8 @@ class Simulation:
                 if not np.all(np.isfinite(self.q)):
                     raise SimulationError(f"non-finite state at t = {self.t:.6g}")
                 grow = growth_factor(err, ts.error_tolerance) if ts.adaptive else 2.0
-                self.h = min(h_max, h * grow) if h == self.h else self.h
+                self.backoff.accepted()
+                self.h = self.backoff.limit(min(h_max, h * grow), h) if h == self.h else self.h
                 if self.stats.steps % stride == 0 or self.t >= ts.duration * (1.0 - 1e-12):
                     self._emit_frame()
                 self.progress.update(self.t, self.stats, h)
