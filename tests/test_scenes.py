@@ -454,6 +454,12 @@ def test_docs_document_every_key() -> None:
             assert f"| `{name}` |" in section, f"{table}.{name} is not documented"
 
 
+def test_docs_list_every_library_scene() -> None:
+    text = DOCS.read_text().split("## The library", 1)[1]
+    for entry in list_scenes():
+        assert f"| `{entry.name}` |" in text, entry.name
+
+
 def test_docs_example_is_a_valid_scene(tmp_path: Path) -> None:
     example = DOCS.read_text().split("```toml\n", 1)[1].split("```", 1)[0]
     scene = load_text(tmp_path, example)
