@@ -86,6 +86,26 @@ def cmd_statics(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from dersim.consistency import check_scene
+
+    scene = _load(args.scene, args.set or [])
+    out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_check"
+    rates = tuple(float(r) for r in args.rates.split(","))
+    try:
+        report = check_scene(scene, out, rates=rates,
+                             progress=None if args.quiet else (lambda m: print(m, file=sys.stderr)))
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    loss = report["static_first_instability"]
+    onset = report["extrapolated_onset"]
+    print(f"{scene.name}: static first instability ({loss['type']}) at κ20a = {loss['kappa20a']:.5g}; "
+          f"dynamic onset extrapolated to rate 0: "
+          f"{'none' if onset is None else format(onset['kappa20a'], '.5g')}; "
+          f"checks {report['checks']} → {'passed' if report['passed'] else 'FAILED'} ({out})")
+    return 0 if report["passed"] else 1
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from logs.replay import replay
 
@@ -137,6 +157,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
     p.add_argument("--out")
     p.set_defaults(func=cmd_statics)
+
+    p = sub.add_parser("check", help="static-vs-dynamic consistency of an actuated scene")
+    p.add_argument("scene")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
+    p.add_argument("--out")
+    p.add_argument("--rates", default="1,0.5,0.25,0.125", help="ramp rates, comma separated")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("bench", help="accuracy-vs-time and speed studies (writes benchmarks/results)")
     p.add_argument("study", nargs="?", choices=sorted(BENCHMARKS), help="one study (default: all)")
