@@ -51,17 +51,22 @@ class BandedSolver:
         prow, pcol = inverse[rows], inverse[indices]
         self.bandwidth = int(np.max(np.abs(prow - pcol)))
         k = self.bandwidth
+        # Band storage in Fortran order, as LAPACK reads it (a C-ordered array would be transposed into a
+        # temporary on every call), and the scatter sorted by destination so it writes memory in order.
         upper = prow <= pcol
-        self._upper_src = np.nonzero(upper)[0]
-        self._upper_dst = (k + prow[upper] - pcol[upper], pcol[upper])
+        flat = (k + prow - pcol) + (k + 1) * pcol
+        order = np.argsort(flat[upper], kind="stable")
+        self._upper_src = np.nonzero(upper)[0][order]
+        self._upper_dst = flat[upper][order]
         self._full_dst = (k + prow - pcol, pcol)
-        self._sym = np.zeros((k + 1, n))
+        self._sym = np.zeros((k + 1, n), order="F")
+        self._sym_flat = self._sym.reshape(-1, order="F")  # a view: same memory
         self._gen = np.zeros((2 * k + 1, n))
 
     def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Solve A x = rhs by banded Cholesky; None when A is not positive definite."""
-        self._sym.fill(0.0)
-        self._sym[self._upper_dst] = data[self._upper_src]
+        self._sym_flat.fill(0.0)
+        self._sym_flat[self._upper_dst] = data[self._upper_src]
         _, x, info = _dpbsv(self._sym, rhs[self.perm], lower=0, overwrite_ab=1, overwrite_b=1)
         if info != 0:
             return None
