@@ -93,7 +93,7 @@ def _rod_branches(scene, param, to, switch, mesh, settings, progress, cache) -> 
         t0 = time.perf_counter()
         cont = rs.continuer(param, p)
         start = cont.start_point(X, p[k], np.sign(to - p[k]) or 1.0)
-        br = cont.run(start, name, param, lam_bounds=bounds, to=to if _monotone_stop(param) else None)
+        br = cont.run(start, name, param, lam_bounds=bounds, to=to)
         br.wall_s = time.perf_counter() - t0
         branches.append(br)
         if progress:
@@ -102,11 +102,6 @@ def _rod_branches(scene, param, to, switch, mesh, settings, progress, cache) -> 
         if switch:
             branches += _switch_all(cont, br, bounds, progress)
     return branches
-
-
-def _monotone_stop(param: str) -> bool:
-    """Stop on reaching ``to`` only for parameters where continuing beyond is meaningless."""
-    return False
 
 
 def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 150) -> list[Branch]:
@@ -183,8 +178,16 @@ def _write_csv(path: Path, branches: list[Branch], display: float) -> None:
         w.writerow(["branch", "state", "point", "param", "value"] + keys)
         for br in branches:
             for i, pt in enumerate(br.points):
-                w.writerow([br.name, br.name.split(":")[0], i, br.param, repr(pt.lam * display)]
-                           + [pt.info.get(k, "") for k in keys])
+                w.writerow([br.name, br.name.split(":")[0], i, br.param, repr(float(pt.lam * display))]
+                           + [_cell(pt.info.get(k, "")) for k in keys])
+
+
+def _cell(v):
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return v
 
 
 def draw_diagram(path: Path, branches: list[Branch], param: str, display: float = 1.0) -> None:
@@ -210,7 +213,13 @@ def draw_diagram(path: Path, branches: list[Branch], param: str, display: float 
              "delta": r"$\delta$"}.get(param, param)
     ax.set_xlabel(label)
     ax.set_ylabel(r"$\varepsilon$")
-    ax.set_title("black: stable, grey: unstable; ● branch point, ● (grey) fold", fontsize=9)
+    from matplotlib.lines import Line2D
+
+    ax.legend(handles=[Line2D([], [], color="black", lw=1.8, label="stable"),
+                       Line2D([], [], color="0.65", lw=1.2, label="unstable"),
+                       Line2D([], [], color="black", marker="o", ls="", label="branch point"),
+                       Line2D([], [], color="0.55", marker="o", ls="", label="fold")],
+              fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

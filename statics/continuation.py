@@ -75,6 +75,7 @@ class Settings:
     max_turn: float = 0.3
     max_correction: float = 0.3
     locate_tol: float = 1e-9
+    ds_detect: float = 1e-5
     locate_iter: int = 40
 
 
@@ -213,6 +214,8 @@ class Continuer:
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
                 ok = turn < st.max_turn
+            if ok and not self._one_critical(cur, new, ds):
+                ok = False
             if not ok:
                 ds *= 0.5
                 if ds < st.ds_min:
@@ -252,6 +255,17 @@ class Continuer:
             br.stop_reason = "max steps"
         return br
 
+    def _one_critical(self, a: Point, b: Point, ds: float) -> bool:
+        """Whether the step a → b holds at most the one critical point the determinant and tangent
+        tests can see: the conjugate-point index (when the analysis gives it) changes by one at a
+        simple fold or branch point, so a larger change, or a change of one with neither test firing,
+        means several critical points in one step; such steps are halved (down to ``ds_detect``)."""
+        ia, ib = a.info.get("index"), b.info.get("index")
+        if ia is None or ib is None or a.info.get("critical") or ds < self.set.ds_detect:
+            return True
+        fired = a.det_sign != b.det_sign or np.sign(a.t[-1]) != np.sign(b.t[-1])
+        return abs(ib - ia) <= (1 if fired else 0)
+
     def _detect(self, br: Branch, a: Point, b: Point, ds: float, locate: bool) -> None:
         ua = np.concatenate([a.X, [a.lam]])
         kind = None
@@ -276,7 +290,15 @@ class Continuer:
 
         def g(sigma: float) -> tuple[float, NDArray]:
             nonlocal ref
-            u, ok, _ = self.correct(ua, a.t, sigma)
+            saved = self.set.max_newton
+            self.set.max_newton = max(saved, 25)  # Newton is only linear right at a branch point
+            try:
+                for shift in (0.0, 1e-4, -1e-4, 1e-3):
+                    u, ok, _ = self.correct(ua, a.t, sigma * (1.0 + shift))
+                    if ok:
+                        break
+            finally:
+                self.set.max_newton = saved
             if not ok:
                 raise RuntimeError("corrector failed while locating a special point")
             lu = self.last_lu
@@ -298,15 +320,20 @@ class Continuer:
         ghi, u_hi = g(hi)
         u_best = u_hi
         side = 0
+        converged = False
         for _ in range(self.set.locate_iter):
             if ghi == glo:
                 break
             mid = hi - ghi * (hi - lo) / (ghi - glo)
             if not (min(lo, hi) < mid < max(lo, hi)):
                 mid = 0.5 * (lo + hi)
-            gm, um = g(mid)
+            try:
+                gm, um = g(mid)
+            except RuntimeError:
+                break  # keep the best bracket so far
             u_best = um
             if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12) or gm == 0.0:
+                converged = True
                 break
             if np.sign(gm) == np.sign(ghi):
                 hi, ghi = mid, gm
@@ -319,8 +346,12 @@ class Continuer:
                     ghi *= 0.5
                 side = -1
             if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12):
+                converged = True
                 break
-        return self.make_point(u_best, a.t)
+        pt = self.make_point(u_best, a.t)
+        pt.info["located"] = bool(converged or abs(hi - lo) < 1e-4 * ds)
+        pt.info["bracket"] = float(abs(hi - lo))
+        return pt
 
     # ---- branch switching ---------------------------------------------------------------------
     def switch_direction(self, bp: Point, seed: int = 0) -> NDArray:

@@ -16,8 +16,8 @@ only through κ2 = M2/b + κ20(s) and κ20′ never has to be formed numerically
 
 and the clamp (S7): r(0) = r(l) = 0, q(0) = (1, 0, 0, 0), q(l) = (−1, 0, 0, 0) — 14 conditions for 13
 equations and μ. The material frame is d1 = R(q) e_z, d2 = −R(q) e_y, d3 = R(q) e_x (d1 = z, d2 = −y,
-d3 = x at the clamp). Parameters p = (O_c, γ [rad, every crease], κ20a scale factor on the scene's creases
-is not a parameter: the crease turnings are sign_i (π − γ)).
+d3 = x at the clamp). Parameters p = (O_c, γ, κ20a): the overcurvature, one crease angle γ (radians)
+applied to every crease (turning sign_i (π − γ)), and the actuation amplitude on every actuated segment.
 """
 
 from __future__ import annotations
