@@ -22,6 +22,7 @@ from scenarios.spec import Scene
 
 SUMMARY_FORMAT = 1
 COUNTERS = ("steps", "rejected", "newton_iterations", "frames")
+BACKOFF = ("hold", "remaining", "since_lift")  # the step-size controller's memory of Newton failures
 
 
 class ResumeError(ValueError):
@@ -70,6 +71,7 @@ class FrameObserver:
                    "newton_iterations": float(sim.last_newton), "dt": float(sim.h)}
         extra = dict(sim.system.restart_arrays())
         extra["run_counters"] = np.array([float(getattr(sim.stats, c)) for c in COUNTERS])
+        extra["step_backoff"] = np.array([float(getattr(sim.backoff, c)) for c in BACKOFF])
         self.recorder.frame(Frame(t=sim.t, q=sim.q.copy(), v=sim.v.copy(), d1=d1, d2=d2,
                                   kappa20a=kappa20a, scalars=scalars, extra=extra))
 
@@ -84,6 +86,8 @@ def restore(sim: Simulation, frame) -> None:
     ref.twist.assign(wp.array(frame.extra["ref_twist"], dtype=wp.float64))
     for name, value in zip(COUNTERS, frame.extra["run_counters"]):
         setattr(sim.stats, name, int(value))
+    for name, value in zip(BACKOFF, frame.extra["step_backoff"]):
+        setattr(sim.backoff, name, int(value))
 
 
 def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool = False) -> dict:

@@ -185,8 +185,9 @@ TABLES: dict[str, dict[str, Key]] = {
                               low=0.0, open_low=True, high=1.0 / 3.0),
         "width": Key("float", 0.05, "strip width (rendering, rotational inertia)", "length",
                      low=0.0, open_low=True),
-        "stretch_stiffness": Key("float", 1.0e4, "axial stiffness EA/GJ", "1/length²",
-                                 low=0.0, open_low=True),
+        "stretch_stiffness": Key("float", 1.0e6, "axial stiffness EA/GJ; near-inextensible (the "
+                                 "statics are inextensible: 10⁴ shifts ε by 0.2 %, 10⁶ by 10⁻⁵)",
+                                 "1/length²", low=0.0, open_low=True),
         "density": Key("float", 1.0, "mass per unit length relative to the unit", low=0.0,
                        open_low=True),
     },

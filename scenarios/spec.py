@@ -57,7 +57,7 @@ class SectionSpec:
     poisson: float = 0.33
     torsion_lambda: float = 0.3228
     width: float = 0.05
-    stretch_stiffness: float = 1.0e4
+    stretch_stiffness: float = 1.0e6
     density: float = 1.0
 
     @property

@@ -1,0 +1,64 @@
+"""Discrete static equilibria: the dynamic residual without inertia.
+
+An implicit-Euler step of length h minimises Φ(z) = (1/2h²)|z − q̂|²_M + E(z); as h → ∞ the inertial
+term vanishes and the step is Newton's method on the elastic energy itself, with the same line search
+and Levenberg–Marquardt shifts (STYLE item 6: statics and dynamics share one residual). A closed rod's
+six rigid modes are pinned (``boundary.pin_rigid_modes``) so the Newton matrix is not singular; an open
+rod keeps its clamps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dersim.integrator import ImplicitStepper, NewtonOptions
+from dersim.simulation import Simulation
+from scenarios.spec import Scene
+
+STATIC_STEP = 1.0e8
+"""The step length whose inertial term (∝ 1/h² = 10⁻¹⁶) is negligible next to any stiffness."""
+
+
+@dataclass
+class Equilibrium:
+    """A converged discrete equilibrium: the simulation holding it, ε per term, Newton iterations."""
+
+    sim: Simulation
+    energies: dict[str, float]
+    newton_iterations: int
+    residual: float
+
+
+def static_scene(scene: Scene) -> Scene:
+    """The scene without damping and logs, with a closed rod's rigid modes pinned."""
+    effects = tuple(e for e in scene.effects.enabled if e != "damping")
+    boundary = scene.boundary
+    if scene.rod.closed:
+        boundary = dataclasses.replace(boundary, pin_rigid_modes=True)
+    return dataclasses.replace(scene, boundary=boundary,
+                               effects=dataclasses.replace(scene.effects, enabled=effects),
+                               output=dataclasses.replace(scene.output, logs=()))
+
+
+def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,
+                       q0: NDArray[np.float64] | None = None) -> Equilibrium:
+    """Newton's method on ε from the scene's initial state (or ``q0``) to a discrete equilibrium at
+    the scene's rest curvature at t = 0."""
+    sim = Simulation(static_scene(scene))
+    if q0 is not None:
+        sim.reset_state(q0)
+    model = sim.model
+    stepper = ImplicitStepper(system=sim.system, mass=model.mass_diagonal, fixed=model.fixed_dofs,
+                              scheme="implicit_euler",
+                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
+    sim.system.set_rest_kappa(sim.control.rest_kappa(0.0))
+    result = stepper.step(sim.q, np.zeros_like(sim.q), STATIC_STEP, sim.q[model.fixed_dofs])
+    sim.system.commit(result.q)
+    sim.q, sim.v = result.q, np.zeros_like(result.q)
+    energies = sim.energies()
+    return Equilibrium(sim=sim, energies=energies, newton_iterations=result.newton_iterations,
+                       residual=result.residual)
