@@ -234,7 +234,8 @@ class Continuer:
                 br.points.append(new)
                 br.stop_reason = "target"
                 break
-            self._detect(br, cur, new, ds, locate)
+            if not cur.info.get("critical"):  # the orientation at a branch point itself is undefined
+                self._detect(br, cur, new, ds, locate)
             br.points.append(new)
             cur = new
             if stop_after is not None and len(br.specials) >= stop_after:
@@ -280,8 +281,11 @@ class Continuer:
             try:
                 sp_pt = self._locate(ua, a, ds, kind)
             except (RuntimeError, ValueError, ZeroDivisionError):
-                sp_pt = b
-                sp_pt.info = dict(sp_pt.info, located=False)
+                sp_pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False))
+        if kind == "branch":
+            # the bordered matrix is singular at the branch point, so a tangent solved there is
+            # dominated by the other null direction: use the mean of the regular neighbours'
+            sp_pt.t = self.normalize(a.t + b.t)
         br.specials.append(Special(kind, len(br.points), sp_pt))
 
     def _locate(self, ua: NDArray, a: Point, ds: float, kind: str) -> Point:
