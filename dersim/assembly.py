@@ -30,6 +30,7 @@ class Assembly:
         self.n_dof = int(n_dof)
         self.effects = list(effects)
         self.device = wp.get_device(device)
+        self._host_views: dict[int, tuple] = {}
         n = self.n_dof
         keys = [np.arange(n, dtype=np.int64) * (n + 1)]  # the diagonal
         self._keys: dict[int, np.ndarray] = {}
@@ -71,10 +72,23 @@ class Assembly:
     def evaluate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool = True,
                  effects: list[Effect] | None = None) -> Buffers:
         """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``."""
-        buffers.zero()
+        self._zero(buffers)
         for eff in self.effects if effects is None else effects:
             eff.accumulate(geometry, rest_kappa, buffers, hessian)
         return buffers
+
+    def _zero(self, buffers: Buffers) -> None:
+        """``buffers.zero()``; on the CPU through cached numpy views of the same memory (a numpy fill is
+        a few hundred ns where each Warp ``zero_`` costs several µs of Python, three per evaluation)."""
+        if not self.device.is_cpu:
+            buffers.zero()
+            return
+        hit = self._host_views.get(id(buffers))
+        if hit is None or hit[0] is not buffers:
+            hit = (buffers, buffers.energy.numpy(), buffers.grad.numpy(), buffers.hess.numpy())
+            self._host_views[id(buffers)] = hit  # keeps buffers alive, so its id is not reused
+        for view in hit[1:]:
+            view.fill(0.0)
 
     def csr(self, buffers: Buffers) -> sp.csr_matrix:
         """scipy CSR matrix over buffers.hess (shares memory on the CPU; a copy elsewhere)."""
