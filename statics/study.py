@@ -33,20 +33,32 @@ def trace_overcurvature(rs: RodStatics, X, p, lo: float, hi: float, max_steps: i
         start = cont.start_point(X, p[0], direction)
         out[key] = cont.run(start, key, "overcurvature", lam_bounds=(lo, hi), max_steps=max_steps)
     out["wall_s"] = time.perf_counter() - t0
+    out["switched"] = []
+    for key in ("down", "up"):
+        for sp in out[key].specials:
+            if sp.kind != "branch" or not sp.point.info.get("located", True):
+                continue
+            for sgn in (1.0, -1.0):
+                cont = rs.continuer("overcurvature", p)
+                b2 = cont.run(cont.branch_start(sp.point, sgn), f"{key}@{sp.point.lam:.6f}{sgn:+.0f}",
+                              "overcurvature", lam_bounds=(lo, hi), max_steps=150)
+                out["switched"].append(b2)
+    out["wall_s_switch"] = time.perf_counter() - t0 - out["wall_s"]
     return out
 
 
 def specials_of(traced: dict) -> list[dict]:
     rows = []
-    for key in ("down", "up"):
-        br = traced[key]
+    for br, key in [(traced["down"], "down"), (traced["up"], "up")] + \
+            [(b, "switched " + b.name) for b in traced.get("switched", [])]:
         for sp in br.specials:
             before = br.points[sp.index - 1].info
             after = br.points[sp.index].info if sp.index < len(br.points) else {}
             rows.append({"direction": key, "type": sp.kind, "Oc": sp.point.lam,
                          "energy": sp.point.info["energy"], "mu": sp.point.info["mu"],
                          "stable_before": before["stable"], "stable_after": after.get("stable"),
-                         "located": sp.point.info.get("located", True)})
+                         "located": sp.point.info.get("located", True),
+                         "branch": br.name})
     return rows
 
 
@@ -68,6 +80,9 @@ def overcurvature_study(n_c: int, gamma_deg: float = 90.0, C: float = 0.002, sta
         entry["specials"] = specials_of(coarse)
         entry["specials_doubled"] = specials_of(finer)
         entry["wall_s"] = [coarse["wall_s"], finer["wall_s"]]
+        entry["wall_s_switch"] = [coarse["wall_s_switch"], finer["wall_s_switch"]]
+        entry["switched"] = [[b.name, len(b.points), b.stop_reason, b.points[-1].lam,
+                              b.points[-1].info["energy"]] for b in coarse["switched"]]
         entry["points"] = [len(coarse["down"].points) + len(coarse["up"].points),
                            len(finer["down"].points) + len(finer["up"].points)]
         entry["max_mu"] = max(abs(q.info["mu"]) for tr in (coarse, finer) for k in ("down", "up")
@@ -103,8 +118,11 @@ def main(argv=None) -> int:
         print(f"{name}: wall {e['wall_s'][0]:.1f} s / {e['wall_s'][1]:.1f} s, max |mu| {e['max_mu']:.1e}")
         for i, s in enumerate(e["specials"]):
             d = e.get("doubling_dOc", [math.nan] * len(e["specials"]))[i]
-            print(f"  {s['type']:6s} Oc = {s['Oc']:.6f}  eps = {s['energy']:.6f}  "
-                  f"{'S' if s['stable_before'] else 'u'}→{'S' if s['stable_after'] else 'u'}  dOc(2h) = {d:.1e}")
+            print(f"  {s['direction']:28s} {s['type']:6s} Oc = {s['Oc']:.6f}  eps = {s['energy']:.6f}  "
+                  f"{'S' if s['stable_before'] else 'u'}→{'S' if s['stable_after'] else 'u'}  dOc(2h) = {d:.1e}"
+                  f"  located={s['located']}")
+        for sw in e["switched"]:
+            print(f"  switched {sw[0]}: {sw[1]} points, {sw[2]}, ends at Oc = {sw[3]:.4f}, eps = {sw[4]:.4f}")
     return 0
 
 

@@ -95,3 +95,28 @@ def test_folded_branch_in_overcurvature(two_crease):
     assert all(abs(pt.info["mu"]) < 1e-10 for pt in br.points)
     energies = [pt.info["energy"] for pt in br.points]
     assert np.all(np.isfinite(energies))
+
+
+@pytest.mark.slow
+def test_one_crease_inverted_fold_branch_point_and_switching():
+    """n_c = 1: the inverted branch folds at O_c ≈ 1.0120 and, on its unstable part, meets a simple
+    branch point at O_c ≈ 1.0076; switching there gives two new branches, distinct from the old one."""
+    scene = annulus_scene(1, 0.5, 90.0)
+    rs = RodStatics(scene)
+    X, p = paper_route(rs).states["inverted"]
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", lam_bounds=(0.3, 1.3),
+                  stop_after=2)
+    kinds = [s.kind for s in br.specials]
+    assert kinds == ["fold", "branch"]
+    fold, bp = (s.point for s in br.specials)
+    assert fold.lam == pytest.approx(1.01198, abs=1e-4)
+    assert bp.lam == pytest.approx(1.00757, abs=1e-4) and bp.info["located"]
+    old = cont.run(cont.start_point(br.points[-1].X, br.points[-1].lam, -1.0), "old", "overcurvature",
+                   to=0.95)
+    e_old = old.points[-1].info["energy"]
+    for sgn in (1.0, -1.0):
+        new = cont.run(cont.branch_start(bp, sgn), "new", "overcurvature", to=0.95)
+        assert new.stop_reason == "target"
+        assert abs(new.points[-1].info["energy"] - e_old) > 1e-3 * e_old
+        assert label_violations(new) == []
