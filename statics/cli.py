@@ -32,7 +32,7 @@ import numpy as np
 from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.continuation import Branch, Continuer, Settings, stderr_progress
-from statics.route import MeshSettings, RodStatics
+from statics.route import MeshSettings
 
 ALIASES = {"overcurvature": "overcurvature", "oc": "overcurvature", "rest.overcurvature": "overcurvature",
            "crease_angle": "crease_angle", "gamma": "crease_angle", "angle_deg": "crease_angle",

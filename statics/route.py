@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from scenarios.spec import Scene
 from statics.collocation import Collocation, Mesh, graded_mesh
-from statics.continuation import Branch, Continuer, Point, Settings
+from statics.continuation import Branch, Continuer, Settings
 from statics.rod import PARAMS, ClosedRod, body_state, frames
 from statics.stability import conjugate_point_test
 

@@ -16,7 +16,6 @@ import math
 import sys
 import time
 
-import numpy as np
 
 from statics.collocation import transfer
 from statics.continuation import Settings, stderr_progress
@@ -118,9 +117,9 @@ def main(argv=None) -> int:
         print(f"{name}: wall {e['wall_s'][0]:.1f} s / {e['wall_s'][1]:.1f} s, max |mu| {e['max_mu']:.1e}")
         for i, s in enumerate(e["specials"]):
             d = e.get("doubling_dOc", [math.nan] * len(e["specials"]))[i]
+            sides = f"{'S' if s['stable_before'] else 'u'}→{'S' if s['stable_after'] else 'u'}"
             print(f"  {s['direction']:28s} {s['type']:6s} Oc = {s['Oc']:.6f}  eps = {s['energy']:.6f}  "
-                  f"{'S' if s['stable_before'] else 'u'}→{'S' if s['stable_after'] else 'u'}  dOc(2h) = {d:.1e}"
-                  f"  located={s['located']}")
+                  f"{sides}  dOc(2h) = {d:.1e}  located={s['located']}")
         for sw in e["switched"]:
             print(f"  switched {sw[0]}: {sw[1]} points, {sw[2]}, ends at Oc = {sw[3]:.4f}, eps = {sw[4]:.4f}")
     return 0

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from statics.collocation import Collocation, Mesh, graded_mesh, lu_det_sign
-from statics.continuation import Continuer, Settings
+from statics.continuation import Settings
 from statics.elastica import Elastica, ElasticaSpec, euler_load
 from statics.rest import delta_prime, rest_curvature
 from statics.rod import ClosedRod, body_state
