@@ -77,9 +77,8 @@ class NewtonOptions:
     step; ``stall_window``: Newton has stalled when, over this many iterations, the residual did not
     halve and either Φ fell by less than ``stall_decrease``·(1 + |Φ|) or every Newton matrix was
     indefinite (Levenberg–Marquardt shifted); ``roundoff``: an unshifted Newton
-    step whose predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|), or a stagnant Φ under
-    an unshifted (positive definite) Newton matrix, ends the iteration as converged: the residual is
-    at its floating-point floor and no further digit can be gained."""
+    step whose predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|) ends the iteration as
+    converged: the residual is at its floating-point floor and no further digit can be gained."""
 
     tolerance: float = 1e-8
     max_iterations: int = 25
@@ -189,14 +188,12 @@ class ImplicitStepper:
             if not np.isfinite(res):
                 raise StepFailure(f"non-finite residual (h = {h:.3g})")
             at_floor = not shifted and -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy))
-            if res <= opts.tolerance * scale or at_floor or float(np.max(np.abs(t * dz))) <= 1e-14:
+            if res <= opts.tolerance * scale or at_floor:
                 return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
             if len(history) >= opts.stall_window:
                 phi_old, res_old, _ = history[-opts.stall_window]
                 all_shifted = all(sh for _, _, sh in history[-opts.stall_window:])
                 stagnant = phi_old - phi <= opts.stall_decrease * (1.0 + abs(phi))
-                if stagnant and not shifted:  # the residual's floating-point floor: nothing to gain
-                    return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
                 if (stagnant or all_shifted) and res > 0.5 * res_old:
                     raise StepFailure(f"Newton stalled at iteration {it} (residual {res:.3g}, h = {h:.3g}; "
                                       "the step is long against an instability's growth time)")

@@ -11,6 +11,13 @@ A step size at which Newton failed is not tried again at once (``StepBackoff``):
 below it for a number of accepted steps that doubles with every repeated failure, so a run whose step
 is limited by Newton (an instability resolved in time) does not alternate one success and one
 expensive failure. Non-finite states are rejected before they are committed.
+
+An adaptive implicit-midpoint run is also held to its energy bound (``EnergyGrowth``): a step that ends
+with more mechanical energy than the initial energy plus the work of the driven rest curvature, by more
+than ``ENERGY_GROWTH`` relative (twice the bound: divergence), is rejected, unless clamps move during it. The midpoint rule evaluates
+forces at the step's midpoint only, so on violent stiff motion its end point can land where the energy
+is far higher (across the bending energy's fold barrier); unchecked, such a run gains energy step after
+step until Newton fails.
 """
 
 from __future__ import annotations
@@ -42,6 +49,23 @@ class ErrorTooLarge(StepFailure):
     def __init__(self, error: float, tolerance: float) -> None:
         super().__init__(f"error estimate {error:.3g} above time.error_tolerance = {tolerance:g}")
         self.error = error
+
+
+#: Relative excess of E + kinetic over (initial energy + work of the driven rest curvature) at which an
+#: adaptive implicit-midpoint step is rejected. Physically the excess is never positive; this is a
+#: divergence detector, not an accuracy control (the midpoint rule's bounded energy error in a
+#: conservative run stays far below it).
+ENERGY_GROWTH = 1.0
+
+
+class EnergyGrowth(StepFailure):
+    """A converged implicit-midpoint step that ends above the run's energy bound: the initial energy
+    plus the work of the driven rest curvature (a relative ``ENERGY_GROWTH`` allowed)."""
+
+    def __init__(self, energy: float, bound: float) -> None:
+        super().__init__(f"energy {energy:.9g} above the run's bound {bound:.9g} (initial + input work): "
+                         "the midpoint rule is creating energy")
+        self.energy, self.bound = energy, bound
 
 
 @dataclass
@@ -145,6 +169,7 @@ class Simulation:
         self.backoff = StepBackoff()
         self.last_newton = 0
         self.system.set_rest_kappa(self.control.rest_kappa(0.0))
+        self.energy_start, self.work_done = self.mechanical_energy(), 0.0
 
     def reset_state(self, q: NDArray[np.float64], v: NDArray[np.float64] | None = None,
                     d1: NDArray[np.float64] | None = None) -> None:
@@ -157,6 +182,7 @@ class Simulation:
         self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=np.float64)
         self.system.reinitialize(self.q, d1)
         self.control = Control.from_initial(self.model, self.q)
+        self.energy_start, self.work_done = self.mechanical_energy(), 0.0
 
     # -- energies ------------------------------------------------------------------------------
     def kinetic_energy(self) -> float:
@@ -180,6 +206,8 @@ class Simulation:
         if self.stepper.beta > 0.0:
             hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
         fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None
+        guard = self._energy_guarded(fixed_next)
+        work = self._rest_work(h, t_eval) if guard else 0.0
         result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n)
         self.stats.newton_iterations += result.newton_iterations
         dv = self.model.positions(result.v) - self.model.positions(self.v)
@@ -188,12 +216,45 @@ class Simulation:
             raise StepFailure(f"non-finite state after a converged step (h = {h:.3g})")
         if ts.adaptive and err > ts.error_tolerance:
             raise ErrorTooLarge(err, ts.error_tolerance)
+        if guard:
+            self.system.set_rest_kappa(self.control.rest_kappa(self.t + h))
+            energy = (self.system.evaluate(result.q, False).energy
+                      + 0.5 * float(result.v @ (self.model.mass_diagonal * result.v)))
+            start, done = self.energy_start, self.work_done + work
+            bound = start + done + ENERGY_GROWTH * (abs(start) + abs(done)) + 1e-12
+            if energy > bound:
+                raise EnergyGrowth(energy, bound)
+            self.work_done = done
         self.system.commit(result.q)
         self.q, self.v = result.q, result.v
         self.t += h
         self.last_newton = result.newton_iterations
         self.stats.steps += 1
         return err
+
+    def _energy_guarded(self, fixed_next: NDArray[np.float64] | None) -> bool:
+        """Whether this step is checked against the energy bound (adaptive implicit midpoint, clamps
+        at rest: their work is not booked)."""
+        ts = self.scene.time
+        return (ts.adaptive and ts.integrator == "implicit_midpoint"
+                and (fixed_next is None or np.array_equal(fixed_next, self.q[self.model.fixed_dofs])))
+
+    def _rest_work(self, h: float, t_eval: float) -> float:
+        """Work of the driven rest curvature over a step from t to t + h, at the step-start q; leaves
+        the rest curvature set for t_eval."""
+        if not self.scene.actuation:
+            return 0.0
+        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        before = self.system.evaluate(self.q, False).energy
+        self.system.set_rest_kappa(self.control.rest_kappa(self.t + h))
+        after = self.system.evaluate(self.q, False).energy
+        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
+        return after - before
+
+    def mechanical_energy(self) -> float:
+        """E (every active energy term) + kinetic at the current state and time."""
+        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        return self.system.evaluate(self.q, False).energy + self.kinetic_energy()
 
     def run(self) -> RunStats:
         ts = self.scene.time
