@@ -368,14 +368,16 @@ def test_no_step_can_succeed_stops_cleanly_with_a_readable_log(tmp_path):
 def test_midpoint_on_the_sharpest_crease_fails_cleanly():
     """Implicit midpoint (symplectic, no numerical dissipation) forming the sharpest crease from the
     circle: the grid-scale bending modes of the crease cells (ω·h ≫ 1 at any affordable step) gain
-    energy step after step until no step converges. This is the midpoint rule's limit, not a hang:
-    the run must stop with a SimulationError in bounded time. (Implicit Euler passes this case.)"""
+    energy step after step. This is the midpoint rule's limit (implicit Euler passes this case); the
+    engine's energy guard must keep it from diverging (H ≤ twice the bound at every step) and the run
+    must stop with a SimulationError naming the energy bound, in bounded time."""
     sim = one_crease(C=PAPER_SHARPEST_C, vertices=100,
                      tables={"rod": {"mesh": "graded", "grading_min_spacing": PAPER_SHARPEST_C},
                              "time": {"integrator": "implicit_midpoint"}})
     out = run_case("sharpest crease, implicit midpoint", sim, expect_error=True)
-    assert out.error is not None and "dt_min" in out.error
+    assert out.error is not None and "dt_min" in out.error and "bound" in out.error
     assert np.all(np.isfinite(sim.q))
+    assert out.worst_excess <= out.bound * (1.0 + 1e-9)
 
 
 # -- finer resolutions (slow) ------------------------------------------------------------------------
