@@ -261,6 +261,8 @@ def test_ramp_faster_than_the_snap(settled_one_crease):
     assert_stable(sim, out)
     t, kinetic = np.array(trace).T
     snapping = t[kinetic > 0.1 * kinetic.max()]
+    REPORT["ramp in 0.02 (snap)"].update(elastic_start=elastic_start, kinetic_peak=kinetic.max(),
+                                         snap_duration=snapping.max() - snapping.min())
     assert snapping.max() - snapping.min() > 3 * ramp
     assert kinetic.max() > 1.0  # a real snap, not a creep
     assert out.work > 1.0
