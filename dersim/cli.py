@@ -118,7 +118,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHMARKS = {"step_cost": "step_cost.py", "peers": "peers.py"}
+BENCHMARKS = {"accuracy": "accuracy.py", "step_cost": "step_cost.py", "peers": "peers.py"}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.integrator import ImplicitStepper, NewtonOptions
-from dersim.simulation import Simulation
+from dersim.model import Model, position_dofs, theta_dof
+from scenarios.schedule import evaluate
 from scenarios.spec import Scene
 
 STATIC_STEP = 1.0e8
@@ -27,7 +28,7 @@ STATIC_STEP = 1.0e8
 class Equilibrium:
     """A converged discrete equilibrium: the simulation holding it, ε per term, Newton iterations."""
 
-    sim: Simulation
+    sim: "Simulation"  # noqa: F821
     energies: dict[str, float]
     newton_iterations: int
     residual: float
@@ -44,10 +45,36 @@ def static_scene(scene: Scene) -> Scene:
                                output=dataclasses.replace(scene.output, logs=()))
 
 
+def rigid_pins(model: Model) -> NDArray[np.int64]:
+    """DoFs that remove a closed rod's six rigid modes (vertex 0, vertex 1 across the first edge,
+    which starts along +x in the clamp frame, and θ_0); an open rod's clamps otherwise."""
+    if not model.closed:
+        return model.fixed_dofs
+    return np.array(position_dofs(0) + [4 * 1 + 1, 4 * 1 + 2, theta_dof(0)], dtype=np.int64)
+
+
+def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
+                tolerance: float = 1e-10, max_iterations: int = 200) -> NDArray[np.float64]:
+    """The discrete equilibrium nearest q (Newton on ε at the rest curvature of t = 0), with the twist
+    angles still measured from the director field d1 (E, 3)."""
+    from dersim.system import RodSystem
+
+    system = RodSystem(model, q, d1)
+    kappa20a = np.array([evaluate(seg.kappa20a, 0.0) for seg in model.scene.actuation])
+    system.set_rest_kappa(model.rest.discrete(kappa20a))
+    fixed = rigid_pins(model)
+    stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
+                              scheme="implicit_euler",
+                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
+    return stepper.step(q, np.zeros_like(q), STATIC_STEP, q[fixed]).q
+
+
 def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,
                        q0: NDArray[np.float64] | None = None) -> Equilibrium:
     """Newton's method on ε from the scene's initial state (or ``q0``) to a discrete equilibrium at
     the scene's rest curvature at t = 0."""
+    from dersim.simulation import Simulation
+
     sim = Simulation(static_scene(scene))
     if q0 is not None:
         sim.reset_state(q0)

@@ -70,7 +70,7 @@ def build_initial_state(model: Model, scene: Scene) -> InitialState:
         return _file_state(model, scene)
     else:
         raise InitialStateError(f"initial.shape = {init.shape!r} is not one of circle, straight, static, file")
-    if init.perturbation > 0.0:
+    if init.perturbation > 0.0 and not (init.shape == "static" and init.relax):
         x = x + _smooth_perturbation(model, scene, init.perturbation, init.seed)
     model.positions(q)[:] = x
     t = edge_tangents(model, x)
@@ -78,6 +78,12 @@ def build_initial_state(model: Model, scene: Scene) -> InitialState:
     if init.twist != 0.0:
         s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
         model.thetas(q)[:] = init.twist * s_mid / scene.rod.length
+    if init.shape == "static" and init.relax:
+        from dersim.equilibrium import relax_state
+
+        q = relax_state(model, q, d1)
+        if init.perturbation > 0.0:
+            model.positions(q)[:] += _smooth_perturbation(model, scene, init.perturbation, init.seed)
     return InitialState(q=q, v=np.zeros(model.n_dof), d1=d1)
 
 

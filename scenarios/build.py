@@ -264,7 +264,7 @@ def _initial(t: dict[str, Any], rod: RodSpec, source_dir: str) -> InitialSpec:
     elif path:
         raise SceneError("initial.path", path, "is used only with initial.shape = file")
     return InitialSpec(shape=shape, state=t["state"], path=path, perturbation=t["perturbation"],
-                       seed=t["seed"], twist=t["twist"])
+                       seed=t["seed"], twist=t["twist"], relax=t["relax"])
 
 
 def _effects(t: dict[str, Any]) -> EffectsSpec:

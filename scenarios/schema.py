@@ -242,6 +242,8 @@ TABLES: dict[str, dict[str, Key]] = {
                             low=0.0),
         "seed": Key("int", 0, "seed of the perturbation", low=0, high=2 ** 63 - 1),
         "twist": Key("float", 0.0, "total twist added linearly along the rod", "radians"),
+        "relax": Key("bool", True, "shape = static: relax the continuum state onto the discrete "
+                     "equilibrium (Newton on ε) before the run, so it starts at rest"),
     },
     "effects": {
         "enabled": Key("choices", ("stretch", "bend", "twist"), "the simulated effects",

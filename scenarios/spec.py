@@ -148,6 +148,7 @@ class InitialSpec:
     perturbation: float = 0.0
     seed: int = 0
     twist: float = 0.0
+    relax: bool = True
 
 
 @dataclass(frozen=True)
