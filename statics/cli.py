@@ -51,8 +51,8 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
                 mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
                 progress=stderr_progress, cache=None) -> dict:
     """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
-    {"param", "to", "branches": [{name, state, points, stop, wall_s}], "special_points": [...],
-    "files": {...}}."""
+    {"param", "to", "max_abs_mu", "branches": [{name, state, points, stop, wall_s}],
+    "special_points": [...], "files": {...}}."""
     param = canonical_param(param)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -66,7 +66,11 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     _write_csv(out / "branches.csv", branches, display)
     (out / "special_points.json").write_text(json.dumps(specials, indent=2))
     draw_diagram(out / "diagram.png", branches, param, display)
-    return {"param": param, "to": to,
+    mus = [abs(pt.info["mu"]) for b in branches for pt in b.points if "mu" in pt.info]
+    max_mu = max(mus) if mus else 0.0
+    if progress and max_mu >= 1e-10:
+        progress(f"warning: max |mu| = {max_mu:.2e} ≥ 1e-10 (the quaternion closure is not satisfied)")
+    return {"param": param, "to": to, "max_abs_mu": max_mu,
             "branches": [{"name": b.name, "state": b.name.split(":")[0], "points": len(b.points),
                           "stop": b.stop_reason, "wall_s": getattr(b, "wall_s", None)} for b in branches],
             "special_points": specials,

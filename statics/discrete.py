@@ -4,8 +4,9 @@ Hessian with the rigid modes removed, to compare with the conjugate-point label 
 The scene is copied with the rigid-mode pins of the closed rod (vertex 0, two components of vertex 1,
 θ_0 — exactly the six rigid modes), the elastic effects only, and ``[initial] shape = "static"`` for the
 named state, so the engine's own initial-state code starts it from ``statics.cache.equilibrium_state``.
-Newton's method on the free DoFs (frames committed after every accepted iterate, backtracking on ε)
-relaxes it to the discrete equilibrium; the Hessian there, restricted to the free DoFs, is
+Newton on the free DoFs with backtracking on |∇ε| (frames committed every iterate; it converges to
+unstable equilibria as well) relaxes it to the discrete equilibrium, with the engine's own static solve
+(``dersim.equilibrium``: line search and Levenberg–Marquardt shifts, minima only) as the fallback; the Hessian there, restricted to the free DoFs, is
 positive definite exactly when the discrete equilibrium is stable.
 
 This is the one statics module that imports the engine (``dersim.model``, ``dersim.system``).
@@ -17,8 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 from numpy.typing import NDArray
-from scipy.sparse.linalg import spsolve
 
 from scenarios.spec import EffectsSpec, InitialSpec, Scene
 
@@ -26,7 +27,8 @@ from scenarios.spec import EffectsSpec, InitialSpec, Scene
 @dataclass
 class DiscreteStability:
     """Lowest eigenvalues (ascending) of the free-DoF Hessian at the discrete equilibrium, the gradient
-    norm reached, the Newton iterations, the elastic energy ε (bend + twist) and the label."""
+    norm reached, the Newton iterations, the elastic energy ε (bend + twist), the label, and whether
+    Newton converged (|∇ε| ≤ 1e-8 of its starting value; the label means nothing otherwise)."""
 
     eigenvalues: NDArray
     gradient_norm: float
@@ -34,6 +36,7 @@ class DiscreteStability:
     energy: float
     stable: bool
     q: NDArray
+    converged: bool = True
 
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
@@ -45,10 +48,12 @@ def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **
 
 
 def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = None, n_eigs: int = 6,
-                          tol: float = 1e-7, max_iter: int = 40) -> DiscreteStability:
+                          tol: float = 1e-10, max_iter: int = 60) -> DiscreteStability:
     """Discrete stability of the continuum state X (of ``rs``: a RodStatics) at parameters p."""
     from dersim.control import Control
+    from dersim.equilibrium import STATIC_STEP, rigid_pins
     from dersim.initial import edge_tangents, orthonormalize
+    from dersim.integrator import ImplicitStepper, NewtonOptions
     from dersim.model import build_model
     from dersim.system import RodSystem
 
@@ -70,35 +75,55 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     d1 = orthonormalize(d1, edge_tangents(model, x))
     system = RodSystem(model, q0, d1)
     system.set_rest_kappa(Control.from_initial(model, q0).rest_kappa(0.0))
-    free = np.setdiff1d(np.arange(model.n_dof), model.fixed_dofs)
-    q = q0.copy()
-    def evaluate(qq, hess=True):
-        ev = system.evaluate(qq, hess)
-        H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
-                          shape=(model.n_dof, model.n_dof)) if hess else None
-        return ev.energy, ev.gradient.copy(), H
+    fixed = rigid_pins(model)
+    free = np.setdiff1d(np.arange(model.n_dof), fixed)
 
-    e, g, H = evaluate(q)
+    def evaluate(qq):
+        ev = system.evaluate(qq, True)
+        H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
+                          shape=(model.n_dof, model.n_dof))
+        return ev.gradient.copy(), H
+
+    # plain Newton first (it converges to unstable equilibria too), frames committed every iterate
+    q = q0.copy()
+    g, H = evaluate(q)
+    g0 = max(1.0, float(np.max(np.abs(g[free]))))
+    tol = tol * g0  # relative to the starting gradient
     it = 0
     for it in range(1, max_iter + 1):
-        gf = g[free]
-        if np.max(np.abs(gf)) < tol:
+        if np.max(np.abs(g[free])) < tol:
             break
-        Hff = H[free][:, free].tocsc()
         dq = np.zeros_like(q)
-        dq[free] = spsolve(Hff, -gf)
+        dq[free] = splu(H[free][:, free].tocsc()).solve(-g[free])
+        # backtracking on |∇ε| (a merit function for saddles as well as minima)
+        g_norm = float(np.linalg.norm(g[free]))
         step = 1.0
-        while step > 1e-6:
-            e_new, g_new, _ = evaluate(q + step * dq, False)
-            if e_new <= e + 1e-4 * step * float(gf @ dq[free]) or step < 1e-3:
+        while step > 1e-4:
+            g_try = system.evaluate(q + step * dq, False).gradient
+            if np.linalg.norm(g_try[free]) < (1.0 - 1e-4 * step) * g_norm:
                 break
             step *= 0.5
         q = q + step * dq
         system.commit(q)
-        e, g, H = evaluate(q)
+        g, H = evaluate(q)
+    if not np.max(np.abs(g[free])) < tol:
+        # the engine's own static solve (line search, Levenberg–Marquardt): finds minima only
+        system.reinitialize(q0, d1)
+        stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
+                                  scheme="implicit_euler",
+                                  options=NewtonOptions(tolerance=tol, max_iterations=200))
+        try:
+            result = stepper.step(q0, np.zeros_like(q0), STATIC_STEP, q0[fixed])
+        except Exception as err:  # StepFailure: no minimum near the continuum state
+            raise RuntimeError(f"discrete equilibrium not found: {err}") from None
+        q = result.q
+        system.commit(q)
+        g, H = evaluate(q)
+        it += result.newton_iterations
     Hff = H[free][:, free].toarray()
     Hff = 0.5 * (Hff + Hff.T)
     eig = np.linalg.eigvalsh(Hff)[:n_eigs]
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
-    return DiscreteStability(eig, float(np.max(np.abs(g[free]))), it, eps, bool(eig[0] > 0.0), q)
+    g_end = float(np.max(np.abs(g[free])))
+    return DiscreteStability(eig, g_end, it, eps, bool(eig[0] > 0.0), q, bool(g_end <= 1e-8 * g0))

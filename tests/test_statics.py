@@ -202,7 +202,7 @@ def test_discrete_hessian_labels_agree_with_conjugate_points(ring):
                 continue  # near a critical point the two discretizations may disagree
             res = discrete_stability_of(rs, pt.X, rs.continuer("overcurvature", [pt.lam, math.pi, 0.0])
                                         .params(pt.lam), vertices=100)
-            assert res.gradient_norm < 1e-6
+            assert res.converged and res.gradient_norm < 1e-6
             assert res.stable == pt.info["stable"], (br.name, pt.lam, res.eigenvalues[:3])
             checked += 1
     assert checked >= 4

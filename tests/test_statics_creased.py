@@ -120,3 +120,17 @@ def test_one_crease_inverted_fold_branch_point_and_switching():
         assert new.stop_reason == "target"
         assert abs(new.points[-1].info["energy"] - e_old) > 1e-3 * e_old
         assert label_violations(new) == []
+
+
+def test_discrete_hessian_agrees_on_the_stable_creased_states(two_crease):
+    pytest.importorskip("warp")
+    from statics.discrete import discrete_stability_of
+
+    rs, route = two_crease
+    for name in ("folded", "inverted"):
+        X, p = route.states[name]
+        info = rs.analyse(rs.continuer("overcurvature", p), X, p[0])
+        res = discrete_stability_of(rs, X, p, vertices=400)
+        assert res.converged
+        assert res.stable == info["stable"] is True
+        assert res.energy == pytest.approx(info["energy"], rel=0.01)
