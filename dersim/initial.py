@@ -106,11 +106,13 @@ def _static_state(model: Model, scene: Scene) -> tuple[NDArray[np.float64], NDAr
     """Positions at the vertices and d1 at the edge midpoints, evaluated by the statics' own
     collocation polynomials (not interpolated between its nodes, which would kink the rod)."""
     from statics.cache import equilibrium_state
+    from statics.continuation import stderr_progress
 
     s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
     n = model.n_vertices
     try:
-        _, x, d1, _ = equilibrium_state(scene, scene.initial.state, s=np.concatenate([model.s, s_mid]))
+        _, x, d1, _ = equilibrium_state(scene, scene.initial.state, s=np.concatenate([model.s, s_mid]),
+                                        progress=stderr_progress)
     except ValueError as exc:
         raise InitialStateError(str(exc)) from None
     return x[:n], d1[n:]
