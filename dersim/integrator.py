@@ -13,8 +13,8 @@ Hessian c M + w K(q_eval) + D/h is the Newton matrix. Without inertia (c = 0, D 
 residual is the static equilibrium problem. Newton steps are globalised by a backtracking line search
 on Φ; an indefinite Newton matrix is shifted by a multiple of its diagonal until the step descends.
 
-A step ends in one of three ways (see ``NewtonOptions``): converged (residual below tolerance, or the
-Newton decrement at the round-off floor of Φ so no further digit can be gained), or ``StepFailure``
+A step ends in one of three ways (see ``NewtonOptions``): converged (residual below tolerance, or at
+its floating-point floor where Φ can no longer resolve a decrease), or ``StepFailure``
 when the iteration budget is spent or Newton has stalled (Φ and the residual stop decreasing: typically
 a step much longer than the growth time of an instability, whose shifted directions are vanishingly
 short). Failing early lets the caller shrink the step instead of spending the whole budget.
@@ -75,16 +75,19 @@ class StepResult:
 class NewtonOptions:
     """``tolerance``: residual ∞-norm relative to the force scale; ``max_iterations``: the budget per
     step; ``stall_window``: Newton has stalled when, over this many iterations, the residual did not
-    halve and either Φ fell by less than ``stall_decrease``·(1 + |Φ|) or every Newton matrix was
-    indefinite (Levenberg–Marquardt shifted); ``roundoff``: an unshifted Newton
-    step whose predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|) ends the iteration as
-    converged: the residual is at its floating-point floor and no further digit can be gained."""
+    halve and either Φ fell by less than ``stall_decrease``·(1 + |Φ|), or every Newton matrix was
+    indefinite (Levenberg–Marquardt shifted) and Φ fell by less than ``slow_decrease``·(1 + |Φ|);
+    ``roundoff``: when the predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|/w), Φ cannot
+    resolve it and the full Newton step is judged by the residual instead; when that no longer
+    falls under a positive-definite matrix, the residual is at its floating-point floor (which may lie
+    above ``tolerance`` when the stiffness is large) and the step has converged."""
 
     tolerance: float = 1e-8
     max_iterations: int = 25
     max_line_search: int = 30
     stall_window: int = 5
     stall_decrease: float = 1e-12
+    slow_decrease: float = 1e-8
     roundoff: float = 1e-14
 
 
@@ -172,33 +175,47 @@ class ImplicitStepper:
                 data += damping_data
             dz, shifted = self._descent_direction(data, r)
             history.append((phi, res, shifted))
-            t, accepted = 1.0, False
             slope = float(r @ dz)
-            for _ in range(opts.max_line_search):
-                z_try = z + t * dz
+            if -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy) / w):
+                # Φ cannot resolve this step's decrease: judge the full Newton step by the residual.
+                z_try = z + dz
                 phi_try, r_try, ev_try = potential_parts(z_try, True)
-                if np.isfinite(phi_try) and phi_try <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
-                    accepted = True
-                    break
-                t *= 0.5
-            if not accepted:
-                raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
+                res_try = float(np.max(np.abs(r_try)))
+                if not (np.isfinite(phi_try) and res_try < res):
+                    if shifted:
+                        raise StepFailure(f"Newton stalled at iteration {it} on an indefinite matrix "
+                                          f"(residual {res:.3g}, h = {h:.3g})")
+                    # the residual's floating-point floor: converged as far as float64 allows
+                    return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
+            else:
+                z_try, (phi_try, r_try, ev_try) = self._line_search(z, dz, phi, slope, potential_parts, it, h)
             z, phi, r, ev = z_try, phi_try, r_try, ev_try
             res = float(np.max(np.abs(r)))
             if not np.isfinite(res):
                 raise StepFailure(f"non-finite residual (h = {h:.3g})")
-            at_floor = not shifted and -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy))
-            if res <= opts.tolerance * scale or at_floor:
+            if res <= opts.tolerance * scale:
                 return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
             if len(history) >= opts.stall_window:
                 phi_old, res_old, _ = history[-opts.stall_window]
                 all_shifted = all(sh for _, _, sh in history[-opts.stall_window:])
                 stagnant = phi_old - phi <= opts.stall_decrease * (1.0 + abs(phi))
-                if (stagnant or all_shifted) and res > 0.5 * res_old:
+                slow = phi_old - phi <= opts.slow_decrease * (1.0 + abs(phi))
+                if (stagnant or (all_shifted and slow)) and res > 0.5 * res_old:
                     raise StepFailure(f"Newton stalled at iteration {it} (residual {res:.3g}, h = {h:.3g}; "
                                       "the step is long against an instability's growth time)")
         raise StepFailure(f"Newton did not converge in {opts.max_iterations} iterations "
                           f"(residual {res:.3g}, h = {h:.3g})")
+
+    def _line_search(self, z, dz, phi, slope, potential_parts, it, h):
+        """Backtracking (Armijo) along dz from z: the accepted point and its (Φ, residual, evaluation)."""
+        t = 1.0
+        for _ in range(self.options.max_line_search):
+            z_try = z + t * dz
+            parts = potential_parts(z_try, True)
+            if np.isfinite(parts[0]) and parts[0] <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
+                return z_try, parts
+            t *= 0.5
+        raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
 
     def _velocity(self, z, q_n, v_n, h) -> NDArray[np.float64]:
         if self.scheme == "implicit_euler":

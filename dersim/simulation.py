@@ -7,8 +7,8 @@ trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow
 fall below ``time.dt_min`` the run stops with a ``SimulationError``; whatever was recorded up to then
 stays readable.
 
-A step size at which Newton failed is not tried again at once (``StepBackoff``): growth stops below it
-for a number of accepted steps that doubles with every repeated failure at that size, so a run whose step
+A step size at which Newton failed is not tried again at once (``StepBackoff``): growth stops for a
+number of accepted steps that doubles with every repeated failure, so a run whose step
 is limited by Newton (an instability resolved in time) does not alternate one success and one
 expensive failure. Non-finite states are rejected before they are committed.
 
@@ -80,26 +80,23 @@ class RunStats:
 
 @dataclass
 class StepBackoff:
-    """Memory of Newton failures (exponential backoff). After a failure at h_fail, steps stay below
-    ``margin``·h_fail for ``hold`` accepted steps. ``hold`` doubles, up to ``max_hold``, when a failure
-    at no larger a step (×1.5) comes while the cap holds or within ``hold`` steps of its lifting, and resets to
-    ``initial_hold`` otherwise (a failure at a larger step means the dynamics got easier). A step size
-    that Newton cannot take is thus retried O(log n) times over n steps, not every other step.
+    """Memory of Newton failures (exponential backoff). After a failure the retried step (half the
+    failed one) is not grown for ``hold`` accepted steps. ``hold`` doubles, up to ``max_hold``, when a
+    failure comes while the step is held or within ``hold`` steps of its release, and resets to
+    ``initial_hold`` otherwise. A step size that Newton cannot take is thus retried O(n / max_hold)
+    times over n steps, not every other step. The state is three integers (saved by a restartable run).
     """
 
-    margin: float = 0.7
     initial_hold: int = 4
     max_hold: int = 64
     hold: int = 0
     remaining: int = 0
     since_lift: int = -1
-    h_fail: float = math.inf
 
-    def failed(self, h: float) -> None:
+    def failed(self, h: float | None = None) -> None:
         recent = self.remaining > 0 or 0 <= self.since_lift <= self.hold
-        again = recent and h <= 1.5 * self.h_fail
-        self.hold = min(self.max_hold, 2 * self.hold) if again and self.hold else self.initial_hold
-        self.remaining, self.since_lift, self.h_fail = self.hold, -1, h
+        self.hold = min(self.max_hold, 2 * self.hold) if recent and self.hold else self.initial_hold
+        self.remaining, self.since_lift = self.hold, -1
 
     def accepted(self) -> None:
         if self.remaining > 0:
@@ -108,9 +105,9 @@ class StepBackoff:
         elif self.since_lift >= 0:
             self.since_lift += 1
 
-    def limit(self, h_next: float) -> float:
-        """The next step: ``h_next`` as proposed, capped while backing off."""
-        return min(h_next, self.margin * self.h_fail) if self.remaining > 0 else h_next
+    def limit(self, h_next: float, h: float) -> float:
+        """The step after an accepted step h for which ``h_next`` was proposed: h while held."""
+        return min(h_next, h) if self.remaining > 0 else h_next
 
 
 class Progress:
@@ -289,7 +286,7 @@ class Simulation:
                     raise SimulationError(f"non-finite state at t = {self.t:.6g}")
                 grow = growth_factor(err, ts.error_tolerance) if ts.adaptive else 2.0
                 self.backoff.accepted()
-                self.h = self.backoff.limit(min(h_max, h * grow)) if h == self.h else self.h
+                self.h = self.backoff.limit(min(h_max, h * grow), h) if h == self.h else self.h
                 if self.stats.steps % stride == 0 or self.t >= ts.duration * (1.0 - 1e-12):
                     self._emit_frame()
                 self.progress.update(self.t, self.stats, h)
