@@ -131,7 +131,8 @@ def test_cantilever_first_frequency_matches_euler_bernoulli():
         sim.advance(h)
         tip.append((sim.t, sim.model.positions(sim.q)[-1, 2]))
     t_arr, z = np.array(tip).T
-    crossings = t_arr[1:][np.diff(np.sign(z)) != 0]
+    k = np.nonzero(np.diff(np.sign(z)) != 0)[0]
+    crossings = t_arr[k] - z[k] * (t_arr[k + 1] - t_arr[k]) / (z[k + 1] - z[k])  # linear interpolation
     measured = 2 * math.pi / (2 * np.mean(np.diff(crossings)))
     assert abs(measured / omega_expected - 1) < 0.01
 
