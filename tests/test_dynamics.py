@@ -139,12 +139,17 @@ def test_cantilever_first_frequency_matches_euler_bernoulli():
 
 def test_clamped_strip_buckles_at_four_pi_squared():
     """Clamped–clamped strip, N = 61, slowly shortened with damping; the clamps sit at the Voronoi
-    boundaries s = h/2 and 1 − h/2 (see the cantilever test), so the free length is L = 1 − h. The compressive reaction settles on the plateau 4π² b/L² (1 %)."""
+    boundaries s = h/2 and 1 − h/2 (see the cantilever test), so the free length is L = 1 − h.
+    The compressive reaction on the moving clamp, read from the residual on its DoFs, follows
+    k_s δ/L until the strip buckles out of plane and then a nearly flat post-buckling line; that line,
+    fitted over 2–4 δ_cr and evaluated at δ_cr, is the buckling load: 4π² b/L² within 1 %."""
+    from scenarios.schedule import evaluate
+
     n, b = 61, 1.0
     h_edge = 1.0 / (n - 1)
     length = 1.0 - h_edge
     k_s = 1e4
-    delta_cr = 4 * math.pi ** 2 * b / length ** 2 / k_s * 1.0
+    delta_cr = 4 * math.pi ** 2 * b / length ** 2 / k_s * length
     scene = scene_from_dict({
         "rod": {"closed": False, "length": 1.0, "vertices": n},
         "section": {"a": 50.0, "b": b, "stretch_stiffness": k_s},
@@ -153,15 +158,25 @@ def test_clamped_strip_buckles_at_four_pi_squared():
         "boundary": {"clamp": [{"end": "start"},
                                {"end": "end", "shortening": {"times": [0.0, 40.0],
                                                              "values": [0.0, 4 * delta_cr]}}]},
-        "time": {"duration": 40.0, "dt": 0.02, "integrator": "implicit_euler"},
-        "output": {"logs": []}}, name="test_buckling")
-    sim = Simulation(scene)
+        "time": {"duration": 40.0, "dt": 0.02, "dt_max": 0.05, "integrator": "implicit_euler"},
+        "output": {"logs": [], "stride": 5}}, name="test_buckling")
+    samples = []
+
+    def reaction(s):
+        grad = s.system.evaluate(s.q, False).gradient
+        shortening = evaluate(s.scene.boundary.clamps[1].shortening, s.t)
+        samples.append((shortening, -(grad[4 * (n - 1)] + grad[4 * (n - 2)])))
+
+    sim = Simulation(scene, on_frame=reaction)
     sim.run()
-    sim.system.set_rest_kappa(sim.control.rest_kappa(sim.t))
-    grad = sim.system.evaluate(sim.q, False).gradient
-    end_force = -(grad[4 * (n - 1)] + grad[4 * (n - 2)])
-    ratio = end_force * length ** 2 / (4 * math.pi ** 2 * b)
-    assert abs(ratio - 1) < 0.01
+    delta, force = np.array(samples).T
+    post = delta >= 2 * delta_cr
+    slope, intercept = np.polyfit(delta[post], force[post], 1)
+    load = intercept + slope * delta_cr
+    assert abs(load * length ** 2 / (4 * math.pi ** 2 * b) - 1) < 0.01
+    pre = (delta > 0.2 * delta_cr) & (delta < 0.8 * delta_cr)
+    # straight compression before: the clamps hold vertices 1 and N−2, so the compressed length is 1 − 2h
+    assert np.allclose(force[pre], k_s * delta[pre] / (1.0 - 2 * h_edge), rtol=1e-3)
     assert np.max(np.abs(sim.model.positions(sim.q)[:, 2])) > 0.02  # it did buckle out of plane
 
 
