@@ -70,17 +70,22 @@ def equilibrium_study(sizes: list[int]) -> dict:
             "rows": rows, "orders": convergence_orders(rows)}
 
 
-def step_seconds(scene) -> float:
-    """Median wall time of one damped implicit-Euler step (h = 10⁻³) at the scene's resolution."""
+def step_seconds(scene) -> float | None:
+    """Median wall time of one damped implicit-Euler step (h = 10⁻³) at the scene's resolution
+    (None where the step does not converge, as for pointwise sampling on coarse meshes)."""
+    from dersim.integrator import StepFailure
     from dersim.simulation import Simulation
 
     sim = Simulation(dataclasses.replace(scene, time=dataclasses.replace(
         scene.time, integrator="implicit_euler", adaptive=False)))
     samples = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        sim.advance(1e-3)
-        samples.append(time.perf_counter() - t0)
+    try:
+        for _ in range(5):
+            t0 = time.perf_counter()
+            sim.advance(1e-3)
+            samples.append(time.perf_counter() - t0)
+    except StepFailure:
+        return None
     return float(np.median(samples))
 
 
@@ -124,7 +129,10 @@ def snap_study(steps: list[float]) -> dict:
     print(json.dumps(reference))
     rows = []
     for integrator in ("implicit_euler", "implicit_midpoint"):
-        for h in steps:
+        # Midpoint with EA/GJ = 1e6 needs many Newton iterations per step: at h = 0.05 one snap run
+        # took over 5 minutes (the midpoint of a rotating stiff edge is shortened), so it is studied
+        # at the smallest step only.
+        for h in (steps if integrator == "implicit_euler" else [min(steps)]):
             row = run(integrator, h)
             for key in ("onset_kappa20a", "peak_kappa20a"):
                 if row[key] is not None and reference[key] is not None:
@@ -153,12 +161,12 @@ def plot(result: dict, path: Path) -> None:
             label = f"{mesh}, {sampling}"
             axes[0].loglog([r["vertices"] for r in sel], [r["energy_error"] for r in sel], marker + ls,
                            label=label)
-            axes[1].loglog([r["solve_seconds"] + r["step_seconds"] for r in sel],
+            axes[1].loglog([r["solve_seconds"] for r in sel],
                            [r["energy_error"] for r in sel], marker + ls, label=label)
     axes[0].set_xlabel("vertices N")
     axes[0].set_ylabel("relative error of ε (folded state)")
     axes[0].set_title("equilibrium vs continuum statics")
-    axes[1].set_xlabel("wall time: static solve + one step [s]")
+    axes[1].set_xlabel("wall time of the static solve [s]")
     axes[1].set_ylabel("relative error of ε")
     axes[1].set_title("accuracy against time")
     for ax in axes[:2]:

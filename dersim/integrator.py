@@ -168,8 +168,7 @@ class ImplicitStepper:
         for it in range(1, opts.max_iterations + 1):
             if self.on_iteration is not None:
                 self.on_iteration()
-            data = w * ev.hessian_data
-            data = data.copy()
+            data = w * ev.hessian_data  # a new array: the system's buffer is left untouched
             data[self.system.diagonal_index] += c * M + damping_diag
             if damping_data is not None:
                 data += damping_data

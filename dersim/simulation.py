@@ -175,10 +175,10 @@ class Simulation:
     def reset_state(self, q: NDArray[np.float64], v: NDArray[np.float64] | None = None,
                     d1: NDArray[np.float64] | None = None) -> None:
         """Replace the state at the current time: q, v (n_dof,), and the director field d1 (E, 3)
-        from which twist angles are measured (default: the current material d1). Clamps and pins
-        are re-anchored at the new q."""
-        if d1 is None:
-            d1, _ = self.material_frames()
+        from which the twist angles in q are measured (default: the current reference directors, so
+        a q taken from this simulation keeps its material frames). Clamps and pins are re-anchored."""
+        if d1 is None:  # keep measuring θ from the current reference directors
+            d1 = self.system.frames.reference.u.numpy().copy()
         self.q = np.array(q, dtype=np.float64)
         self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=np.float64)
         self.system.reinitialize(self.q, d1)
