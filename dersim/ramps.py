@@ -4,9 +4,9 @@ A scene's actuation schedules are replaced by a settling hold at κ20a = 0 (``se
 that an initial state mapped from the continuum statics relaxes onto the discrete equilibrium), one
 linear ramp of κ20a from 0 to ``kappa_max`` at ``rate`` (radians of added turning per unit time), then
 a hold while the rod settles. The snap detector
-of ``dersim.events`` reports the onset (the first frame whose kinetic energy leaves the quasi-static
-level) and the settled state. Near a saddle-node the onset lags the static fold by ∝ rate^{2/3}, so
-``extrapolate_onset`` fits κ_onset(r) = κ_0 + c r^{2/3} over several rates and returns κ_0.
+of ``dersim.events`` reports the onset (where the rod leaves its branch: the elastic-energy maximum
+before the kinetic-energy peak) and the settled state. Near a saddle-node the onset lags the static
+fold by ∝ rate^{2/3}, so ``extrapolate_onset`` fits κ_onset(r) = κ_0 + c r^{2/3} over several rates and returns κ_0.
 """
 
 from __future__ import annotations
@@ -83,7 +83,8 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
     stats = sim.run()
     snap = next((e for e in events if e["kind"] == "snap"), None)
     final = released_label(sim) if snap is None else ""
-    return RampResult(rate=rate, onset_kappa20a=None if snap is None else float(snap["kappa20a"]),
+    onset = None if snap is None else np.ravel(snap["kappa20a"])[0]  # every segment shares the ramp
+    return RampResult(rate=rate, onset_kappa20a=None if onset is None else float(onset),
                       onset_t=None if snap is None else snap["t"],
                       from_label=snap["from"] if snap else final,
                       to_label=snap["to"] if snap else final,
