@@ -8,11 +8,13 @@ error of ε, the shape error (RMS distance after removing rigid motion, over l),
 the solve and of one implicit step at that resolution.
 
 Snap study. The one-crease switch (κ20a ramped at 0.5 rad per time unit on the half opposite the crease)
-is run with fixed steps h for implicit Euler and implicit midpoint; the onset κ20a and the κ20a (hence
-the time) of the kinetic-energy peak are compared with a reference run (implicit Euler with h four
-times below the smallest step studied; its own error is estimated from the run at twice its step).
+is run with fixed steps h for implicit Euler (and, with --midpoint, implicit midpoint, which is slow
+with a near-inextensible strip); the onset κ20a and the κ20a (hence the time) of the kinetic-energy
+peak are compared with a reference run (implicit Euler with h four times below the smallest step
+studied; its own error is estimated from the run at twice its step).
 
-Writes benchmarks/results/accuracy.json and accuracy.png. Usage: python benchmarks/accuracy.py [--quick]
+Writes benchmarks/results/accuracy.json and accuracy.png.
+Usage: python benchmarks/accuracy.py [--quick] [--midpoint]
 """
 
 from __future__ import annotations
@@ -105,7 +107,7 @@ def convergence_orders(rows: list[dict]) -> dict:
     return orders
 
 
-def snap_study(steps: list[float]) -> dict:
+def snap_study(steps: list[float], integrators: tuple[str, ...]) -> dict:
     from dersim.ramps import run_ramp
     from scenarios.loader import load_scene
 
@@ -128,11 +130,8 @@ def snap_study(steps: list[float]) -> dict:
     reference["self_error_peak"] = abs(check["peak_kappa20a"] - reference["peak_kappa20a"])
     print(json.dumps(reference))
     rows = []
-    for integrator in ("implicit_euler", "implicit_midpoint"):
-        # Midpoint with EA/GJ = 1e6 needs many Newton iterations per step: at h = 0.05 one snap run
-        # took over 5 minutes (the midpoint of a rotating stiff edge is shortened), so it is studied
-        # at the smallest step only.
-        for h in (steps if integrator == "implicit_euler" else [min(steps)]):
+    for integrator in integrators:
+        for h in steps:
             row = run(integrator, h)
             for key in ("onset_kappa20a", "peak_kappa20a"):
                 if row[key] is not None and reference[key] is not None:
@@ -195,12 +194,18 @@ def plot(result: dict, path: Path) -> None:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer resolutions and steps")
+    parser.add_argument("--midpoint", action="store_true",
+                        help="also run the snaps with implicit midpoint (slow: with EA/GJ = 1e6 one "
+                             "snap run takes minutes, see docs/accuracy.md)")
     args = parser.parse_args(argv)
     sizes = [40, 80, 160, 320] if args.quick else [40, 60, 80, 120, 160, 240, 320, 480, 640, 960]
     steps = [0.1, 0.02] if args.quick else [0.2, 0.1, 0.05, 0.02, 0.01]
-    result = {"benchmark": "accuracy", "machine": platform.platform(),
-              "equilibrium": equilibrium_study(sizes), "snap": snap_study(steps)}
+    integrators = ("implicit_euler", "implicit_midpoint") if args.midpoint else ("implicit_euler",)
     RESULTS.mkdir(parents=True, exist_ok=True)
+    result = {"benchmark": "accuracy", "machine": platform.platform(),
+              "equilibrium": equilibrium_study(sizes), "snap": {"rows": []}}
+    (RESULTS / "accuracy.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    result["snap"] = snap_study(steps, integrators)
     (RESULTS / "accuracy.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     plot(result, RESULTS / "accuracy.png")
     return result
