@@ -220,10 +220,10 @@ def draw(path: Path, scene: Scene, first: StaticPath, others: list[StaticPath],
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for p in [first, *others]:
-        for stable, style in ((True, "k-"), (False, "-")):
+        for stable in (True, False):
             mask = p.stable == stable
             k = np.where(mask, p.kappa, np.nan)
-            ax.plot(k, np.where(mask, p.energy, np.nan), style,
+            ax.plot(k, np.where(mask, p.energy, np.nan), "-",
                     color="black" if stable else "0.6", lw=2 if stable else 1.5)
         ax.annotate(p.state, (p.kappa[-1], p.energy[-1]), fontsize=8)
     cmap = plt.get_cmap("viridis")
