@@ -18,6 +18,7 @@ to the vertices by :func:`scatter_stencil` with x_p ← −∂/∂e, x_c ← ∂
 from __future__ import annotations
 
 import importlib
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -359,8 +360,9 @@ class LaunchCache:
 # --------------------------------------------------------------------------------------------------
 # Effect base class and registry.
 # --------------------------------------------------------------------------------------------------
-class Effect:
-    """One energy term.  Subclasses set ``name`` and implement the three methods below.
+class Effect(ABC):
+    """One energy term.  Subclasses set ``name`` and implement ``accumulate`` (and, when they write a
+    Hessian, ``dof_stencils``).
 
     Life cycle: construct from :class:`RodArrays` → the :class:`~dersim.assembly.Assembly` collects
     ``dof_stencils()`` and calls ``bind(assembly, slot)`` → ``accumulate(...)`` once per evaluation.
@@ -390,10 +392,10 @@ class Effect:
         pos = assembly.positions(self)
         self.positions = None if pos is None else wp.array(pos, dtype=wp.int32, device=self.device)
 
+    @abstractmethod
     def accumulate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool) -> None:
         """Add this term's energy (into ``buffers.energy[slot]``), gradient and, when ``hessian``,
         Hessian, at the configuration described by ``geometry`` (a :class:`~dersim.frames.Geometry`)."""
-        raise NotImplementedError
 
 
 _REGISTRY: dict[str, type[Effect]] = {}
