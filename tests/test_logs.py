@@ -1,7 +1,6 @@
 """Recording and replay: lossless MCAP round trip, crash safety, rerun CLIs, replay == run."""
 from __future__ import annotations
 
-import os
 import shutil
 import signal
 import subprocess
