@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.integrator import ImplicitStepper, NewtonOptions
-from dersim.model import Model, position_dofs, theta_dof
+from dersim.model import Model, rigid_pin_dofs
 from scenarios.schedule import evaluate
 from scenarios.spec import Scene
 
@@ -46,11 +46,19 @@ def static_scene(scene: Scene) -> Scene:
 
 
 def rigid_pins(model: Model) -> NDArray[np.int64]:
-    """DoFs that remove a closed rod's six rigid modes (vertex 0, vertex 1 across the first edge,
-    which starts along +x in the clamp frame, and θ_0); an open rod's clamps otherwise."""
+    """A closed rod's six rigid-mode pins; an open rod's clamps."""
     if not model.closed:
         return model.fixed_dofs
-    return np.array(position_dofs(0) + [4 * 1 + 1, 4 * 1 + 2, theta_dof(0)], dtype=np.int64)
+    return np.array(rigid_pin_dofs(), dtype=np.int64)
+
+
+def newton_on_energy(system, model: Model, q: NDArray[np.float64], fixed: NDArray[np.int64],
+                     tolerance: float, max_iterations: int):
+    """One inertia-free implicit step from q with the ``fixed`` DoFs held: Newton on ε."""
+    stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
+                              scheme="implicit_euler",
+                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
+    return stepper.step(q, np.zeros_like(q), STATIC_STEP, q[fixed])
 
 
 def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
@@ -62,11 +70,7 @@ def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
     system = RodSystem(model, q, d1)
     kappa20a = np.array([evaluate(seg.kappa20a, 0.0) for seg in model.scene.actuation])
     system.set_rest_kappa(model.rest.discrete(kappa20a))
-    fixed = rigid_pins(model)
-    stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
-                              scheme="implicit_euler",
-                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
-    return stepper.step(q, np.zeros_like(q), STATIC_STEP, q[fixed]).q
+    return newton_on_energy(system, model, q, rigid_pins(model), tolerance, max_iterations).q
 
 
 def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,
@@ -78,12 +82,9 @@ def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: i
     sim = Simulation(static_scene(scene))
     if q0 is not None:
         sim.reset_state(q0)
-    model = sim.model
-    stepper = ImplicitStepper(system=sim.system, mass=model.mass_diagonal, fixed=model.fixed_dofs,
-                              scheme="implicit_euler",
-                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
     sim.system.set_rest_kappa(sim.control.rest_kappa(0.0))
-    result = stepper.step(sim.q, np.zeros_like(sim.q), STATIC_STEP, sim.q[model.fixed_dofs])
+    result = newton_on_energy(sim.system, sim.model, sim.q, sim.model.fixed_dofs, tolerance,
+                              max_iterations)
     sim.system.commit(result.q)
     sim.q, sim.v = result.q, np.zeros_like(result.q)
     energies = sim.energies()

@@ -154,6 +154,11 @@ def _fixed_dofs(scene: Scene, n: int, n_edges: int) -> NDArray[np.int64]:
         else:
             fixed += position_dofs(n - 1) + position_dofs(n - 2) + [theta_dof(n_edges - 1)]
     if scene.rod.closed and scene.boundary.pin_rigid_modes:
-        # Vertex 0 (3), vertex 1 across the first edge (2: the first edge starts along +x), θ_0 (1).
-        fixed += position_dofs(0) + [4 * 1 + 1, 4 * 1 + 2] + [theta_dof(0)]
+        fixed += rigid_pin_dofs()
     return np.unique(np.asarray(fixed, dtype=np.int64))
+
+
+def rigid_pin_dofs() -> list[int]:
+    """The six DoFs that remove a closed rod's rigid modes: vertex 0 (3), vertex 1 across the first
+    edge (2; the first edge starts along +x in the clamp frame) and θ_0 (1)."""
+    return position_dofs(0) + [4 * 1 + 1, 4 * 1 + 2] + [theta_dof(0)]
