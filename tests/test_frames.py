@@ -79,7 +79,9 @@ def test_frames_orthonormal_and_update_leaves_step_start():
     q = qa.numpy()
     q += 0.2 * rng.standard_normal(len(q))
     g = tr.update(qa)
-    t, u, v, d1, d2 = (a.numpy() for a in (g.tangent, g.u, g.v, g.d1, g.d2))
+    # copies: on the CPU .numpy() is a zero-copy view that the next update() overwrites
+    t, u, v, d1, d2 = (a.numpy().copy() for a in (g.tangent, g.u, g.v, g.d1, g.d2))
+    ref_twist = g.ref_twist.numpy().copy()
     for a, b in [(t, u), (t, v), (u, v), (d1, d2), (t, d1), (t, d2)]:
         assert np.abs(np.sum(a * b, 1)).max() < 1e-12
     for a in (t, u, v, d1, d2):
@@ -88,11 +90,18 @@ def test_frames_orthonormal_and_update_leaves_step_start():
     for a, r in zip((tr.reference.tangent, tr.reference.u, tr.reference.twist), ref):
         assert np.array_equal(a.numpy(), r)  # update never writes the step start
     tr.commit()
+    np.testing.assert_array_equal(tr.reference.tangent.numpy(), t)
     np.testing.assert_array_equal(tr.reference.u.numpy(), u)
-    np.testing.assert_array_equal(tr.reference.twist.numpy(), g.ref_twist.numpy())
+    np.testing.assert_array_equal(tr.reference.twist.numpy(), ref_twist)
     # from a committed state, re-evaluating the same q reproduces the frames exactly (line search)
     g2 = tr.update(qa)
-    np.testing.assert_allclose(g2.u.numpy(), u, atol=1e-15)
+    for a, r in zip((g2.tangent, g2.u, g2.v, g2.d1, g2.d2), (t, u, v, d1, d2)):
+        np.testing.assert_allclose(a.numpy(), r, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(g2.ref_twist.numpy(), ref_twist, rtol=0, atol=1e-15)
+    # and a different q does move them: the comparison above sees fresh values, not a stale buffer
+    q += 0.05 * rng.standard_normal(len(q))
+    g3 = tr.update(qa)
+    assert np.abs(g3.u.numpy() - u).max() > 1e-3
 
 
 def test_reference_twist_accumulates_past_pi():
