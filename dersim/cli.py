@@ -171,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer sizes and repeats")
     p.set_defaults(func=cmd_bench)
 
+    from studies.sweep_cli import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
+
     p = sub.add_parser("replay", help="replay a recorded MCAP in rerun")
     p.add_argument("file")
     p.add_argument("--rrd", help="write the rerun recording here (default FILE.replay.rrd)")
