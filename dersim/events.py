@@ -11,6 +11,16 @@ motion alone crosses the kinetic threshold still reports its onset at the energy
 to the static fold or branch point as the ramp slows. The event's ``t`` and ``kappa20a`` are the
 onset's; ``kappa20a_trigger`` is κ20a where K first crossed the threshold.
 
+**Location in time.** With ``dense`` (``SimulationDense``: frames at every accepted step, and each step's
+cubic Hermite interpolant of q, v from ``dersim.dense``), the onset and the kinetic peak are located
+between steps: when a frame is a discrete running maximum of ε (or of K) and the next frame is lower,
+ε(t) = ε(q(t); κ̄(t)) (or K(t) = ½ v(t)ᵀ M v(t)) is maximised over the two steps around it (bounded
+Brent, to 10⁻⁷ of the step), and ``t``, ``kappa20a`` (κ20a(t) of the schedule, exact), ``elastic_onset``,
+``t_peak``, ``kappa20a_peak``, ``peak_kinetic`` are the located values; ``t_frame``, ``kappa20a_frame``
+and ``t_peak_frame`` keep the frame-resolved ones and ``located`` says which ("dense" or "frame").
+The interpolant is third order in q, so the location error is set by the integrator's error at that
+step, not by the step size itself.
+
 The event is a "snap" when the state's label changed, otherwise a "transient" (the energy alone cannot
 tell: releasing an actuation lowers ε without any snap). A state's identity only changes in a snap, so labels are asked for
 (through ``label``, which may be costly: an actuated state is labelled by releasing its actuation, see
@@ -19,14 +29,50 @@ tell: releasing an actuation lowers ε without any snap). A state's identity onl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
+from scipy.optimize import minimize_scalar
+
+#: Relative position tolerance (of the step) of the maximisation between steps.
+LOCATE_XTOL = 1e-7
 
 
 def _kappa_value(kappa20a: list[float]) -> float | list[float]:
     return kappa20a[0] if len(kappa20a) == 1 else kappa20a
+
+
+class SimulationDense:
+    """Dense output of a running ``dersim.simulation.Simulation`` for the detector: its last two
+    accepted steps (``steps``), ε and K between steps (``energies``) and the schedule's κ20a(t)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+
+    @property
+    def steps(self) -> list:
+        return list(self.sim.steps)
+
+    def energies(self, step: Any, t: float) -> tuple[float, float]:
+        return self.sim.dense_energies(step, t)
+
+    def kappa20a(self, t: float) -> list[float]:
+        return [float(k) for k in self.sim.control.kappa20a(t)]
+
+
+def _maximise(f: Callable[[float], float], intervals: list[tuple[float, float]]) -> tuple[float, float]:
+    """(t, f(t)) of the largest value of f over the closed intervals (bounded Brent on each)."""
+    best_t, best_f = math.nan, -math.inf
+    for a, b in intervals:
+        res = minimize_scalar(lambda x: -f(x), bounds=(a, b), method="bounded",
+                              options={"xatol": LOCATE_XTOL * (b - a)})
+        for t in (a, float(res.x), b):
+            value = f(t)
+            if value > best_f:
+                best_t, best_f = t, value
+    return best_t, best_f
 
 
 @dataclass
@@ -43,17 +89,22 @@ class SnapDetector:
     _quiet_since: float | None = None
     _quiet_frames: int = 0
     _primed: bool = False
+    _located: dict[tuple[int, int], tuple[float, list[float], float]] = field(default_factory=dict)
+    _running: list[float] = field(default_factory=lambda: [-math.inf, -math.inf])
 
     def update(self, t: float, kinetic: float, elastic: float, kappa20a: np.ndarray,
-               label: Callable[[], str]) -> dict | None:
-        """Feed one frame; return the finished event (a JSON-able dict) or None."""
+               label: Callable[[], str], dense: SimulationDense | None = None) -> dict | None:
+        """Feed one frame; return the finished event (a JSON-able dict) or None. ``dense``: the
+        simulation's dense output, for frames taken at every accepted step (module docstring)."""
         kappa = [float(k) for k in kappa20a]
         if not self._primed:
             self._primed = True
             self._label, self._elastic_rest = label(), elastic
             self._window = [(t, kappa, elastic, kinetic)]
+            self._located, self._running = {}, [-math.inf, -math.inf]
             return None
         self._window.append((t, kappa, elastic, kinetic))
+        self._locate(dense)
         ref = max(self._elastic_rest, elastic, self.energy_floor)
         if not self.moving:
             if kinetic > self.snap_fraction * ref:
@@ -72,19 +123,53 @@ class SnapDetector:
             return None
         return self._finish(t, elastic, label)
 
+    def _locate(self, dense: SimulationDense | None) -> None:
+        """Locate between steps a running maximum of ε (column 2) or K (column 3) at the frame before
+        last, when the two last steps of ``dense`` are exactly the two frame intervals around it."""
+        w, j = self._window, len(self._window) - 1
+        if j < 2:
+            for col in (2, 3):
+                self._running[col - 2] = max(self._running[col - 2], w[0][col])
+            return
+        steps = dense.steps if dense is not None else []
+        for col in (2, 3):
+            prev, mid, last = w[j - 2][col], w[j - 1][col], w[j][col]
+            is_max = mid > self._running[col - 2] and mid > prev and mid >= last
+            self._running[col - 2] = max(self._running[col - 2], prev)
+            if not is_max or len(steps) < 2:
+                continue
+            a, b = steps[-2], steps[-1]
+            span = b.t1 - a.t0
+            if not (abs(a.t0 - w[j - 2][0]) <= 1e-12 * span and abs(b.t1 - w[j][0]) <= 1e-12 * span):
+                continue
+            def value(x: float, col: int = col) -> float:
+                step = a if x <= a.t1 else b
+                return dense.energies(step, x)[col - 2]
+            t_best, v_best = _maximise(value, [(a.t0, a.t1), (b.t0, b.t1)])
+            self._located[(j - 1, col)] = (t_best, dense.kappa20a(t_best), v_best)
+
     def _finish(self, t: float, elastic: float, label: Callable[[], str]) -> dict:
         self.moving = False
         peak = max(range(len(self._window)), key=lambda i: self._window[i][3])
         onset = max(range(peak + 1), key=lambda i: self._window[i][2])
         t_onset, kappa_onset, elastic_onset, _ = self._window[onset]
+        t_peak, kappa_peak, k_peak = self._window[peak][0], self._window[peak][1], self._window[peak][3]
+        frame = {"t_frame": t_onset, "kappa20a_frame": _kappa_value(kappa_onset), "t_peak_frame": t_peak}
+        located = (onset, 2) in self._located and (peak, 3) in self._located
+        if located:
+            t_onset, kappa_onset, elastic_onset = self._located[(onset, 2)]
+            t_peak, kappa_peak, k_peak = self._located[(peak, 3)]
         new_label = label()
         kind = "snap" if new_label != self._label else "transient"
         event = {"t": t_onset, "kind": kind, "kappa20a": _kappa_value(kappa_onset),
                  "from": self._label, "to": new_label, "t_settled": t,
                  "kappa20a_trigger": _kappa_value(self._trigger),
-                 "t_peak": self._window[peak][0], "kappa20a_peak": _kappa_value(self._window[peak][1]),
-                 "peak_kinetic": self._window[peak][3], "elastic_before": self._elastic_rest,
-                 "elastic_onset": elastic_onset, "elastic_after": elastic}
+                 "t_peak": t_peak, "kappa20a_peak": _kappa_value(kappa_peak),
+                 "peak_kinetic": k_peak, "elastic_before": self._elastic_rest,
+                 "elastic_onset": elastic_onset, "elastic_after": elastic,
+                 "located": "dense" if located else "frame", **frame}
         self._label, self._elastic_rest = new_label, elastic
-        self._window = [self._window[-1]]
+        last = self._window[-1]
+        self._window = [last]
+        self._located, self._running = {}, [last[2], last[3]]
         return event

@@ -1,17 +1,35 @@
 """Damped implicit time stepping: one residual, an inertial term that depends on the scheme.
 
-Both schemes advance (q_n, v_n) to (q_{n+1}, v_{n+1}) by minimising an incremental potential in the
-unknown z = q_{n+1}:
+Every scheme advances (q_n, v_n[, a_n]) to (q_{n+1}, v_{n+1}[, a_{n+1}]) by minimising an incremental
+potential in the unknown z = q_{n+1}:
 
-    Φ(z) = (c/2) (z − q̂)ᵀ M (z − q̂) + E(q_n + w (z − q_n)) / w + (1/2h) (z − q_n)ᵀ D (z − q_n),
+    Φ(z) = (c/2) (z − q̂)ᵀ M (z − q̂) + E(q_n + w (z − q_n)) / w + gᵀ (z − q_n)
+           + (k/2) (z − q_n)ᵀ D (z − q_n) + bᵀ D (z − q_n),
 
-with q̂ = q_n + h v_n, Rayleigh damping D = α M + β K(q_n), and
-  implicit Euler:    c = 1/h², w = 1,   v_{n+1} = (z − q_n)/h           (first order, dissipative)
-  implicit midpoint: c = 2/h², w = ½,   v_{n+1} = 2(z − q_n)/h − v_n    (second order, symplectic).
-∇Φ = 0 is exactly the discrete equation of motion M(v_{n+1} − v_n)/h = −∇E(q_eval) − D(z − q_n)/h; its
-Hessian c M + w K(q_eval) + D/h is the Newton matrix. Without inertia (c = 0, D = 0, w = 1) the same
-residual is the static equilibrium problem. Newton steps are globalised by a backtracking line search
-on Φ; an indefinite Newton matrix is shifted by a multiple of its diagonal until the step descends.
+with Rayleigh damping D = α M + β K(q_n), which acts on the velocity v_D = k (z − q_n) + b:
+  implicit Euler:    c = 1/h², w = 1, q̂ = q_n + h v_n, g = 0, k = 1/h, b = 0, v_{n+1} = (z − q_n)/h
+                     (first order, dissipative);
+  implicit midpoint: c = 2/h², w = ½, q̂ = q_n + h v_n, g = 0, k = 1/h, b = 0,
+                     v_{n+1} = 2(z − q_n)/h − v_n (second order, symplectic);
+  generalized-α (Chung & Hulbert 1993), spectral radius ρ∞ ∈ [0, 1] at h·ω → ∞:
+      α_m = (2ρ∞ − 1)/(ρ∞ + 1), α_f = ρ∞/(ρ∞ + 1), γ = ½ − α_m + α_f, β = ¼(1 − α_m + α_f)²,
+      M a_{n+1−α_m} + (1 − α_f) ∇E(q_{n+1}) + α_f ∇E(q_n) + D v_{n+1−α_f} = 0,
+      x_{n+1−α} = (1 − α) x_{n+1} + α x_n,
+      q_{n+1} = q_n + h v_n + h²((½ − β) a_n + β a_{n+1}),  v_{n+1} = v_n + h((1 − γ) a_n + γ a_{n+1});
+    divided by 1 − α_f: c = (1 − α_m)/((1 − α_f) β h²), w = 1,
+    q̂ = q_n + h v_n + h²(½ − β − α_m β/(1 − α_m)) a_n, g = α_f/(1 − α_f) ∇E(q_n), k = γ/(β h) and
+    b = v_{n+1−α_f}(z = q_n)/(1 − α_f). Second order for every ρ∞; ρ∞ = 1 is the non-dissipative
+    trapezoidal rule, ρ∞ < 1 damps only the modes with h·ω ≫ 1. The internal force is interpolated
+    between the step's ends (the form of HHT-α in ABAQUS/Standard), not evaluated at an interpolated
+    configuration: at (1 − α_f) q_{n+1} + α_f q_n a rotating near-inextensible edge is shortened, which
+    is what makes the midpoint rule slow and fragile at EA/GJ = 10⁶.
+∇Φ = 0 is exactly the discrete equation of motion in force units (for the first two,
+M(v_{n+1} − v_n)/h = −∇E(q_eval) − D v_D; for generalized-α divided by 1 − α_f); its Hessian
+c M + w K(q_eval) + k D is the Newton matrix (for generalized-α, times 1 − α_f:
+(1 − α_m)/(β h²) M + (1 − α_f) K + (1 − α_f) γ/(β h) D). Without inertia (c = 0, D = 0, w = 1) the
+same residual is the static equilibrium problem. Newton steps are globalised by a
+backtracking line search on Φ; an indefinite Newton matrix is shifted by a multiple of its diagonal
+until the step descends.
 
 A step ends in one of three ways (see ``NewtonOptions``): converged (residual below tolerance, or at
 its floating-point floor where Φ can no longer resolve a decrease), or ``StepFailure``
@@ -19,7 +37,8 @@ when the iteration budget is spent or Newton has stalled (Φ and the residual st
 a step much longer than the growth time of an instability, whose shifted directions are vanishingly
 short). Failing early lets the caller shrink the step instead of spending the whole budget.
 
-Prescribed DoFs (clamps, rigid-mode pins) are set before the solve and eliminated by identity rows.
+Prescribed DoFs (clamps, rigid-mode pins) are set before the solve and eliminated by identity rows; under
+generalized-α their velocity and acceleration follow the same Newmark update as the free DoFs.
 """
 
 from __future__ import annotations
@@ -51,11 +70,45 @@ class System(Protocol):
         """Solve with the CSR values ``data``; None when the matrix is not positive definite."""
 
 
-SCHEMES: dict[str, tuple[float, float]] = {
-    # name: (c·h², w)
-    "implicit_euler": (1.0, 1.0),
-    "implicit_midpoint": (2.0, 0.5),
-}
+SCHEMES = ("implicit_euler", "implicit_midpoint", "generalized_alpha")
+
+
+@dataclass(frozen=True)
+class AlphaParameters:
+    """Generalized-α parameters from the spectral radius at infinity ρ∞ ∈ [0, 1] (Chung & Hulbert)."""
+
+    rho_inf: float
+    alpha_m: float
+    alpha_f: float
+    gamma: float
+    beta: float
+
+    @classmethod
+    def from_rho(cls, rho_inf: float) -> "AlphaParameters":
+        if not 0.0 <= rho_inf <= 1.0:
+            raise ValueError(f"time.rho_inf = {rho_inf!r} must be in [0, 1]")
+        am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+        af = rho_inf / (rho_inf + 1.0)
+        return cls(rho_inf, am, af, 0.5 - am + af, 0.25 * (1.0 - am + af) ** 2)
+
+    @property
+    def error_constant(self) -> float:
+        """C of the local position error C h³ q‴: β − γ/2 + 1/12 (the Newmark position update with
+        a_n approximating the acceleration at t_n + (α_m − α_f) h); 1/12 at ρ∞ = 1."""
+        return self.beta - 0.5 * self.gamma + 1.0 / 12.0
+
+
+@dataclass(frozen=True)
+class StepCoefficients:
+    """One step's Φ: inertia weight ``c`` (1/time²) and target ``q_hat``, force point weight ``w``,
+    constant force ``g`` (None: zero), damping velocity v_D = ``k`` (z − q_n) + ``b`` (None: zero)."""
+
+    c: float
+    w: float
+    q_hat: NDArray[np.float64]
+    k: float
+    b: NDArray[np.float64] | None = None
+    g: NDArray[np.float64] | None = None
 
 
 class StepFailure(RuntimeError):
@@ -69,6 +122,8 @@ class StepResult:
     newton_iterations: int
     energy: float
     residual: float
+    a: NDArray[np.float64] | None = None  # generalized-α: the algorithmic acceleration a_{n+1}
+    force: NDArray[np.float64] | None = None  # generalized-α: ∇E(q_{n+1}) (a copy)
 
 
 @dataclass
@@ -96,7 +151,8 @@ class ImplicitStepper:
     """One implicit step of the chosen scheme with Newton and line search (STYLE item 2, 6).
 
     ``mass`` (n_dof,) is the lumped diagonal mass; ``fixed`` the prescribed DoF indices;
-    ``alpha`` (1/time) and ``beta`` (time) the Rayleigh coefficients (0 when damping is off).
+    ``alpha`` (1/time) and ``beta`` (time) the Rayleigh coefficients (0 when damping is off);
+    ``rho_inf`` the generalized-α spectral radius at infinity (unused by the other schemes).
     """
 
     system: System
@@ -105,12 +161,14 @@ class ImplicitStepper:
     scheme: str = "implicit_midpoint"
     alpha: float = 0.0
     beta: float = 0.0
+    rho_inf: float = 0.8
     options: NewtonOptions = field(default_factory=NewtonOptions)
     on_iteration: Callable[[], None] | None = None
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
-            raise ValueError(f"time.integrator = {self.scheme!r} is not one of {sorted(SCHEMES)}")
+            raise ValueError(f"time.integrator = {self.scheme!r} must be one of {list(SCHEMES)}")
+        self.alpha_parameters = AlphaParameters.from_rho(self.rho_inf)
         self._free = np.ones(self.system.n_dof, dtype=bool)
         self._free[self.fixed] = False
         self._fixed_entries = self._entries_touching(self.fixed)
@@ -124,21 +182,53 @@ class ImplicitStepper:
         rows = np.repeat(np.arange(sys.n_dof), np.diff(sys.indptr))
         return np.nonzero(mark[rows] | mark[sys.indices])[0]
 
+    def coefficients(self, q_n: NDArray[np.float64], v_n: NDArray[np.float64], h: float,
+                     a_n: NDArray[np.float64] | None = None, force_n: NDArray[np.float64] | None = None
+                     ) -> StepCoefficients:
+        """The scheme's Φ for a step of size h from (q_n, v_n, a_n), ``force_n`` = ∇E(q_n) at the
+        step start (generalized-α only; module docstring)."""
+        if self.scheme == "implicit_euler":
+            return StepCoefficients(1.0 / (h * h), 1.0, q_n + h * v_n, 1.0 / h)
+        if self.scheme == "implicit_midpoint":
+            return StepCoefficients(2.0 / (h * h), 0.5, q_n + h * v_n, 1.0 / h)
+        if a_n is None or force_n is None:
+            raise ValueError("generalized-α needs the acceleration and ∇E at the step start")
+        p = self.alpha_parameters
+        am, af, g, b = p.alpha_m, p.alpha_f, p.gamma, p.beta
+        q_hat = q_n + h * v_n + (h * h * (0.5 - b - am * b / (1.0 - am))) * a_n
+        v_off = v_n / (1.0 - af) + (h * (1.0 - g - g * (0.5 - b) / b)) * a_n - (g / b) * v_n
+        return StepCoefficients((1.0 - am) / ((1.0 - af) * b * h * h), 1.0, q_hat, g / (b * h), v_off,
+                                (af / (1.0 - af)) * force_n)
+
+    def newmark_update(self, z: NDArray[np.float64], q_n: NDArray[np.float64], v_n: NDArray[np.float64],
+                       a_n: NDArray[np.float64], h: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Generalized-α's v_{n+1}, a_{n+1} for the end point z = q_{n+1}."""
+        p = self.alpha_parameters
+        a = (z - q_n - h * v_n - (h * h * (0.5 - p.beta)) * a_n) / (p.beta * h * h)
+        return v_n + h * ((1.0 - p.gamma) * a_n + p.gamma * a), a
+
     def step(self, q_n: NDArray[np.float64], v_n: NDArray[np.float64], h: float,
-             q_fixed_next: NDArray[np.float64] | None = None, hessian_n: NDArray[np.float64] | None = None
+             q_fixed_next: NDArray[np.float64] | None = None, hessian_n: NDArray[np.float64] | None = None,
+             a_n: NDArray[np.float64] | None = None, force_n: NDArray[np.float64] | None = None
              ) -> StepResult:
         """Advance by h. ``q_fixed_next`` gives the prescribed values of the fixed DoFs at t + h;
-        ``hessian_n`` the CSR data of K(q_n) for stiffness-proportional damping (needed if β > 0)."""
-        ch2, w = SCHEMES[self.scheme]
-        c = ch2 / (h * h)
+        ``hessian_n`` the CSR data of K(q_n) for stiffness-proportional damping (needed if β > 0);
+        ``a_n`` the acceleration and ``force_n`` ∇E(q_n) at the step start (generalized-α only)."""
+        co = self.coefficients(q_n, v_n, h, a_n, force_n)
+        c, w, q_hat = co.c, co.w, co.q_hat
         M = self.mass
-        q_hat = q_n + h * v_n
         damping_data = None
         if self.beta > 0.0:
             if hessian_n is None:
                 raise ValueError("stiffness-proportional damping needs the Hessian at the step start")
-            damping_data = self.beta * hessian_n / h
-        damping_diag = self.alpha * M / h
+            damping_data = self.beta * co.k * hessian_n
+        damping_diag = self.alpha * co.k * M
+        offset_force = co.g  # g + D b: the constant part of the residual
+        if co.b is not None and (self.alpha > 0.0 or damping_data is not None):
+            damp = self.alpha * M * co.b
+            if damping_data is not None:
+                damp = damp + self.beta * self._csr_matvec(hessian_n, co.b)
+            offset_force = damp if offset_force is None else offset_force + damp
 
         z = q_hat.copy()
         if self.fixed.size:
@@ -151,6 +241,9 @@ class ImplicitStepper:
             dq = z_ - q_n
             phi = 0.5 * c * float(dz @ (M * dz)) + ev.energy / w + 0.5 * float(dq @ (damping_diag * dq))
             r = c * M * dz + ev.gradient + damping_diag * dq
+            if offset_force is not None:
+                phi += float(offset_force @ dq)
+                r = r + offset_force
             if damping_data is not None:
                 Ddq = self._csr_matvec(damping_data, dq)
                 phi += 0.5 * float(dq @ Ddq)
@@ -185,7 +278,7 @@ class ImplicitStepper:
                         raise StepFailure(f"Newton stalled at iteration {it} on an indefinite matrix "
                                           f"(residual {res:.3g}, h = {h:.3g})")
                     # the residual's floating-point floor: converged as far as float64 allows
-                    return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
+                    return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.gradient.copy())
             else:
                 z_try, (phi_try, r_try, ev_try) = self._line_search(z, dz, phi, slope, potential_parts, it, h)
             z, phi, r, ev = z_try, phi_try, r_try, ev_try
@@ -193,7 +286,7 @@ class ImplicitStepper:
             if not np.isfinite(res):
                 raise StepFailure(f"non-finite residual (h = {h:.3g})")
             if res <= opts.tolerance * scale:
-                return StepResult(z, self._velocity(z, q_n, v_n, h), it, ev.energy, res)
+                return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.gradient.copy())
             if len(history) >= opts.stall_window:
                 phi_old, res_old, _ = history[-opts.stall_window]
                 all_shifted = all(sh for _, _, sh in history[-opts.stall_window:])
@@ -216,10 +309,13 @@ class ImplicitStepper:
             t *= 0.5
         raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
 
-    def _velocity(self, z, q_n, v_n, h) -> NDArray[np.float64]:
+    def _result(self, z, q_n, v_n, a_n, h, iterations, energy, residual, force) -> StepResult:
         if self.scheme == "implicit_euler":
-            return (z - q_n) / h
-        return 2.0 * (z - q_n) / h - v_n
+            return StepResult(z, (z - q_n) / h, iterations, energy, residual)
+        if self.scheme == "implicit_midpoint":
+            return StepResult(z, 2.0 * (z - q_n) / h - v_n, iterations, energy, residual)
+        v, a = self.newmark_update(z, q_n, v_n, a_n, h)
+        return StepResult(z, v, iterations, energy, residual, a, force)
 
     @staticmethod
     def _force_scale(gradient: NDArray[np.float64], inertia: NDArray[np.float64]) -> float:

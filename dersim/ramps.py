@@ -5,7 +5,9 @@ that an initial state mapped from the continuum statics relaxes onto the discret
 linear ramp of κ20a from 0 to ``kappa_max`` at ``rate`` (radians of added turning per unit time), then
 a hold while the rod settles. The snap detector
 of ``dersim.events`` reports the onset (where the rod leaves its branch: the elastic-energy maximum
-before the kinetic-energy peak) and the settled state. Near a saddle-node the onset lags the static
+before the kinetic-energy peak) and the settled state. Frames are taken at every accepted step and the
+onset is located between steps by dense output (``dersim.events``), so ``RampResult.onset_kappa20a``
+is κ20a(t) at the located energy maximum, not at a step. Near a saddle-node the onset lags the static
 fold by ∝ rate^{2/3}, so ``extrapolate_onset`` fits κ_onset(r) = κ_0 + c r^{2/3} over several rates and returns κ_0.
 """
 
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dersim.events import SnapDetector
+from dersim.events import SimulationDense, SnapDetector
 from dersim.labels import released_label
 from dersim.simulation import Simulation
 from scenarios.spec import Scene, ScheduleSpec
@@ -25,7 +27,8 @@ from scenarios.spec import Scene, ScheduleSpec
 
 @dataclass
 class RampResult:
-    """One ramp run: the first snap's onset κ20a and time, labels, and the settled state."""
+    """One ramp run: the first snap's onset κ20a (radians; the elastic-energy maximum before the
+    kinetic peak, located between steps) and time, labels, and the settled state."""
 
     rate: float
     onset_kappa20a: float | None
@@ -64,6 +67,7 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
     """Run one ramp and return its first snap (None onsets when it never snaps). The detector
     starts watching when the settling hold ends."""
     sim = Simulation(ramp_scene(scene, rate, kappa_max, hold, settle))
+    dense = SimulationDense(sim)
     detector = SnapDetector()
     events: list[dict] = []
     trace: list[tuple[float, float, float]] = []
@@ -75,7 +79,7 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
         kappa = s.control.kappa20a(s.t)
         trace.append((float(kappa[0]), energies["elastic"], energies["kinetic"]))
         event = detector.update(s.t, energies["kinetic"], energies["elastic"], kappa,
-                                lambda: released_label(s))
+                                lambda: released_label(s), dense)
         if event is not None:
             events.append(event)
 

@@ -1,18 +1,31 @@
 """The simulation loop: adaptive implicit steps, output frames, progress and the run summary.
 
 A step is rejected and retried with half the step size when Newton fails, and, with ``time.adaptive``,
-when the local error estimate ½h‖v_{n+1} − v_n‖_∞ (the gap between the scheme's position update and the
-trapezoidal one, a length) exceeds ``time.error_tolerance``. Accepted steps grow by at most 2× up to
-``time.dt_max`` (no limit when 0; without ``time.adaptive`` never past ``time.dt``). When the step would
-fall below ``time.dt_min`` the run stops with a ``SimulationError``; whatever was recorded up to then
-stays readable.
+when its local error estimate exceeds ``time.error_tolerance``. For every integrator the estimate means
+the same thing: the local error of the vertex positions over one step, ∞-norm, a length. Each scheme
+estimates its own leading error term (``local_error``):
+  implicit Euler (order 1):     ½ h ‖v_{n+1} − v_n‖ ≈ ½ h² ‖a‖ (its gap to the trapezoidal update);
+  implicit midpoint (order 2):  h²/12 ‖a_{n+1} − a_n‖ ≈ h³/12 ‖q‴‖, with a the acceleration
+                                M⁻¹(−∇E − D v) evaluated at each step's end point;
+  generalized-α (order 2):      |β − γ/2 + 1/12| h² ‖a_{n+1} − a_n‖ with the scheme's own accelerations
+                                (= |C/β|·‖corrected − predicted position‖, the predictor taking
+                                a_{n+1} = a_n); C = 1/12 at ρ∞ = 1, 1/3 at ρ∞ = 0.
+A rejected step is retried at 0.9 (tol/err)^{1/(p+1)} of its size (p the order; at least 0.2×, at most
+½×); accepted steps grow by that factor, at most 2×, up to ``time.dt_max`` (no limit when 0; without
+``time.adaptive`` never past ``time.dt``). The estimate is checked on every converged step, so inside a
+snap the step is set by the error, not only by where Newton fails (``RunStats`` counts the two kinds of
+rejection apart). When the step would fall below ``time.dt_min`` the run stops with a
+``SimulationError``; whatever was recorded up to then stays readable.
+
+Each accepted step leaves its cubic Hermite interpolant (``dersim.dense``) in ``steps`` (the last two),
+so events can be located between steps (``dense_energies``).
 
 A step size at which Newton failed is not tried again at once (``StepBackoff``): growth stops for a
 number of accepted steps that doubles with every repeated failure, so a run whose step
 is limited by Newton (an instability resolved in time) does not alternate one success and one
 expensive failure. Non-finite states are rejected before they are committed.
 
-An adaptive implicit-midpoint run is also held to its energy bound (``EnergyGrowth``): a step that ends
+An adaptive implicit-midpoint or generalized-α run is also held to its energy bound (``EnergyGrowth``): a step that ends
 with more mechanical energy than the initial energy plus the work of the driven rest curvature, by more
 than ``ENERGY_GROWTH`` relative (twice the bound: divergence), is rejected, unless clamps move during it. The midpoint rule evaluates
 forces at the step's midpoint only, so on violent stiff motion its end point can land where the energy
@@ -25,6 +38,7 @@ from __future__ import annotations
 import math
 import sys
 import time as wallclock
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -32,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.control import Control
+from dersim.dense import HermiteStep
 from dersim.initial import build_initial_state
 from dersim.integrator import ImplicitStepper, NewtonOptions, StepFailure
 from dersim.model import Model, build_model
@@ -52,26 +67,35 @@ class ErrorTooLarge(StepFailure):
 
 
 #: Relative excess of E + kinetic over (initial energy + work of the driven rest curvature) at which an
-#: adaptive implicit-midpoint step is rejected. Physically the excess is never positive; this is a
+#: adaptive implicit-midpoint or generalized-α step is rejected. Physically the excess is never positive; this is a
 #: divergence detector, not an accuracy control (the midpoint rule's bounded energy error in a
 #: conservative run stays far below it).
 ENERGY_GROWTH = 1.0
 
 
 class EnergyGrowth(StepFailure):
-    """A converged implicit-midpoint step that ends above the run's energy bound: the initial energy
+    """A converged second-order step that ends above the run's energy bound: the initial energy
     plus the work of the driven rest curvature (a relative ``ENERGY_GROWTH`` allowed)."""
 
     def __init__(self, energy: float, bound: float) -> None:
         super().__init__(f"energy {energy:.9g} above the run's bound {bound:.9g} (initial + input work): "
-                         "the midpoint rule is creating energy")
+                         "the integrator is creating energy")
         self.energy, self.bound = energy, bound
+
+
+#: Order of accuracy of each integrator (sets the exponent of the step-size controller).
+ORDER = {"implicit_euler": 1, "implicit_midpoint": 2, "generalized_alpha": 2}
 
 
 @dataclass
 class RunStats:
+    """Counts of one run. ``rejected`` = ``rejected_error`` (error estimate above tolerance) +
+    ``rejected_newton`` (Newton failures, non-finite states, energy-bound violations)."""
+
     steps: int = 0
     rejected: int = 0
+    rejected_error: int = 0
+    rejected_newton: int = 0
     newton_iterations: int = 0
     wall_seconds: float = 0.0
     frames: int = 0
@@ -164,13 +188,15 @@ class Simulation:
         self.stepper = ImplicitStepper(
             system=self.system, mass=self.model.mass_diagonal, fixed=self.model.fixed_dofs,
             scheme=ts.integrator, alpha=eff.damping_mass if damping else 0.0,
-            beta=eff.damping_stiffness if damping else 0.0,
+            beta=eff.damping_stiffness if damping else 0.0, rho_inf=ts.rho_inf,
             options=NewtonOptions(tolerance=ts.newton_tolerance, max_iterations=ts.newton_max_iterations))
         self.h = ts.dt
         self.backoff = StepBackoff()
         self.last_newton = 0
         self.system.set_rest_kappa(self.control.rest_kappa(0.0))
         self.energy_start, self.work_done = self.mechanical_energy(), 0.0
+        self.steps: deque[HermiteStep] = deque(maxlen=2)
+        self._accel: tuple | None = None  # (q, v, t, a, ∇E) of the current state
 
     def reset_state(self, q: NDArray[np.float64], v: NDArray[np.float64] | None = None,
                     d1: NDArray[np.float64] | None = None) -> None:
@@ -184,6 +210,8 @@ class Simulation:
         self.system.reinitialize(self.q, d1)
         self.control = Control.from_initial(self.model, self.q)
         self.energy_start, self.work_done = self.mechanical_energy(), 0.0
+        self.steps.clear()
+        self._accel = None
 
     # -- energies ------------------------------------------------------------------------------
     def kinetic_energy(self) -> float:
@@ -197,24 +225,80 @@ class Simulation:
         terms["kinetic"] = self.kinetic_energy()
         return terms
 
+    def dense_energies(self, step: HermiteStep, t: float) -> tuple[float, float]:
+        """Elastic ε (bend + twist, at the rest curvature of time t) and kinetic energy of the dense
+        output of ``step`` (one of ``self.steps``) at t ∈ [step.t0, step.t1]."""
+        self.system.set_rest_kappa(self.control.rest_kappa(t))
+        terms = self.system.energy_terms(step.q(t))
+        v = step.v(t)
+        return (terms.get("bend", 0.0) + terms.get("twist", 0.0),
+                0.5 * float(v @ (self.model.mass_diagonal * v)))
+
     # -- stepping ------------------------------------------------------------------------------
+    def acceleration(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float,
+                     hessian: NDArray[np.float64] | None = None
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """a = M⁻¹(−∇E(q; κ̄(t)) − D v) on the free DoFs, 0 on the prescribed ones (1/time² · DoF
+        units), and ∇E(q; κ̄(t)). ``hessian``: CSR data of K for the stiffness-proportional damping
+        (K(q) when None)."""
+        self.system.set_rest_kappa(self.control.rest_kappa(t))
+        st = self.stepper
+        ev = self.system.evaluate(q, st.beta > 0.0 and hessian is None)
+        gradient = ev.gradient.copy()
+        force = -gradient - st.alpha * self.model.mass_diagonal * v
+        if st.beta > 0.0:
+            force -= st.beta * st._csr_matvec(ev.hessian_data if hessian is None else hessian, v)
+        a = force / self.model.mass_diagonal
+        a[self.model.fixed_dofs] = 0.0
+        return a, gradient
+
+    def _start_acceleration(self, hessian_n: NDArray[np.float64] | None
+                            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The acceleration and ∇E belonging to the current (q, v, t): carried over from the last
+        step, or the consistent ones when the state was set from outside (initial, reset, restart)."""
+        if self._accel is not None:
+            q, v, t, a, gradient = self._accel
+            if t == self.t and np.array_equal(q, self.q) and np.array_equal(v, self.v):
+                return a, gradient
+        a, gradient = self.acceleration(self.q, self.v, self.t, hessian_n)
+        self._accel = (self.q.copy(), self.v.copy(), self.t, a, gradient)
+        return a, gradient
+
+    def local_error(self, h: float, v_n: NDArray[np.float64], v_next: NDArray[np.float64],
+                    a_n: NDArray[np.float64] | None, a_next: NDArray[np.float64] | None) -> float:
+        """The scheme's estimate of the step's local position error (module docstring), a length."""
+        pos = self.model.positions
+        scheme = self.scene.time.integrator
+        if scheme == "implicit_euler":
+            return 0.5 * h * float(np.max(np.abs(pos(v_next) - pos(v_n))))
+        const = (1.0 / 12.0 if scheme == "implicit_midpoint"
+                 else abs(self.stepper.alpha_parameters.error_constant))
+        return const * h * h * float(np.max(np.abs(pos(a_next) - pos(a_n))))
+
     def advance(self, h: float) -> float:
         """Try one step of size h; return its error estimate, or raise StepFailure to retry."""
         ts = self.scene.time
-        t_eval = self.t + (0.5 * h if ts.integrator == "implicit_midpoint" else h)
-        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
+        scheme = ts.integrator
         hessian_n = None
         if self.stepper.beta > 0.0:
+            self.system.set_rest_kappa(self.control.rest_kappa(self.t))
             hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
+        a_n, force_n = self._start_acceleration(hessian_n) if scheme != "implicit_euler" else (None, None)
+        t_eval = self.t + (0.5 * h if scheme == "implicit_midpoint" else h)
+        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
         fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None
         guard = self._energy_guarded(fixed_next)
         work = self._rest_work(h, t_eval) if guard else 0.0
-        result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n)
+        result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n, a_n, force_n)
         self.stats.newton_iterations += result.newton_iterations
-        dv = self.model.positions(result.v) - self.model.positions(self.v)
-        err = 0.5 * h * float(np.max(np.abs(dv)))
-        if not (np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.v)) and math.isfinite(err)):
+        if not (np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.v))):
             raise StepFailure(f"non-finite state after a converged step (h = {h:.3g})")
+        a_next, force_next = result.a, result.force
+        if scheme == "implicit_midpoint":
+            a_next, force_next = self.acceleration(result.q, result.v, self.t + h, hessian_n)
+        err = self.local_error(h, self.v, result.v, a_n, a_next)
+        if not math.isfinite(err):
+            raise StepFailure(f"non-finite error estimate after a converged step (h = {h:.3g})")
         if ts.adaptive and err > ts.error_tolerance:
             raise ErrorTooLarge(err, ts.error_tolerance)
         if guard:
@@ -227,17 +311,20 @@ class Simulation:
                 raise EnergyGrowth(energy, bound)
             self.work_done = done
         self.system.commit(result.q)
+        self.steps.append(HermiteStep(self.t, h, self.q, self.v, result.q, result.v))
         self.q, self.v = result.q, result.v
         self.t += h
+        if a_next is not None:
+            self._accel = (self.q.copy(), self.v.copy(), self.t, a_next, force_next)
         self.last_newton = result.newton_iterations
         self.stats.steps += 1
         return err
 
     def _energy_guarded(self, fixed_next: NDArray[np.float64] | None) -> bool:
-        """Whether this step is checked against the energy bound (adaptive implicit midpoint, clamps
-        at rest: their work is not booked)."""
+        """Whether this step is checked against the energy bound (adaptive second-order schemes,
+        clamps at rest: their work is not booked)."""
         ts = self.scene.time
-        return (ts.adaptive and ts.integrator == "implicit_midpoint"
+        return (ts.adaptive and ts.integrator != "implicit_euler"
                 and (fixed_next is None or np.array_equal(fixed_next, self.q[self.model.fixed_dofs])))
 
     def _rest_work(self, h: float, t_eval: float) -> float:
@@ -263,6 +350,7 @@ class Simulation:
         h_max = ts.dt_max if ts.dt_max > 0.0 else math.inf
         if not ts.adaptive:
             h_max = min(h_max, ts.dt)
+        order = ORDER[ts.integrator]
         start = wallclock.perf_counter()
         self._emit_frame()
         try:
@@ -273,8 +361,11 @@ class Simulation:
                 except StepFailure as failure:
                     self.stats.rejected += 1
                     too_large = isinstance(failure, ErrorTooLarge)
-                    shrink = growth_factor(failure.error, ts.error_tolerance) if too_large else 0.5
-                    if not too_large:
+                    shrink = growth_factor(failure.error, ts.error_tolerance, order) if too_large else 0.5
+                    if too_large:
+                        self.stats.rejected_error += 1
+                    else:
+                        self.stats.rejected_newton += 1
                         self.backoff.failed(h)
                     self.h = min(0.5, shrink) * h
                     if self.h < ts.dt_min:
@@ -284,7 +375,7 @@ class Simulation:
                     continue
                 if not np.all(np.isfinite(self.q)):
                     raise SimulationError(f"non-finite state at t = {self.t:.6g}")
-                grow = growth_factor(err, ts.error_tolerance) if ts.adaptive else 2.0
+                grow = growth_factor(err, ts.error_tolerance, order) if ts.adaptive else 2.0
                 self.backoff.accepted()
                 self.h = self.backoff.limit(min(h_max, h * grow), h) if h == self.h else self.h
                 if self.stats.steps % stride == 0 or self.t >= ts.duration * (1.0 - 1e-12):
@@ -307,8 +398,8 @@ class Simulation:
         return self.system.material_frames(self.q)
 
 
-def growth_factor(err: float, tol: float) -> float:
-    """Step-size factor from an error estimate (safety 0.9, clipped to [0.2, 2])."""
+def growth_factor(err: float, tol: float, order: int = 1) -> float:
+    """Step-size factor 0.9 (tol/err)^{1/(order+1)} from a local error estimate (clipped to [0.2, 2])."""
     if err <= 0.0:
         return 2.0
-    return min(2.0, max(0.2, 0.9 * math.sqrt(tol / err)))
+    return min(2.0, max(0.2, 0.9 * (tol / err) ** (1.0 / (order + 1))))

@@ -267,15 +267,18 @@ TABLES: dict[str, dict[str, Key]] = {
         "dt": Key("float", 1.0e-3, "(initial) time step, at most duration", "time", low=0.0,
                   open_low=True),
         "integrator": Key("choice", "implicit_midpoint", "time integrator",
-                          choices=("implicit_euler", "implicit_midpoint")),
+                          choices=("implicit_euler", "implicit_midpoint", "generalized_alpha")),
+        "rho_inf": Key("float", 0.8, "generalized-α spectral radius at infinity (1: no numerical "
+                       "dissipation, 0: the most); other integrators ignore it", low=0.0, high=1.0),
         "adaptive": Key("bool", True, "halve rejected steps and grow them back"),
         "dt_min": Key("float", 1.0e-8, "smallest step, at most dt", "time", low=0.0, open_low=True),
         "dt_max": Key("float", 0.0, "largest step (0: no limit), else at least dt", "time", low=0.0),
         "newton_tolerance": Key("float", 1.0e-8, "Newton residual tolerance", low=0.0, open_low=True,
                                 high=1.0, open_high=True),
         "newton_max_iterations": Key("int", 25, "Newton iterations per step", low=1, high=1000),
-        "error_tolerance": Key("float", 1.0e-3, "adaptive step error tolerance", low=0.0,
-                               open_low=True),
+        "error_tolerance": Key("float", 1.0e-3, "adaptive step: largest estimated local error of the "
+                               "vertex positions per step (same meaning for every integrator)",
+                               "length", low=0.0, open_low=True),
     },
     "output": {
         "stride": Key("int", 10, "every stride-th accepted step is a frame", low=1),

@@ -20,7 +20,7 @@ MeshKind = Literal["uniform", "graded"]
 ProfileKind = Literal["delta", "delta1", "delta2", "delta3"]
 SamplingKind = Literal["integrated", "pointwise"]
 InitialShape = Literal["circle", "straight", "static", "file"]
-IntegratorKind = Literal["implicit_euler", "implicit_midpoint"]
+IntegratorKind = Literal["implicit_euler", "implicit_midpoint", "generalized_alpha"]
 
 
 @dataclass(frozen=True)
@@ -192,11 +192,14 @@ class BoundarySpec:
 class TimeSpec:
     """Time stepping. ``duration`` and ``dt`` in nondimensional time; ``adaptive`` halves the step on a
     rejected step (Newton failure or error estimate above ``error_tolerance``) and grows it back,
-    up to ``dt_max`` (0: no limit)."""
+    up to ``dt_max`` (0: no limit). ``error_tolerance`` bounds the estimated local error of the vertex
+    positions per step (a length, for every integrator); ``rho_inf`` ∈ [0, 1] is generalized-α's
+    spectral radius at infinity."""
 
     duration: float = 1.0
     dt: float = 1.0e-3
     integrator: IntegratorKind = "implicit_midpoint"
+    rho_inf: float = 0.8
     adaptive: bool = True
     dt_min: float = 1.0e-8
     dt_max: float = 0.0
