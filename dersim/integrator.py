@@ -230,7 +230,9 @@ class ImplicitStepper:
                 damp = damp + self.beta * self._csr_matvec(hessian_n, co.b)
             offset_force = damp if offset_force is None else offset_force + damp
 
-        z = q_hat.copy()
+        # Newton starts from q_n + h v_n, not from q̂: under generalized-α q̂ carries h² a_n, which in
+        # unresolved stiff modes (stretch, twist with its small inertia) is (ωh)² times their amplitude.
+        z = q_n + h * v_n
         if self.fixed.size:
             z[self.fixed] = q_n[self.fixed] if q_fixed_next is None else q_fixed_next
 
