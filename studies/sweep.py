@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,8 +70,7 @@ def run_sweep(study: Study, out_dir: str | Path, scheduler: str | None = None,
     out = Path(out_dir)
     tasks_dir = out / "tasks"
     tasks_dir.mkdir(parents=True, exist_ok=True)
-    for stale in tasks_dir.glob(f"{TMP_PREFIX}*"):  # what killed tasks left: never a result
-        shutil.rmtree(stale, ignore_errors=True)
+    _remove_partial(tasks_dir)
     (out / "sweep.json").write_text(json.dumps(study.to_dict(), indent=2) + "\n")
     rows, specs = plan(study)
     records: dict[str, dict[str, Any]] = {}
@@ -85,7 +85,7 @@ def run_sweep(study: Study, out_dir: str | Path, scheduler: str | None = None,
               "reused": sum(r["hash"] in records for r in rows),
               "failed": sum(r["hash"] is None for r in rows)
               + sum(records[r["hash"]]["status"] != "ok" for r in rows if r["hash"] in records)}
-    per_hash = {d: sum(r["hash"] == d for r in rows) for d in todo}
+    per_hash = Counter(r["hash"] for r in rows)  # grid points that share one task
     if progress:
         progress(dict(counts))
     if todo:
@@ -97,11 +97,18 @@ def run_sweep(study: Study, out_dir: str | Path, scheduler: str | None = None,
                 counts["failed"] += per_hash[outcome.key] * (rec["status"] != "ok")
                 if progress:
                     progress(dict(counts))
+        _remove_partial(tasks_dir)  # what tasks on workers killed during this sweep left
     table = [_row(study, r, records) for r in rows]
     files = write_tables(table, study.keys, out)
     files["sweep.png"] = str(draw(table, study, out / "sweep.png"))
     failed = sum(r["status"] != "ok" for r in table)
     return SweepResult(table, ran=len(todo), reused=counts["reused"], failed=failed, files=files)
+
+
+def _remove_partial(tasks_dir: Path) -> None:
+    """Delete what killed tasks left (their temporary directories: never a result)."""
+    for stale in tasks_dir.glob(f"{TMP_PREFIX}*"):
+        shutil.rmtree(stale, ignore_errors=True)
 
 
 def _landed(tasks_dir: Path, digest: str, value: dict | None, error: str | None) -> dict[str, Any]:
