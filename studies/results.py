@@ -115,9 +115,9 @@ def draw(rows: list[dict[str, Any]], study: Study, path: Path) -> Path:
     handles = [plt.Line2D([], [], marker="s", ls="", color=c, label=lab) for lab, c in colours.items()]
     if any(r["status"] != "ok" for r in rows):
         handles.append(plt.Line2D([], [], marker="x", ls="", color="k", label="failed"))
-    axes[0].legend(handles=handles, fontsize=8, title="final state", title_fontsize=8)
     fig.suptitle(f"{study.scene}: {study.task} sweep, {len(rows)} tasks", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 0.8 if len(axes) == 1 else 0.88, 1.0))
+    fig.legend(handles=handles, loc="center right", fontsize=8, title="final state", title_fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -123,6 +123,16 @@ def execute(spec: TaskSpec, tasks_dir: str) -> dict[str, Any]:
     return write_record_dir(root, record, files_from=tmp)
 
 
+def per_segment(kappa20a: Any) -> list[float]:
+    """κ20a at an onset as one value per actuated segment (events hold a list, or one number; none
+    when the onset was not reached or the scene has no actuation)."""
+    if kappa20a is None:
+        return []
+    if isinstance(kappa20a, (list, tuple)):
+        return [float(k) for k in kappa20a]
+    return [float(kappa20a)]
+
+
 def _run(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
     from dersim.run import run_scene
 
@@ -130,8 +140,8 @@ def _run(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
     snaps = [e for e in s["events"] if e.get("kind") == "snap"]
     return {"final_state": s["final_state"], "final_energy": s["final_elastic_energy"],
             "final_kinetic_energy": s["final_kinetic_energy"], "n_snaps": len(snaps),
-            "first_snap_kappa20a": float(snaps[0]["kappa20a"]) if snaps else None,
-            "snap_kappa20a": [float(e["kappa20a"]) for e in snaps],
+            "first_snap_kappa20a": (per_segment(snaps[0]["kappa20a"]) or [None])[0] if snaps else None,
+            "snap_kappa20a": [per_segment(e["kappa20a"]) for e in snaps],
             "snap_t": [float(e["t"]) for e in snaps],
             "snap_transitions": [f"{e.get('from')}->{e.get('to')}" for e in snaps],
             "steps": s["steps"], "rejected": s["rejected"], "newton_iterations": s["newton_iterations"],
@@ -175,8 +185,7 @@ def _check(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
             "static_instability_type": r["static_first_instability"]["type"],
             "static_instability_kappa20a": float(r["static_first_instability"]["kappa20a"]),
             "extrapolated_onset_kappa20a": None if onset is None else float(onset["kappa20a"]),
-            "snap_kappa20a": [None if o["kappa20a"] is None else float(o["kappa20a"])
-                              for o in r["dynamic_onsets"]]}
+            "snap_kappa20a": [per_segment(o["kappa20a"]) for o in r["dynamic_onsets"]]}
 
 
 RUNNERS = {"run": _run, "statics": _statics, "check": _check}
