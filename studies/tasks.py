@@ -156,7 +156,7 @@ def _statics(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
     result = run_statics(scene, options["param"], options["to"], out, progress=None)
     sps = result["special_points"]
     loss = next((sp for sp in sps if sp["stable_before"] and not sp["stable_after"]), None)
-    stable = set()
+    stable, unknown = set(), set()
     with open(out / "branches.csv", newline="") as fh:
         seen = set()
         for row in csv.DictReader(fh):  # a primary branch's first point is the scene's own value
@@ -164,7 +164,10 @@ def _statics(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
                 seen.add(row["branch"])
                 if row["stable"] in ("1", "True"):
                     stable.add(row["state"])
-    return {"final_state": "+".join(sorted(stable)) or "none", "stable_states": sorted(stable),
+                elif row["stable"] == "":  # no stability test on this branch (the planar elastica)
+                    unknown.add(row["state"])
+    label = "+".join(sorted(stable)) or ("unknown" if unknown else "none")
+    return {"final_state": label, "stable_states": sorted(stable),
             "n_folds": sum(sp["type"] == "fold" for sp in sps),
             "n_branch_points": sum(sp["type"] == "branch" for sp in sps),
             "first_instability_type": loss["type"] if loss else None,
