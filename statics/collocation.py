@@ -7,9 +7,12 @@ collocation at the m Gauss–Legendre points of every interval (the m-stage Gaus
 
     Y_jk − y_j − h_j Σ_l A_kl f_jl = 0,        y_{j+1} − y_j − h_j Σ_k b_k f_jk = 0.
 
-The unknown vector is [y_0, Y_0·, y_1, Y_1·, …, y_N, z]; the Jacobian is assembled from the analytic
-per-point Jacobians df/dy, df/dz as one COO matrix with a fixed pattern and factorized with SuperLU.
-Parameter derivatives (one column per continuation parameter) are central differences of the residual.
+The unknown vector is [y_0, Y_0·, y_1, Y_1·, …, y_N, z]. Newton solves with ``factorize``: the analytic
+per-point Jacobians df/dy, df/dz build the stage blocks, which are condensed interval by interval, and
+only the Schur complement on the mesh values is factorized (``statics.condensed``). ``jacobian`` assembles
+the same matrix uncondensed, as one sparse matrix (the reference the condensed solve is checked against).
+Parameter derivatives (one column per continuation parameter) are central differences of the residual;
+for the closed rod the residual is linear in its parameters, so they are exact to rounding.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.linalg import splu
+
+from statics.condensed import CondensedLU, perm_parity
 
 
 def gauss_legendre_tableau(m: int) -> tuple[NDArray, NDArray, NDArray]:
@@ -267,14 +271,19 @@ class Collocation:
         pm[k] -= dp
         return (self.residual(X, pp) - self.residual(X, pm)) / (2.0 * dp)
 
+    def factorize(self, X: NDArray, p: NDArray, border: tuple[NDArray, NDArray, float] | None = None,
+                  rhs: NDArray | None = None) -> CondensedLU:
+        """Factors of the Jacobian at (X, p), bordered by (column, row, corner) if given; ``rhs`` is
+        solved with the factorization (``.x``)."""
+        return CondensedLU(self, X, p, border, rhs)
+
     def newton(self, X: NDArray, p: NDArray, tol: float = 1e-10, max_iter: int = 30
                ) -> tuple[NDArray, bool, int]:
         """Newton at fixed parameters; returns (X, converged, iterations)."""
         X = X.copy()
         for it in range(1, max_iter + 1):
             r = self.residual(X, p)
-            lu = splu(self.jacobian(X, p))
-            dX = lu.solve(-r)
+            dX = self.factorize(X, p, rhs=-r).x
             X += dX
             if not np.all(np.isfinite(X)):
                 return X, False, it
@@ -312,24 +321,8 @@ class Collocation:
 def lu_det_sign(lu) -> tuple[float, float]:
     """(sign, log|det|) of a matrix from its SuperLU factors (L unit lower, U upper, permutations)."""
     diag = lu.U.diagonal()
-    sign = float(np.prod(np.sign(diag)))
-    sign *= _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+    sign = float(np.prod(np.sign(diag))) * perm_parity(lu.perm_r) * perm_parity(lu.perm_c)
     return sign, float(np.sum(np.log(np.abs(diag))))
-
-
-def _perm_parity(perm: NDArray) -> float:
-    perm = np.asarray(perm)
-    seen = np.zeros(perm.size, dtype=bool)
-    parity = 0
-    for i in range(perm.size):
-        if not seen[i]:
-            k, length = i, 0
-            while not seen[k]:
-                seen[k] = True
-                k = perm[k]
-                length += 1
-            parity += length - 1
-    return -1.0 if parity % 2 else 1.0
 
 
 def transfer(src: Collocation, X: NDArray, dst: Collocation) -> NDArray:

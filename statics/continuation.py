@@ -6,9 +6,11 @@ collocation points, so ‖·‖ is an RMS over the rod). A step predicts u0 + ds
 
     G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
 
-whose bordered Jacobian A = [[G_X, G_λ], [w t0ᵀ, t0_λ]] is factorized by SuperLU. The new tangent solves
+whose bordered Jacobian A = [[G_X, G_λ], [w t0ᵀ, t0_λ]] is factorized by condensation (``statics.condensed``:
+stage unknowns per interval, then segments of the mesh, then a small dense LU). The new tangent solves
 A t = (0, 1) at the new point, so ⟨t0, t⟩ > 0 and sign det A (from the LU factors) is a consistent
-orientation along the branch: it changes sign at a simple branch point and not at a fold (Keller).
+orientation along the branch: it changes sign at a simple branch point and not at a fold (Keller);
+det A is the exact product of the condensation's factors.
 A fold is a sign change of t_λ; both are located by the Illinois (regula-falsi) method on the step length
 from the last point before them. At a located branch point the second null vector φ of [G_X, G_λ]
 (⟨φ, t⟩ = 0) is the inverse-iteration null vector of A, and the new branch starts along ±φ.
@@ -22,11 +24,10 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.linalg import splu
 
-from statics.collocation import Collocation, lu_det_sign
+from statics.collocation import Collocation
+from statics.condensed import CondensedLU
 
 
 @dataclass
@@ -111,27 +112,11 @@ class Continuer:
     def G(self, u: NDArray) -> NDArray:
         return self.col.residual(u[:-1], self.params(u[-1]))
 
-    def bordered(self, u: NDArray, row: NDArray) -> sp.csc_matrix:
+    def factor(self, u: NDArray, row: NDArray, rhs: NDArray | None = None) -> CondensedLU:
+        """Factors of the bordered matrix A = [[G_X, G_λ], [rowᵀ]] at u (``rhs`` solved with them)."""
         p = self.params(u[-1])
-        J = self.col.jacobian(u[:-1], p)
         g = self.col.param_derivative(u[:-1], p, self.k)
-        n = J.shape[0]
-        # append the row (a dense last row) and the column g: CSC columns gain one entry each
-        indptr = J.indptr + np.arange(n + 1)
-        nnz = J.nnz + n
-        data = np.empty(nnz + n + 1)
-        indices = np.empty(nnz + n + 1, dtype=np.int32)
-        pos_last = indptr[1:] - 1
-        mask = np.ones(nnz, dtype=bool)
-        mask[pos_last] = False
-        data[:nnz][mask] = J.data
-        indices[:nnz][mask] = J.indices
-        data[pos_last] = row[:-1]
-        indices[pos_last] = n
-        data[nnz:] = np.append(g, row[-1])
-        indices[nnz:] = np.arange(n + 1)
-        indptr = np.append(indptr, nnz + n + 1)
-        return sp.csc_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+        return self.col.factorize(u[:-1], p, border=(g, row[:-1], float(row[-1])), rhs=rhs)
 
     def dot(self, a: NDArray, b: NDArray) -> float:
         return float(np.sum(self.W * a * b))
@@ -140,11 +125,11 @@ class Continuer:
         return t / math.sqrt(self.dot(t, t))
 
     def tangent(self, u: NDArray, t_prev: NDArray) -> tuple[NDArray, float]:
-        lu = splu(self.bordered(u, self.W * t_prev))
+        lu = self.factor(u, self.W * t_prev)
         rhs = np.zeros(u.size)
         rhs[-1] = 1.0
         t = self.normalize(lu.solve(rhs))
-        return t, lu_det_sign(lu)[0]
+        return t, lu.slogdet()[0]
 
     def initial_tangent(self, u: NDArray, direction: float = 1.0) -> NDArray:
         """Tangent at u oriented so that its λ component has the sign of ``direction``."""
@@ -153,39 +138,75 @@ class Continuer:
         t, _ = self.tangent(u, e)
         return t if direction * t[-1] >= 0 else -t
 
-    def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None
-                ) -> tuple[NDArray, bool, int]:
-        """Newton on (G, arclength); the factors of the last iterate are kept in ``self.last_lu``."""
+    def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None,
+                strict: bool = True) -> tuple[NDArray, bool, int]:
+        """Newton on (G, arclength) from ``u_guess`` (default the tangent predictor u0 + ds t0); the
+        factors of the last iterate are kept in ``self.last_lu``.
+
+        Converged when the last correction is below ``newton_tol`` (relative); then the kept factors
+        are those of a point within that tolerance. With ``strict`` false it also stops one iteration
+        earlier when the contraction θ = |Δu_k| / |Δu_(k−1)| predicts the remaining error θ|Δu_k| below
+        the tolerance (the kept factors are then a converged step away: good for the next tangent, not
+        for locating a special point)."""
         u = (u0 + ds * t0) if u_guess is None else u_guess.copy()
         row = self.W * t0
         self.last_lu = None
+        tol = self.set.newton_tol
+        prev = math.inf
         for it in range(1, self.set.max_newton + 1):
             r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
-            lu = splu(self.bordered(u, row))
-            du = lu.solve(-r)
+            lu = self.factor(u, row, rhs=-r)
+            du = lu.x
             u += du
             if not np.all(np.isfinite(u)):
                 return u, False, it
             scale = 1.0 + np.max(np.abs(u))
-            if np.max(np.abs(du)) < self.set.newton_tol * scale:
+            size = float(np.max(np.abs(du)))
+            theta = size / prev
+            if size < tol * scale or (not strict and it > 1 and theta < 0.5 and theta * size < tol * scale):
                 res = np.max(np.abs(self.G(u)))
                 self.last_lu = lu
                 return u, bool(res < 1e-8 * scale), it
+            prev = size
         return u, False, self.set.max_newton
 
     def solve_fixed(self, u_guess: NDArray) -> tuple[NDArray, bool]:
         X, ok, _ = self.col.newton(u_guess[:-1], self.params(u_guess[-1]), tol=self.set.newton_tol)
         return np.concatenate([X, [u_guess[-1]]]), ok
 
-    def make_point(self, u: NDArray, t_prev: NDArray, lu=None) -> Point:
+    def make_point(self, u: NDArray, t_prev: NDArray, lu: CondensedLU | None = None,
+                   analyse: bool = True) -> Point:
+        """The point at u with its tangent and det sign (from ``lu``, the factors of the last corrector
+        iterate, |Δu| < tol, when given) and, if ``analyse``, its analysis."""
         if lu is None:
             t, sgn = self.tangent(u, t_prev)
-        else:  # factors of the last corrector iterate (|Δu| < tol): same tangent and orientation
+        else:
             rhs = np.zeros(u.size)
             rhs[-1] = 1.0
-            t, sgn = self.normalize(lu.solve(rhs)), lu_det_sign(lu)[0]
-        info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
-        return Point(u[:-1].copy(), float(u[-1]), t, sgn, info)
+            t, sgn = self.normalize(lu.solve(rhs)), lu.slogdet()[0]
+        pt = Point(u[:-1].copy(), float(u[-1]), t, sgn, {})
+        if analyse:
+            self.attach(pt)
+        return pt
+
+    def attach(self, pt: Point) -> None:
+        """Run the caller's analysis on ``pt`` (energy, stability …) into ``pt.info``."""
+        if self.analyse:
+            pt.info.update(self.analyse(self, pt.X, pt.lam))
+
+    def predictor(self, u0: NDArray, t0: NDArray, ds: float, prev: NDArray | None) -> NDArray:
+        """u0 + ds t0, plus the curvature term ½ ds² c of the parabola through the previous point
+        ``prev`` tangent to t0 at u0 when there is one (error O(ds³) instead of O(ds²))."""
+        guess = u0 + ds * t0
+        if prev is None:
+            return guess
+        back = prev - u0
+        d = math.sqrt(self.dot(back, back))
+        if d == 0.0:
+            return guess
+        # prev = u0 − d t0 + ½ d² c on the parabola (to second order; d its arclength from u0)
+        c = 2.0 * (back + d * t0) / (d * d)
+        return guess + 0.5 * ds * ds * c
 
     # ---- the continuation loop ------------------------------------------------------------------
     def run(self, start: Point, name: str, param: str, to: float | None = None,
@@ -199,23 +220,25 @@ class Continuer:
         ds = ds or st.ds
         n_max = max_steps or st.max_steps
         cur = start
+        prev = None  # the point before cur on this branch (for the curvature of the predictor)
         while len(br.points) < n_max:
             u0 = np.concatenate([cur.X, [cur.lam]])
             # step-length control: limit the parameter change per step
             if abs(cur.t[-1]) * ds > st.dlam_max:
                 ds = st.dlam_max / abs(cur.t[-1])
-            u, ok, it = self.correct(u0, cur.t, ds)
+            u, ok, it = self.correct(u0, cur.t, ds, self.predictor(u0, cur.t, ds, prev), strict=False)
             if ok:
                 # reject a corrector that wandered far from the predictor (a jump between branches)
                 d = u - (u0 + ds * cur.t)
                 ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
             if ok:
-                new = self.make_point(u, cur.t, self.last_lu)
+                new = self.make_point(u, cur.t, self.last_lu, analyse=False)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
                 ok = turn < st.max_turn
-            if ok and not self._one_critical(cur, new, ds):
-                ok = False
+            if ok:
+                self.attach(new)
+                ok = self._one_critical(cur, new, ds)
             if not ok:
                 ds *= 0.5
                 if ds < st.ds_min:
@@ -237,6 +260,7 @@ class Continuer:
             if not cur.info.get("critical"):  # the orientation at a branch point itself is undefined
                 self._detect(br, cur, new, ds, locate)
             br.points.append(new)
+            prev = None if cur.info.get("critical") else u0
             cur = new
             if stop_after is not None and len(br.specials) >= stop_after:
                 br.stop_reason = "special"
@@ -279,7 +303,7 @@ class Continuer:
         sp_pt = b
         if locate:
             try:
-                sp_pt = self._locate(ua, a, ds, kind)
+                sp_pt = self._locate(ua, a, np.concatenate([b.X, [b.lam]]), ds, kind)
             except (RuntimeError, ValueError, ZeroDivisionError):
                 sp_pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False))
         if kind == "branch":
@@ -288,9 +312,12 @@ class Continuer:
             sp_pt.t = self.normalize(a.t + b.t)
         br.specials.append(Special(kind, len(br.points), sp_pt))
 
-    def _locate(self, ua: NDArray, a: Point, ds: float, kind: str) -> Point:
-        """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch)."""
+    def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str) -> Point:
+        """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
+        Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
+        the trials), moved along a.t onto the trial's hyperplane."""
         ref = None
+        known = [(0.0, ua), (ds, ub)]
 
         def g(sigma: float) -> tuple[float, NDArray]:
             nonlocal ref
@@ -298,8 +325,11 @@ class Continuer:
             self.set.max_newton = max(saved, 25)  # Newton is only linear right at a branch point
             try:
                 for shift in (0.0, 1e-4, -1e-4, 1e-3):
-                    u, ok, _ = self.correct(ua, a.t, sigma * (1.0 + shift))
+                    s = sigma * (1.0 + shift)
+                    s_near, u_near = min(known, key=lambda q: abs(q[0] - s))
+                    u, ok, _ = self.correct(ua, a.t, s, u_near + (s - s_near) * a.t)
                     if ok:
+                        known.append((s, u))
                         break
             finally:
                 self.set.max_newton = saved
@@ -311,7 +341,7 @@ class Continuer:
                 rhs[-1] = 1.0
                 t = self.normalize(lu.solve(rhs))
                 return float(t[-1]), u
-            sgn, logdet = lu_det_sign(lu)
+            sgn, logdet = lu.slogdet()
             if ref is None:
                 ref = logdet
             return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u
@@ -362,7 +392,7 @@ class Continuer:
         """The second null direction φ of [G_X, G_λ] at a located simple branch point, ⟨φ, t⟩ = 0,
         ‖φ‖ = 1 (inverse iteration with the bordered matrix, which is singular exactly there)."""
         u = np.concatenate([bp.X, [bp.lam]])
-        lu = splu(self.bordered(u, self.W * bp.t))
+        lu = self.factor(u, self.W * bp.t)
         z = np.random.default_rng(seed).standard_normal(u.size)
         for _ in range(4):
             z = self.normalize(lu.solve(z))
