@@ -76,12 +76,28 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_statics(args: argparse.Namespace) -> int:
-    from statics.cli import run_statics
+    from statics.cli import canonical_param, run_statics
+    from studies.bridge import BridgeError
+    from studies.from_run import statics_from_run
 
     scene = _load(args.scene, args.set or [])
+    try:
+        canonical_param(args.param)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if not np.isfinite(args.to):
+        raise UserError(f"--to {args.to}: the target must be a finite number")
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_statics"
-    out.mkdir(parents=True, exist_ok=True)
-    result = run_statics(scene, args.param, args.to, out)
+    if args.from_run is not None:
+        try:
+            result = statics_from_run(scene, args.from_run, args.param, args.to, out, frame=args.frame)
+        except BridgeError as exc:
+            raise UserError(str(exc)) from None
+    else:
+        if args.frame != -1:
+            raise UserError(f"--frame {args.frame}: only with --from-run")
+        out.mkdir(parents=True, exist_ok=True)
+        result = run_statics(scene, args.param, args.to, out)
     print(json.dumps(result, indent=2, default=_json_default))
     return 0
 
@@ -156,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", required=True, type=float, help="target value of the parameter")
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
     p.add_argument("--out")
+    p.add_argument("--from-run", metavar="DIR_OR_MCAP",
+                   help="start from a recorded dynamic state (a run directory or its trajectory.mcap)")
+    p.add_argument("--frame", type=int, default=-1, help="frame of --from-run (default: the last)")
     p.set_defaults(func=cmd_statics)
 
     p = sub.add_parser("check", help="static-vs-dynamic consistency of an actuated scene")

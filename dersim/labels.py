@@ -1,18 +1,9 @@
 """State labels from geometric invariants that do not change under rigid motion.
 
-Closed rods:
-  "loopK"     the centreline covers a circle K ≥ 2 times (winding number about its centroid in the
-              best-fit plane);
-  "circle"    singly covered and planar (out-of-plane extent below 10⁻³ l);
-  "folded"    singly covered, spatial, creased, and the facets bend about d2 (κ2 integrated away from
-              the creases) with the same sign as the creases' turning: the strip folds along its creases;
-  "inverted"  as folded but the facets bend against the creases;
-  "spatial"   singly covered, non-planar, without creases.
-Open rods: "straight", or "buckled+" / "buckled-" by the side of the largest deflection from the chord.
-
-The folded/inverted split follows the paper's one-crease annulus: from a perturbed circle at
-O_c = 0.7, γ = 90° the dynamics settles into one of two stable states, the lower-energy one with facets
-bent along the crease (folded, ε ≈ 5.17) and the other against it (inverted, ε ≈ 13.2).
+Closed rods are named by the one vocabulary both engines share (``scenarios.vocabulary``: circle,
+planar, cone, folded, inverted, flower, mixed, loopK, starK), from the vertex positions and the width
+direction d2 at the vertices (the mean of the two edges' d2). Open rods: "straight", or "buckled+" /
+"buckled-" by the side of the largest deflection from the chord.
 """
 
 from __future__ import annotations
@@ -21,74 +12,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.model import Model
+from scenarios import vocabulary
+from scenarios.vocabulary import PLANAR_TOLERANCE, covering_number, out_of_plane_extent
 
-PLANAR_TOLERANCE = 1e-3
+__all__ = ["covering_number", "out_of_plane_extent", "released_label", "state_label"]
 
-
-def best_fit_plane(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Centroid and the right-singular vectors (rows: in-plane u, in-plane v, normal) of points (N, 3)."""
-    centroid = x.mean(axis=0)
-    _, _, vt = np.linalg.svd(x - centroid, full_matrices=False)
-    return centroid, vt
-
-
-def covering_number(x: NDArray[np.float64]) -> int:
-    """Winding number of a closed polygon about its centroid, projected on its best-fit plane."""
-    centroid, vt = best_fit_plane(x)
-    p = (x - centroid) @ vt[:2].T
-    angle = np.arctan2(p[:, 1], p[:, 0])
-    step = np.diff(np.concatenate([angle, angle[:1]]))
-    step = (step + np.pi) % (2.0 * np.pi) - np.pi
-    return abs(int(round(step.sum() / (2.0 * np.pi))))
-
-
-def out_of_plane_extent(x: NDArray[np.float64]) -> float:
-    """Largest distance of a vertex from the best-fit plane."""
-    centroid, vt = best_fit_plane(x)
-    return float(np.max(np.abs((x - centroid) @ vt[2])))
-
-
-def material_curvature(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
-                       d2: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Integrated (κ1, κ2) per stencil (S, 2) from positions and the material directors (E, 3)."""
-    x = np.asarray(model.positions(q))
-    e_edges, f_edges = model.stencil_edges[:, 0], model.stencil_edges[:, 1]
-    ev = x[model.edge_vertices[:, 1]] - x[model.edge_vertices[:, 0]]
-    t = ev / np.linalg.norm(ev, axis=1, keepdims=True)
-    te, tf = t[e_edges], t[f_edges]
-    kb = 2.0 * np.cross(te, tf) / (1.0 + np.sum(te * tf, axis=1))[:, None]
-    k1 = 0.5 * np.sum(kb * (d1[e_edges] + d1[f_edges]), axis=1)
-    k2 = 0.5 * np.sum(kb * (d2[e_edges] + d2[f_edges]), axis=1)
-    return np.stack([k1, k2], axis=1)
-
-
-def facet_bending_sign(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
-                       d2: NDArray[np.float64]) -> int:
-    """Sign of ∫κ2 over the passive facets relative to the sign of the creases' total turning; 0
-    without creases. Passive: farther than 2C + plateau/2 + 1.5 cells from every crease centre and
-    outside every actuated segment (so the label does not follow the actuation itself); when the
-    actuation covers all facets, every stencil away from the creases counts."""
-    creases = model.scene.rest.creases
-    if not creases:
-        return 0
-    length = model.scene.rod.length
-    s_c = model.s[model.stencil_vertices[:, 1]]
-    near = np.zeros(s_c.shape, dtype=bool)
-    for crease in creases:
-        d = np.abs(s_c - crease.centre)
-        if model.closed:
-            d = np.minimum(d, length - d)
-        near |= d <= 2.0 * crease.C + 0.5 * crease.plateau + 1.5 * model.rest_length.max()
-    actuated = np.zeros(s_c.shape, dtype=bool)
-    for seg in model.scene.actuation:
-        for shift in ((-length, 0.0, length) if model.closed else (0.0,)):
-            actuated |= (s_c + shift >= seg.begin) & (s_c + shift <= seg.end)
-    passive = ~near & ~actuated
-    if not np.any(passive):
-        passive = ~near
-    k2 = material_curvature(model, q, d1, d2)[:, 1]
-    crease_sign = np.sign(sum(c.turning for c in creases))
-    return int(np.sign(k2[passive].sum()) * crease_sign)
+def _vertex_width(model: Model, d2: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The width direction at each vertex of a closed rod: the normalized mean of its two edges' d2."""
+    w = d2 + np.roll(d2, 1, axis=0)
+    return w / np.linalg.norm(w, axis=1, keepdims=True)
 
 
 def state_label(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
@@ -97,13 +29,8 @@ def state_label(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
     x = np.array(model.positions(q))
     scale = model.length
     if model.closed:
-        covers = covering_number(x)
-        if covers >= 2:
-            return f"loop{covers}"
-        if out_of_plane_extent(x) < PLANAR_TOLERANCE * scale:
-            return "circle"
-        side = facet_bending_sign(model, q, d1, d2)
-        return {1: "folded", -1: "inverted"}.get(side, "spatial")
+        return vocabulary.label(np.asarray(model.s), x, _vertex_width(model, d2), model.length,
+                                vocabulary.scene_creases(model.scene))
     chord = x[-1] - x[0]
     chord = chord / np.linalg.norm(chord)
     offsets = (x - x[0]) - np.outer((x - x[0]) @ chord, chord)

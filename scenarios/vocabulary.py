@@ -9,7 +9,7 @@ circulates positively about its centroid):
 
 * K, the **covering number**: the winding number of the projected curve about its centroid;
 * **planar**: every sample within 10⁻³ l of the plane;
-* the **facet tilt** of each facet (the strip between two creases): the mean of −σ d2·n̂ over its
+* the **facet tilt** of each facet (the strip between two creases): the mean of σ d2·n̂ over its
   interior, with d2 the width direction and σ the creases' turning sign. The strip is a lampshade
   about n̂; the creases fold it either with the lampshade (tilt > 0: the folded state, the pyramid
   frustum, which the paper's route reaches from the cone whose κ2 has the creases' sign) or against
@@ -66,8 +66,25 @@ def best_fit_plane(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray
     p = (x - centroid) @ vt[:2].T
     area = 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
     if area < 0:
-        vt = np.array([vt[1], vt[0], -vt[2]])
+        vt = np.array([vt[1], vt[0], vt[2]])
+    vt[2] = np.cross(vt[0], vt[1])  # SVD rows need not be right-handed: n̂ = u × v
     return centroid, vt
+
+
+def covering_number(x: NDArray[np.float64]) -> int:
+    """Winding number (≥ 0) of the closed polygon x (P, 3) about its centroid, in its best-fit plane."""
+    centroid, frame = best_fit_plane(x)
+    p = (x - centroid) @ frame[:2].T
+    angle = np.arctan2(p[:, 1], p[:, 0])
+    step = np.diff(np.append(angle, angle[0]))
+    step = (step + np.pi) % (2.0 * np.pi) - np.pi
+    return abs(int(round(step.sum() / (2.0 * np.pi))))
+
+
+def out_of_plane_extent(x: NDArray[np.float64]) -> float:
+    """Largest distance of a point of x (P, 3) from the best-fit plane (units of x)."""
+    centroid, frame = best_fit_plane(x)
+    return float(np.max(np.abs((x - centroid) @ frame[2])))
 
 
 def _interp(s: NDArray, x: NDArray, length: float, at: NDArray) -> NDArray:
@@ -99,17 +116,14 @@ def describe(s: NDArray[np.float64], x: NDArray[np.float64], d2: NDArray[np.floa
     ws = _interp(s, d2, length, grid)
     centroid, frame = best_fit_plane(xs)
     p = (xs - centroid) @ frame[:2].T
-    extent = float(np.max(np.abs((xs - centroid) @ frame[2])))
-    angle = np.arctan2(p[:, 1], p[:, 0])
-    winding = np.diff(np.append(angle, angle[0]))
-    winding = (winding + np.pi) % (2.0 * np.pi) - np.pi
-    covering = int(round(winding.sum() / (2.0 * np.pi)))
+    extent = out_of_plane_extent(xs)
+    covering = covering_number(xs)
     delta = CREASE_WINDOW * length / max(n_c, 1)
     away = np.ones(grid.size, dtype=bool)
     for c in centres:
         d = np.abs(grid - c)
         away &= np.minimum(d, length - d) > delta
-    tilt_density = -sigma * (ws @ frame[2])
+    tilt_density = sigma * (ws @ frame[2])
     facet = np.searchsorted(centres, grid) % max(n_c, 1) if n_c else np.zeros(grid.size, dtype=int)
     tilts = [float(np.mean(tilt_density[away & (facet == k)])) for k in range(max(n_c, 1))]
     chords = np.roll(p, -1, axis=0) - p

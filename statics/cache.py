@@ -24,7 +24,7 @@ from scenarios.spec import Scene
 from statics.rest import rest_curvature
 from statics.route import MeshSettings, RodStatics, paper_route
 
-FORMAT = 1
+FORMAT = 2
 STATE_NAMES = ("folded", "inverted", "circle", "cone_plus", "cone_minus")
 
 
@@ -69,11 +69,24 @@ def compute_states(scene: Scene, ms: MeshSettings = MeshSettings(), directory=No
     res = paper_route(rs)
     target = rs.rod.scene_params()
     out = {}
-    for name, (X, p) in res.states.items():
+    for name, (X, p) in _vocabulary_names(rs, res.states).items():
         if np.allclose(p, target, rtol=0, atol=1e-12):
             save_state(_path(scene, name, ms, directory), rs, name, X, p)
             out[name] = (rs, X, p)
     return out
+
+
+def _vocabulary_names(rs: RodStatics, states: dict) -> dict:
+    """The route's creased end states renamed by the shared vocabulary (``RodStatics.label``), so that
+    "folded" and "inverted" mean the same state to the statics and the dynamics for every n_c; a state
+    the vocabulary names otherwise (or two states it names alike) keeps the route's name."""
+    route = {k: v for k, v in states.items() if k in ("folded", "inverted")}
+    labels = {k: rs.label(X) for k, (X, _) in route.items()}
+    if len(set(labels.values())) != len(labels) or not set(labels.values()) <= set(route) | {"folded", "inverted"}:
+        return states
+    renamed = {k: v for k, v in states.items() if k not in route}
+    renamed.update({labels[k]: v for k, v in route.items()})
+    return renamed
 
 
 def static_solution(scene: Scene, name: str, ms: MeshSettings = MeshSettings(), directory=None,

@@ -49,10 +49,12 @@ def canonical_param(param: str) -> str:
 
 def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
                 mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
-                progress=stderr_progress, cache=None) -> dict:
+                progress=stderr_progress, cache=None, starts: list | None = None) -> dict:
     """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
     {"param", "to", "max_abs_mu", "branches": [{name, state, points, stop, wall_s}],
-    "special_points": [...], "files": {...}}."""
+    "special_points": [...], "files": {...}}. The starting states are the scene's static states (the
+    paper's route, cached) unless ``starts`` gives them as [(name, RodStatics, X, p)] (for instance a
+    dynamic state converged by the bridge)."""
     param = canonical_param(param)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,7 +62,9 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
         branches = _elastica_branches(param, to, progress)
         display = 1.0
     else:
-        branches = _rod_branches(scene, param, to, switch, mesh, settings, progress, cache)
+        if starts is None:
+            starts = _static_starts(scene, mesh, cache, progress)
+        branches = _rod_branches(starts, param, to, switch, settings, progress)
         display = 180.0 / math.pi if param == "crease_angle" else 1.0
     specials = special_points(branches, display)
     _write_csv(out / "branches.csv", branches, display)
@@ -77,18 +81,24 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
             "files": {k: str(out / k) for k in ("branches.csv", "special_points.json", "diagram.png")}}
 
 
-def _rod_branches(scene, param, to, switch, mesh, settings, progress, cache) -> list[Branch]:
+def _static_starts(scene, mesh, cache, progress) -> list:
+    """[(name, RodStatics, X, p)] of the scene's static states that the route reaches."""
     names = ("folded", "inverted") if scene.rest.creases else ("cone_plus", "cone_minus", "circle")
-    if param == "crease_angle":
-        to = math.radians(to)
-    branches = []
+    starts = []
     for name in names:
         try:
-            rs, X, p = static_solution(scene, name, mesh, cache, progress)
+            starts.append((name, *static_solution(scene, name, mesh, cache, progress)))
         except (ValueError, RuntimeError) as err:
             if progress:
                 progress(f"{name}: not available ({err})")
-            continue
+    return starts
+
+
+def _rod_branches(starts, param, to, switch, settings, progress) -> list[Branch]:
+    if param == "crease_angle":
+        to = math.radians(to)
+    branches = []
+    for name, rs, X, p in starts:
         if settings is not None:
             rs.settings = settings
         k = rs.rod.param_names.index(param)

@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from scenarios import vocabulary
 from scenarios.spec import Scene
 from statics.collocation import Collocation, Mesh, graded_mesh
 from statics.continuation import Branch, Continuer, Settings
@@ -92,6 +93,12 @@ class RodStatics:
     def circle_X(self, overcurvature: float) -> NDArray:
         p = np.array([overcurvature, math.pi, 0.0])
         return self.col.from_function(lambda s: self.rod.circle(s, p), np.zeros(1))
+
+    def label(self, X: NDArray, samples: int = 2000) -> str:
+        """The state's name in the vocabulary both engines share (``scenarios.vocabulary``)."""
+        s = np.linspace(0.0, self.rod.l, samples, endpoint=False)
+        _, x, _, d2 = self.state_arrays(X, s)
+        return vocabulary.label(s, x, d2, self.rod.l, vocabulary.scene_creases(self.scene))
 
     def state_arrays(self, X: NDArray, s: NDArray | None = None) -> tuple[NDArray, ...]:
         """(s, positions, d1, d2) on the mesh points (or at the given s)."""
