@@ -20,7 +20,12 @@ def uniform_mesh(length: float, vertices: int, closed: bool) -> NDArray[np.float
 
 def _spacing(s: NDArray[np.float64], features: NDArray[np.float64], length: float, closed: bool,
              h_min: float, ratio: float, h_far: float) -> NDArray[np.float64]:
-    """Target spacing h(s) = min(h_far, h_min + (ratio − 1)·d(s)), d the distance to the nearest feature."""
+    """Target spacing h(s) = min(h_far, h_min + (ratio − 1)·d(s)), d the distance to the nearest feature.
+
+    An edge that starts where the spacing is h(s) has length h(s) when the edges are placed by the
+    density (ratio − 1)/(ln(ratio)·h(s)) (see :func:`graded_mesh`), so the edge lengths grow exactly
+    geometrically, h_min·ratio^k, away from a feature.
+    """
     d = np.abs(s[:, None] - features[None, :])
     if closed:
         d = np.minimum(d, length - d)
@@ -33,17 +38,26 @@ def graded_mesh(length: float, vertices: int, closed: bool, features: list[float
     """A mesh with a vertex on every feature (and at s = 0), spacing h_min at features growing by ``ratio`` per edge.
 
     The far-field spacing is chosen so that the vertex count is exactly ``vertices``; between two
-    consecutive features the vertices are placed by inverting the cumulative edge density ∫ ds/h(s).
+    consecutive features the vertices are placed by inverting the cumulative edge density
+    ∫ (ratio − 1)/(ln(ratio)·h(s)) ds, the density whose edges grow by exactly ``ratio`` (∫ ds/h(s)
+    would grow them by e^(ratio − 1) > ratio).  Rounding each inter-feature edge count to an integer
+    rescales that interval's spacing by at most 1/(2k) for k edges in it.
     """
     feats = np.unique(np.mod(np.asarray(features, dtype=np.float64), length) if closed
                       else np.clip(np.asarray(features, dtype=np.float64), 0.0, length))
     n_edges = vertices if closed else vertices - 1
     if feats.size == 0 or h_min <= 0.0 or h_min * n_edges >= length:
         return uniform_mesh(length, vertices, closed)
-    fine = np.linspace(0.0, length, 20001)
+    # the density is tabulated on a uniform grid plus points geometrically clustered at every
+    # feature, so that a peak of width h_min is resolved however small h_min is
+    near = np.geomspace(h_min / 64.0, length, 2000)
+    around = (feats[:, None] + np.concatenate([-near, [0.0], near])[None, :]).ravel()
+    around = np.mod(around, length) if closed else around[(around > 0.0) & (around < length)]
+    fine = np.unique(np.concatenate([np.linspace(0.0, length, 20001), around]))
+    growth = (ratio - 1.0) / np.log(ratio)
 
     def edge_count(h_far: float) -> float:
-        dens = 1.0 / _spacing(fine, feats, length, closed, h_min, ratio, h_far)
+        dens = growth / _spacing(fine, feats, length, closed, h_min, ratio, h_far)
         return float(np.trapezoid(dens, fine))
 
     lo, hi = h_min, length
@@ -54,7 +68,7 @@ def graded_mesh(length: float, vertices: int, closed: bool, features: list[float
         else:
             hi = mid
     h_far = hi
-    dens = 1.0 / _spacing(fine, feats, length, closed, h_min, ratio, h_far)
+    dens = growth / _spacing(fine, feats, length, closed, h_min, ratio, h_far)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(fine))])
     breaks = np.unique(np.concatenate([[0.0], feats] + ([] if closed else [[length]])))
     if closed:

@@ -78,10 +78,39 @@ def test_actuation_adds_kappa20a_of_turning_per_segment():
     assert abs(psi[:, 1].sum() - (math.pi / 2 + 0.8)) < 1e-9
 
 
-@settings(max_examples=25, deadline=None)
-@given(n=st.integers(8, 200), ratio=st.floats(1.05, 2.0), hmin=st.floats(0.001, 0.02),
+def _edges_for_pure_grading(feats, length, closed, h_min, ratio):
+    """Edges a mesh needs when the spacing grows as h_min·ratio^k from every feature and is never
+    capped: ln(1 + (ratio − 1)·d/h_min)/ln(ratio) edges cover a distance d from a feature."""
+    f = np.sort(np.asarray(feats))
+    grow = lambda d: np.log1p((ratio - 1.0) * d / h_min) / np.log(ratio)  # noqa: E731
+    gaps = np.diff(np.concatenate([f, [f[0] + length]])) if closed else np.diff(f)
+    total = float(np.sum(2.0 * grow(0.5 * gaps)))
+    if not closed:
+        total += float(grow(f[0]) + grow(length - f[-1]))
+    return total
+
+
+GRID = 1e-4  # relative error of the mesher's tabulated edge density (trapezoid on its clustered grid)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(8, 200), ratio=st.floats(1.05, 2.0), fill=st.floats(0.02, 1.5),
        feat=st.lists(st.floats(0.05, 0.95), min_size=1, max_size=3, unique=True))
-def test_graded_mesh_properties(n, ratio, hmin, feat):
+def test_graded_mesh_properties(n, ratio, fill, feat):
+    """A vertex on every feature, spacing h_min next to it, neighbouring edges within the grading ratio.
+
+    Grading is possible when the features are apart (gaps ≥ 10 h_min), the vertices suffice for pure
+    geometric grading, and the mean spacing l/E ≥ ratio·h_min (so the far field, which is at least
+    the mean, is coarser than the second edge out from a feature).  Margins, from the method: each
+    interval between breaks (s = 0, the features, l on an open rod) gets an integer count k of edges
+    where the density asks for x ∈ (k − 1, k + 1), so each of its edges spans δ = x/k ∈ (δ−, δ+) =
+    ((k − 1)/k, (k + 1)/k) units of the geometric density: neighbours differ by ratio^δ, and the edge
+    at a feature has length h_min·f(δ), f(δ) = (ratio^δ − 1)/(ratio − 1).  GRID covers the tabulation.
+    """
+    hmin = fill / (ratio * n)  # fill ≤ 1: the mean spacing is at least ratio·h_min
+    f = np.sort(np.asarray(feat))
+    gaps = np.diff(np.concatenate([[0.0], f, [1.0]]))
+    grow = lambda d: (ratio ** d - 1.0) / (ratio - 1.0)  # noqa: E731
     for closed in (True, False):
         s = graded_mesh(1.0, n, closed, feat, hmin, ratio)
         assert s.size == n
@@ -89,3 +118,26 @@ def test_graded_mesh_properties(n, ratio, hmin, feat):
         assert np.all(h > 0)
         assert abs(h.sum() - 1.0) < 1e-12
         assert s[0] == 0.0
+        if not closed:
+            assert s[-1] == 1.0
+        n_edges = h.size
+        possible = (gaps.min() >= 10 * hmin and ratio * hmin * n_edges <= 1.0
+                    and _edges_for_pure_grading(f, 1.0, closed, hmin, ratio) <= 0.9 * n_edges)
+        if not possible:
+            continue
+        breaks = np.concatenate([[0.0], f, [1.0]])
+        interval = np.searchsorted(breaks, s[:n_edges], side="right") - 1  # interval of each edge
+        k = np.bincount(interval, minlength=breaks.size - 1)[interval]
+        d_lo, d_hi = (k - 1) / k, (k + 1) / k
+        for c in f:
+            j = int(np.argmin(np.abs(s - c)))
+            assert abs(s[j] - c) < 1e-12
+            for e in (j - 1, j):  # the edges on either side of the feature vertex
+                assert grow(d_lo[e]) * (1 - GRID) <= h[e] / hmin <= grow(d_hi[e]) * (1 + GRID)
+        prev = np.roll(np.arange(n_edges), 1) if closed else np.arange(n_edges - 1)
+        nxt = np.arange(n_edges) if closed else prev + 1
+        growth = np.maximum(h[nxt] / h[prev], h[prev] / h[nxt])
+        d_max = np.maximum(d_hi[nxt], d_hi[prev])
+        across = ratio ** d_max * grow(d_max) / grow(np.minimum(d_lo[nxt], d_lo[prev]))
+        bound = np.where(interval[nxt] == interval[prev], ratio ** d_max, across) * (1 + GRID)
+        assert np.all(growth <= bound)
