@@ -194,6 +194,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_sweep_parser(sub)
 
+    from studies.atlas_cli import add_parser as add_atlas_parser
+
+    add_atlas_parser(sub)
+
     p = sub.add_parser("replay", help="replay a recorded MCAP in rerun")
     p.add_argument("file")
     p.add_argument("--rrd", help="write the rerun recording here (default FILE.replay.rrd)")
