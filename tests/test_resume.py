@@ -40,24 +40,35 @@ def test_truncated_run_resumes_to_the_same_trajectory(tmp_path):
 
 
 def test_killed_run_resumes(tmp_path):
-    """A real subprocess SIGKILLed mid-run leaves an MCAP that --resume continues to the end."""
+    """A real subprocess SIGKILLed mid-run leaves a truncated MCAP that --resume continues to the
+    end, reproducing every frame of the uninterrupted run (q, v to 1e-10; the same times)."""
+    args = [*ARGS[:-1], "--set", "time.duration=3.0", "--quiet"]
+    full = tmp_path / "full"
+    assert dersim("run", *args, "--out", str(full)).returncode == 0
+    reference = read_run(full / "trajectory.mcap")
+    size = (full / "trajectory.mcap").stat().st_size
     out_dir = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "dersim.cli", "run", *ARGS[:-1], "--set",
-                             "time.duration=3.0", "--out", str(out_dir), "--quiet"],
+    proc = subprocess.Popen([sys.executable, "-m", "dersim.cli", "run", *args, "--out", str(out_dir)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     mcap = out_dir / "trajectory.mcap"
     deadline = time.time() + 120
-    while time.time() < deadline and (not mcap.exists() or mcap.stat().st_size < 200_000):
-        time.sleep(0.05)
+    while time.time() < deadline and proc.poll() is None and (
+            not mcap.exists() or mcap.stat().st_size < size // 5):  # a flush or two in: mid-run
+        time.sleep(0.01)
+    assert proc.poll() is None, "the run ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     before = read_run(mcap)
-    assert len(before.frames) >= 1
-    out = dersim("run", *ARGS[:-1], "--set", "time.duration=3.0", "--resume", str(out_dir), "--quiet")
+    assert before.truncated and 1 <= len(before.frames) < len(reference.frames)
+    out = dersim("run", *args, "--resume", str(out_dir))
     assert out.returncode == 0, out.stderr
     after = read_run(mcap)
-    assert abs(after.frames[-1].t - 3.0) < 1e-12
     assert not after.truncated
+    assert [f.t for f in after.frames] == [f.t for f in reference.frames]
+    assert abs(after.frames[-1].t - 3.0) < 1e-12
+    worst_q = max(float(np.max(np.abs(a.q - b.q))) for a, b in zip(after.frames, reference.frames))
+    worst_v = max(float(np.max(np.abs(a.v - b.v))) for a, b in zip(after.frames, reference.frames))
+    assert worst_q < 1e-10 and worst_v < 1e-10
     shutil.rmtree(out_dir)
 
 
