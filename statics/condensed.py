@@ -153,9 +153,16 @@ class StageSolver:
                 rhs = rhs + (self.A @ T.reshape(N, m, -1)).reshape(T.shape)
             if S is None:
                 X[:, :, I] = rhs
-            else:
-                r = rhs.shape[2]
+                continue
+            r = rhs.shape[2]
+            live = np.flatnonzero(np.any(rhs != 0.0, axis=(0, 1, 2)))  # columns that are not all zero
+            if live.size == W:
                 X[:, :, I] = np.linalg.solve(S, rhs.reshape(N, m * r, W)).reshape(N, m, r, W)
+            else:
+                sol = np.zeros((N, m, r, W))
+                sol[..., live] = np.linalg.solve(S, rhs[..., live].reshape(N, m * r, live.size)
+                                                 ).reshape(N, m, r, live.size)
+                X[:, :, I] = sol
         return X
 
     def slogdet(self) -> tuple[float, float]:

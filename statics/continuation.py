@@ -68,8 +68,8 @@ class Branch:
 class Settings:
     ds: float = 0.02
     ds_min: float = 1e-7
-    ds_max: float = 0.1
-    dlam_max: float = 0.03
+    ds_max: float = 0.2
+    dlam_max: float = 0.1
     max_steps: int = 400
     newton_tol: float = 1e-10
     max_newton: int = 8

@@ -1,0 +1,209 @@
+"""What the statics continuation costs, before and after the condensed solver, in one run.
+
+    python benchmarks/statics_cost.py [--quick] [--repeats R]      (or: dersim bench statics_cost)
+
+Writes benchmarks/results/statics_cost.json. The "before" code is the last commit before the condensed
+solver (``BEFORE``), checked out with ``git worktree`` into a temporary directory and timed in a
+subprocess; "after" is this checkout (or, with ``--after REV``, that commit in a second worktree, which keeps
+other uncommitted work out of the measurement), timed the same way by the same worker code,
+alternately with "before" repeat by repeat (the machine is shared; ratios are taken within this one run). Without
+``--quick`` the old code is timed a second time with OpenBLAS limited to one thread (the new code sets
+that limit itself), to show how much of the gain that limit alone explains.
+
+Cases (n_c = 2: γ = 90°, C = 0.002, default mesh, 143 intervals; the state is computed once by the
+route at O_c = 0.3 and given to every run):
+
+* ``inverted_Oc``: the inverted branch from O_c = 0.3 up through its fold (O_c = 0.684) and back down
+  until it leaves [0.3, 1.5]; points, wall time, and the share spent in the conjugate-point test
+  (``RodStatics.analyse``), so that a point's cost is reported with and without it.
+* ``folded_Oc``: the folded branch from O_c = 0.3 to 1.5 (no special point).
+* ``static_start``: ``statics.cache.static_solution(load_scene("annulus_1crease_switch"), "inverted",
+  directory=<empty temporary dir>)``, the quick start's cold static start (n_c = 1, 187 intervals).
+
+Every run also reports the located fold (O_c, energy), so the JSON shows that both codes find the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "statics_cost.json"
+BEFORE = "3c13bdffea37c50dea386d9031870a27b51bdd37"  # the last commit before statics/condensed.py
+TARGETS = {"point_ms": 30.0, "inverted_Oc_s": 5.0, "static_start_s": 5.0}
+
+
+def worker(state_file: str) -> dict:
+    """Time the cases with whatever ``statics`` is first on sys.path; returns the measurements."""
+    import numpy as np
+
+    from scenarios import load_scene
+    from statics.cache import static_solution
+    from statics.route import RodStatics
+    from statics.scenes import annulus_scene
+
+    out: dict = {"statics": str(Path(sys.modules["statics"].__file__).parent)}
+    spent = {"analyse_s": 0.0, "analyses": 0}
+    original = RodStatics.analyse
+
+    def timed(self, *args):
+        t = time.perf_counter()
+        try:
+            return original(self, *args)
+        finally:
+            spent["analyse_s"] += time.perf_counter() - t
+            spent["analyses"] += 1
+
+    RodStatics.analyse = timed
+    with np.load(state_file) as f:
+        states = {k: (f[k], f[k + "_p"]) for k in ("folded", "inverted")}
+    rs = RodStatics(annulus_scene(2, 0.3, 90.0))
+    for case, name, kw in (("inverted_Oc", "inverted", {"lam_bounds": (0.3, 1.5)}),
+                           ("folded_Oc", "folded", {"to": 1.5, "lam_bounds": (0.3, 1.5)})):
+        X, p = states[name]
+        spent.update(analyse_s=0.0, analyses=0)
+        t = time.perf_counter()
+        cont = rs.continuer("overcurvature", p)
+        br = cont.run(cont.start_point(X, p[0], 1.0), name, "overcurvature", **kw)
+        wall = time.perf_counter() - t
+        out[case] = {"wall_s": wall, "points": len(br.points), "stop": br.stop_reason, **spent,
+                     "specials": [[s.kind, s.point.lam, s.point.info["energy"]] for s in br.specials]}
+    with tempfile.TemporaryDirectory() as d:
+        spent.update(analyse_s=0.0, analyses=0)
+        t = time.perf_counter()
+        _, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted", directory=d)
+        out["static_start"] = {"wall_s": time.perf_counter() - t, **spent, "params": list(map(float, p))}
+    return out
+
+
+def make_state(path: Path) -> None:
+    """The n_c = 2 folded and inverted states at O_c = 0.3 (route of this checkout)."""
+    import numpy as np
+
+    from statics.route import RodStatics, paper_route
+    from statics.scenes import annulus_scene
+
+    res = paper_route(RodStatics(annulus_scene(2, 0.3, 90.0)))
+    arrays = {}
+    for name in ("folded", "inverted"):
+        arrays[name], arrays[name + "_p"] = res.states[name]
+    np.savez(path, **arrays)
+
+
+def run_version(src: Path, state: Path, env_extra: dict | None = None, flag: str = "--worker") -> dict:
+    """Run this file's ``flag`` part in a subprocess with ``src`` first on the import path."""
+    env = dict(os.environ, PYTHONPATH=str(src), **(env_extra or {}))
+    proc = subprocess.run([sys.executable, __file__, flag, str(state)], env=env, cwd=src,
+                          capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{flag} in {src} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def checkout(rev: str, directory: Path) -> Path:
+    """A detached worktree of ``rev`` at ``directory`` (reused when it is already there)."""
+    if not (directory / "statics" / "collocation.py").exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(directory), rev],
+                       check=True, capture_output=True)
+    return directory
+
+
+def median(values: list[float]) -> float:
+    v = sorted(values)
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+
+def summarize(runs: list[dict]) -> dict:
+    """Medians over repeats of every timing, plus the per-point costs."""
+    s: dict = {}
+    for case in ("inverted_Oc", "folded_Oc", "static_start"):
+        wall = median([r[case]["wall_s"] for r in runs])
+        ana = median([r[case]["analyse_s"] for r in runs])
+        s[case] = {"wall_s": wall, "analyse_s": ana, "analyses": runs[0][case]["analyses"],
+                   "without_analyse_s": median([r[case]["wall_s"] - r[case]["analyse_s"] for r in runs])}
+        if case != "static_start":
+            n = runs[0][case]["points"]
+            s[case].update(points=n, specials=runs[0][case]["specials"], stop=runs[0][case]["stop"],
+                           point_ms=1e3 * wall / n,
+                           point_without_analyse_ms=1e3 * s[case]["without_analyse_s"] / n)
+    return s
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one repeat, no single-thread rerun of the old code")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--after", help="time this commit instead of the working tree")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--make-state", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(worker(args.worker)))
+        return 0
+    if args.make_state:
+        make_state(Path(args.make_state))
+        print("{}")
+        return 0
+    repeats = 1 if args.quick else args.repeats
+    with tempfile.TemporaryDirectory() as tmp:
+        state = Path(tmp) / "nc2_Oc0.3.npz"
+        old = checkout(BEFORE, Path(tempfile.gettempdir()) / "statics_before")
+        new = ROOT
+        if args.after:
+            rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", args.after], capture_output=True,
+                                 text=True, check=True).stdout.strip()
+            new = checkout(rev, Path(tempfile.gettempdir()) / f"statics_after_{rev[:10]}")
+        run_version(new, state, flag="--make-state")  # one common start for both codes
+        load = [os.getloadavg()[0]]
+        runs: dict[str, list[dict]] = {"before": [], "after": []}
+        if not args.quick:
+            runs["before_blas1"] = []
+        for _ in range(repeats):
+            runs["after"].append(run_version(new, state))
+            runs["before"].append(run_version(old, state))
+            if not args.quick:
+                runs["before_blas1"].append(run_version(old, state, {"OPENBLAS_NUM_THREADS": "1"}))
+            load.append(os.getloadavg()[0])
+    res = {k: summarize(v) for k, v in runs.items()}
+    b, a = res["before"], res["after"]
+    ratios = {case: b[case]["wall_s"] / a[case]["wall_s"] for case in a}
+    ratios.update({f"{case}_without_analyse": b[case]["without_analyse_s"] / a[case]["without_analyse_s"]
+                   for case in a})
+    ratios["point_without_analyse"] = (b["inverted_Oc"]["point_without_analyse_ms"]
+                                       / a["inverted_Oc"]["point_without_analyse_ms"])
+    met = {"point_ms (without the conjugate-point test)": a["inverted_Oc"]["point_without_analyse_ms"]
+           <= TARGETS["point_ms"],
+           "point_ms (with it)": a["inverted_Oc"]["point_ms"] <= TARGETS["point_ms"],
+           "inverted_Oc_s": a["inverted_Oc"]["wall_s"] <= TARGETS["inverted_Oc_s"],
+           "static_start_s": a["static_start"]["wall_s"] <= TARGETS["static_start_s"]}
+    head = subprocess.run(["git", "-C", str(new), "rev-parse", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+    dirty = bool(subprocess.run(["git", "-C", str(new), "status", "--porcelain", "--untracked-files=no"],
+                                capture_output=True, text=True).stdout.strip())
+    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                          "load_average_during": load},
+              "before_commit": BEFORE, "after_commit": head, "after_uncommitted_changes": dirty, "repeats": repeats,
+              "results": res, "ratios_before_over_after": ratios, "targets": TARGETS, "targets_met": met}
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(result, indent=1))
+    for case in ("inverted_Oc", "folded_Oc", "static_start"):
+        line = f"{case:13s} before {b[case]['wall_s']:7.2f} s  after {a[case]['wall_s']:6.2f} s  ×{ratios[case]:.1f}"
+        line += f"   (without the conjugate-point test: ×{ratios[case + '_without_analyse']:.1f})"
+        print(line)
+    print(f"point (inverted_Oc): before {b['inverted_Oc']['point_ms']:.0f} ms "
+          f"({b['inverted_Oc']['point_without_analyse_ms']:.0f} without the test), after "
+          f"{a['inverted_Oc']['point_ms']:.0f} ms ({a['inverted_Oc']['point_without_analyse_ms']:.0f})")
+    print(f"wrote {OUT}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
