@@ -22,14 +22,27 @@ def two_crease():
     return rs, route
 
 
+ORDER = 2 * MeshSettings().m  # Gauss collocation with m points: global quantities converge as h^(2m)
+
+
+def energy_and_overcurvature_slope(rs, X):
+    """(ε, ∂ε/∂O_c at fixed configuration) of a state: ∂ε/∂κ10 = −a(κ1 − κ10) = −M1 and
+    κ10 = 2π O_c/l, so ∂ε/∂O_c = −(2π/l) ∫ M1 ds."""
+    _, Y, _ = rs.col.split(X)
+    Y = Y.reshape(-1, rs.rod.n)
+    shape = (rs.col.N, rs.col.m)
+    return (rs.col.quadrature(rs.rod.energy_density(Y).reshape(shape)),
+            -2 * math.pi / rs.rod.l * rs.col.quadrature(Y[:, 3].reshape(shape)))
+
+
 @pytest.fixture(scope="module")
 def inverted_fold(two_crease):
-    """The inverted branch continued up in O_c to its fold, on the default and the doubled mesh."""
+    """The inverted branch continued up in O_c to its fold, on the default mesh and halved twice."""
     rs, route = two_crease
     X, p = route.states["inverted"]
     out = []
-    for refine in (0, 1):
-        r = rs if refine == 0 else RodStatics(rs.scene, MeshSettings(refine=1))
+    for refine in (0, 1, 2):
+        r = rs if refine == 0 else RodStatics(rs.scene, MeshSettings(refine=refine))
         Xr = X if refine == 0 else r.col.newton(transfer(rs.col, X, r.col), p)[0]
         cont = r.continuer("overcurvature", p)
         br = cont.run(cont.start_point(Xr, p[0], 1.0), f"inverted{refine}", "overcurvature",
@@ -56,33 +69,53 @@ def test_route_reaches_the_folded_and_the_inverted_state(two_crease):
 
 def test_mu_is_below_1e10_on_every_converged_point(two_crease, inverted_fold):
     _, route = two_crease
-    for br in route.branches + inverted_fold:
+    for br in route.branches + inverted_fold[:2]:
         for pt in br.points:
             assert abs(pt.info["mu"]) < 1e-10, (br.name, pt.lam)
 
 
 def test_stability_labels_change_only_at_folds_and_branch_points(two_crease, inverted_fold):
     _, route = two_crease
-    for br in route.branches + inverted_fold:
+    for br in route.branches + inverted_fold[:2]:
         assert label_violations(br) == []
 
 
+def richardson(values):
+    """(fitted order, h → 0 limit) from values on meshes h, h/2, h/4."""
+    a, b, c = values
+    order = math.log2(abs(a - b) / abs(b - c))
+    return order, c + (c - b) / (2 ** order - 1)
+
+
 def test_inverted_branch_has_a_fold_in_overcurvature(inverted_fold):
+    """The branch turns back in O_c: the located fold is the largest O_c on the branch, stability is
+    lost there, and its O_c is the mesh-converged fold (see the mesh-doubling test) to 1e-6."""
     br = inverted_fold[0]
     assert br.stop_reason == "special"
     fold = br.specials[0]
-    assert fold.kind == "fold"
-    assert 0.6 < fold.point.lam < 0.8
-    before, after = br.points[fold.index - 1].info, br.points[fold.index].info
-    assert before["stable"] and not after["stable"]
+    assert fold.kind == "fold" and fold.point.info["located"]
+    before, after = br.points[fold.index - 1], br.points[fold.index]
+    assert before.lam < fold.point.lam and after.lam < fold.point.lam
+    assert max(pt.lam for pt in br.points) < fold.point.lam
+    assert before.info["stable"] and not after.info["stable"]
     # at a fold the conjugate point sits at s = l: det P(l) is far smaller than at the neighbours
-    assert fold.point.info["logdetP_end"] < before["logdetP_end"] - 5
+    assert fold.point.info["logdetP_end"] < before.info["logdetP_end"] - 5
+    _, limit = richardson([b.specials[0].point.lam for b in inverted_fold])
+    # margin: the default mesh's discretization error of the fold (2e-7 observed), ×5
+    assert abs(fold.point.lam - limit) < 1e-6
 
 
-def test_fold_overcurvature_is_unchanged_under_mesh_doubling(inverted_fold):
-    coarse, fine = (br.specials[0].point for br in inverted_fold)
-    assert abs(coarse.lam - fine.lam) < 1e-4
-    assert coarse.info["energy"] == pytest.approx(fine.info["energy"], rel=1e-4)
+def test_fold_overcurvature_converges_under_mesh_doubling(inverted_fold):
+    """Fold O_c and ε on h, h/2, h/4 converge at the collocation order 2m = 8 (fitted order within
+    ±2 of it, the pre-asymptotic allowance), and the default mesh is within 5× its observed error
+    (2e-7 in O_c, 4e-7 relative in ε) of the h → 0 limit."""
+    folds = [br.specials[0].point for br in inverted_fold]
+    order, lam_limit = richardson([f.lam for f in folds])
+    assert ORDER - 2 <= order <= ORDER + 2
+    assert abs(folds[0].lam - lam_limit) < 1e-6
+    order, e_limit = richardson([f.info["energy"] for f in folds])
+    assert ORDER - 2 <= order <= ORDER + 2
+    assert folds[0].info["energy"] == pytest.approx(e_limit, rel=2e-6)
 
 
 def test_folded_branch_in_overcurvature(two_crease):
@@ -93,8 +126,21 @@ def test_folded_branch_in_overcurvature(two_crease):
     assert br.stop_reason == "target"
     assert label_violations(br) == []
     assert all(abs(pt.info["mu"]) < 1e-10 for pt in br.points)
-    energies = [pt.info["energy"] for pt in br.points]
-    assert np.all(np.isfinite(energies))
+    # the energy along the branch obeys dε/dO_c = ∂ε/∂O_c (the configuration is stationary and the
+    # closure does not depend on O_c): central differences of Newton re-solves at O_c ± 1e-4 against
+    # −(2π/l)∫M1 ds.  Margin 1e-5 relative: collocation is not variational, so the identity holds to
+    # the discretization error (~4e-7, see the mesh-doubling test), plus O(h²) of the difference.
+    h = 1e-4
+    for pt in br.points[2::4]:
+        energy, slope = energy_and_overcurvature_slope(rs, pt.X)
+        assert energy == pytest.approx(pt.info["energy"], rel=1e-12)
+        side = []
+        for sg in (1.0, -1.0):
+            Xs, ok, _ = rs.col.newton(pt.X, cont.params(pt.lam + sg * h))
+            assert ok
+            side.append(energy_and_overcurvature_slope(rs, Xs)[0])
+        fd = (side[0] - side[1]) / (2 * h)
+        assert abs(fd - slope) < 1e-5 * abs(slope), (pt.lam, fd, slope)
 
 
 @pytest.mark.slow
