@@ -134,7 +134,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHMARKS = {"accuracy": "accuracy.py", "step_cost": "step_cost.py", "peers": "peers.py"}
+BENCHMARKS = {"accuracy": "accuracy.py", "step_cost": "step_cost.py", "peers": "peers.py",
+              "statics_cost": "statics_cost.py"}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
