@@ -2,7 +2,9 @@
 
 u = (X, λ) with X the collocation unknowns and λ one parameter. Tangent and corrector use the weighted
 inner product ⟨u, v⟩ = Σ w_i u_i v_i + u_λ v_λ (w from the problem's variable scales, averaged over the
-collocation points, so ‖·‖ is an RMS over the rod). A step predicts u0 + ds t0 and corrects with Newton on
+collocation points, so ‖·‖ is an RMS over the rod). A step predicts along the parabola through the
+previous point tangent to t0 at u0 (u0 + ds t0 + ½ds² c; u0 + ds t0 on a branch's first step) and
+corrects with Newton on
 
     G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
 
