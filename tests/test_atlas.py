@@ -1,0 +1,91 @@
+"""The atlas and state discovery: both one-crease states and the inverted fold; deduplication modulo
+rigid motion, reflection and the cyclic relabelling of equal creases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from studies.atlas import AtlasConfig, atlas_for
+from studies.discovery import DiscoverySettings, DiscreteStart, discover, shape_distance
+
+
+@pytest.fixture(scope="module")
+def one_crease() -> dict:
+    cfg = AtlasConfig(creases=(1,), lo=0.6, hi=1.15, seeds=(0.7,), samples=(0.7,), quick=True, max_steps=60)
+    return atlas_for(1, cfg)
+
+
+def test_one_crease_bistable_pair_at_0_7(one_crease: dict) -> None:
+    """Paper Fig. 3 (a): at O_c = 0.7 the one-crease annulus is bistable, folded below inverted in ε."""
+    states = {s["label"]: s["energy"] for s in one_crease["stable_states"]["0.7"]}
+    assert set(states) == {"folded", "inverted"}
+    assert states["folded"] < states["inverted"]
+
+
+def test_one_crease_inverted_branch_ends_in_a_fold_near_1(one_crease: dict) -> None:
+    """Paper, Fig. 4: the inverted branch loses stability through a fold at O_c ≈ 1 for n_c = 1."""
+    inverted = [b["name"] for b in one_crease["branches"] if b["label"] == "inverted"]
+    folds = [s for s in one_crease["special_points"] if s["branch"] in inverted and s["type"] == "fold"]
+    assert folds, "no fold located on the inverted branch"
+    fold = min(folds, key=lambda s: s["value"])
+    assert 0.95 < fold["value"] < 1.1
+    assert fold["stable_before"] != fold["stable_after"]
+
+
+def test_two_crease_folded_state_found_and_bridged() -> None:
+    """n_c = 2 at O_c = 0.7: discovery finds a stable folded state whose continuum ε agrees with the
+    discrete one to the discretisation error (40 vertices per facet: ~0.1 %)."""
+    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=())
+    found = discover(2, 90.0, 0.7, cfg)
+    assert [f.label for f in found] == ["folded"]
+    f = found[0]
+    assert f.stable and f.bridge["converged"]
+    assert abs(f.energy - f.discrete_energy) < 5e-3 * f.energy
+
+
+def _closed_curve(P: int, rng: np.random.Generator) -> np.ndarray:
+    t = 2 * np.pi * np.arange(P) / P
+    x = np.stack([np.cos(t), np.sin(t), 0.1 * np.sin(2 * t)], axis=1)
+    for k in (2, 3, 5):  # an asymmetric closed curve
+        x += 0.05 * rng.standard_normal(3) * np.cos(k * t + rng.uniform(0, 2 * np.pi))[:, None]
+    return x
+
+
+def test_shape_distance_modulo_relabelling_rigid_motion_and_reflection() -> None:
+    rng = np.random.default_rng(4)
+    P, n_c, length = 120, 3, 3.0
+    a = _closed_curve(P, rng)
+    R = Rotation.random(random_state=7).as_matrix()
+    mirror = np.diag([1.0, 1.0, -1.0])
+    relabelled = np.roll(a, P // n_c, axis=0)  # crease i → i + 1
+    reversed_s = np.roll(relabelled[::-1], 1, axis=0)  # s → −s (sample k → −k mod P)
+    b = reversed_s @ (R @ mirror).T + np.array([0.3, -2.0, 1.0])
+    assert shape_distance(a, b, n_c, length) < 1e-12
+    # a shift that is not a crease relabelling is a different labelled state
+    c = np.roll(a, P // (2 * n_c), axis=0) @ R.T
+    assert shape_distance(a, c, n_c, length) > 1e-3
+
+
+def test_discovery_deduplicates_a_cyclically_relabelled_copy() -> None:
+    """The two-crease state restarted with its creases relabelled (vertices and edges rolled by one
+    facet) is the same state modulo relabelling: discovery returns it once."""
+    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=())
+    first = discover(2, 90.0, 0.7, cfg)
+    assert len(first) == 1
+    st = first[0].start
+    N = st.n_vertices
+    q = st.q.reshape(N, 4).copy()  # vertex k: x, y, z, then the twist θ of edge k
+    x = q[:, :3]
+    e = np.roll(x, -1, axis=0) - x
+    t = e / np.linalg.norm(e, axis=1, keepdims=True)
+    # material d1 (the reference turned by θ) as the new reference with θ = 0, so that no twist
+    # bookkeeping of the old seam travels with the roll
+    d1 = np.cos(q[:, 3:]) * st.reference + np.sin(q[:, 3:]) * np.cross(t, st.reference)
+    q[:, 3] = 0.0
+    copy = DiscreteStart(np.roll(q, N // 2, axis=0).reshape(-1), np.roll(d1, N // 2, axis=0), N)
+    logs: list[str] = []
+    again = discover(2, 90.0, 0.7, cfg, known=[copy], progress=logs.append)
+    assert len(again) == 1
+    assert any("known state 0" in m and "(seen)" in m for m in logs), logs
