@@ -9,6 +9,8 @@ import math
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 from scipy.sparse.linalg import splu
 
 from statics.collocation import Collocation, Mesh, graded_mesh, lu_det_sign
@@ -135,9 +137,12 @@ def test_conjugate_point_labels(ring):
             assert pt.info["stable"] == (pt.lam > bp.lam), pt.lam
     for cone in cones:
         assert all(pt.info["stable"] for pt in cone.points[1:])
-    # at the branch point det P(l) vanishes: far smaller than at its neighbours
+    # at the branch point det P(l) vanishes: far smaller than at its neighbours (those with no other
+    # critical point between them and it: index 0 above, 1 below; further down, the double crossings
+    # of the ring's cos/sin mode pairs make det P(l) small as well)
+    pairs = max([q.lam for q in planar.points if q.info["index"] > 1], default=-math.inf)
     assert bp.info["logdetP_end"] < min(p.info["logdetP_end"] for p in planar.points if
-                                        abs(p.lam - bp.lam) > 1e-3) - 10
+                                        abs(p.lam - bp.lam) > 1e-3 and p.lam > pairs + 1e-3) - 10
 
 
 def test_conjugate_test_of_the_stress_free_circle_is_stable():
@@ -149,14 +154,46 @@ def test_conjugate_test_of_the_stress_free_circle_is_stable():
 
 
 def test_euler_load_of_the_clamped_clamped_elastica():
+    """P_b = 4π²; margin 1e-7: the branch point is located to ~1e-9 and the h_max = 1/32 collocation
+    resolves the uniform column to round-off (observed 2e-10)."""
     P, _ = euler_load(ElasticaSpec(wc_ratio=1.0))
-    assert P == pytest.approx(4 * math.pi ** 2, abs=1e-4)
-    assert abs(P - 39.4784) < 1e-4
+    assert P == pytest.approx(4 * math.pi ** 2, abs=1e-7)
+
+
+def shooting_buckling_load(spec: ElasticaSpec) -> float:
+    """Independent reference: the linearized clamped–clamped column (Bθ′)′ + Pθ + R = 0, θ(0) = θ(1) = 0,
+    ∫θ = 0 (y(1) = 0), by shooting the two solutions (m(0), R) = (1, 0), (0, 1) with m = Bθ′ and finding
+    P where their 2×2 matrix of (θ(1), ∫θ) is singular.  B(s) is the scene's profile; the first load lies
+    between 4π²·min B = 4π² w_c/w and 4π²·max B = 4π² (Rayleigh), below the antisymmetric 8.18π²·w_c/w."""
+    prob = Elastica(spec)
+    C = spec.width
+    cuts = sorted({0.0, 1.0, *(min(max(f + k * C, 0.0), 1.0) for f in spec.features() for k in (-8, 8))})
+
+    def det(P: float) -> float:
+        p = np.array([P, 0.0, spec.wc_ratio])
+
+        def f(s, y):
+            B = prob.stiffness(p, prob.prepare(np.array([s])))[0][0]
+            return [y[1] / B, -P * y[0], y[3] / B, -P * y[2] - 1.0, y[0], y[2]]
+
+        y = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if b > a:
+                y = solve_ivp(f, (a, b), y, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+        return y[0] * y[5] - y[2] * y[4]
+
+    lo, hi = 4 * math.pi ** 2 * spec.wc_ratio * (1 - 1e-3), 4 * math.pi ** 2 * (1 + 1e-3)
+    return brentq(det, lo, hi, xtol=1e-10)
 
 
 def test_narrow_creases_lower_the_buckling_load():
-    loads = [euler_load(ElasticaSpec(wc_ratio=r))[0] for r in (1.0, 0.5)]
-    assert loads[1] < loads[0]
+    """w_c/w = 0.5 at the three creases: the continuation's first branch point agrees with shooting
+    the linearized column to 1e-6 (both resolve it to ~1e-9; the twice coarser mesh h_max = 1/16 is
+    off by 2e-6), and lies strictly inside the Rayleigh bounds (4π² w_c/w, 4π²)."""
+    spec = ElasticaSpec(wc_ratio=0.5)
+    P, _ = euler_load(spec)
+    assert 4 * math.pi ** 2 * spec.wc_ratio < P < 4 * math.pi ** 2 - 1.0
+    assert P == pytest.approx(shooting_buckling_load(spec), abs=1e-6)
 
 
 def test_equilibrium_state_cache_and_frame(tmp_path):
