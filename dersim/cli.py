@@ -1,20 +1,20 @@
-"""The ``dersim`` command line (DESIGN.md §5).
+"""The ``dersim`` command line (docs/design.md §5).
 
-A user's mistake (a bad scene key, an unreadable file, a run that cannot continue) prints one clear
-message and exits with status 2, never a traceback. Outputs are written to a temporary name and renamed
-when complete, so no half-written summary is ever left behind.
+A user's mistake (a bad scene key, an unreadable file, an output directory that cannot be used, a run
+that cannot continue) prints one clear line and exits with status 2, never a traceback; argument
+values are checked by the parser, scenes and output directories before any work starts. JSON outputs
+are strict (``null`` where a number is not finite) and written to a temporary name and renamed when
+complete, so no half-written summary is ever left behind.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
+from scenarios.arguments import finite_float, frame_index, rate_list
 
 
 class UserError(Exception):
@@ -22,18 +22,20 @@ class UserError(Exception):
 
 
 def write_json_atomic(path: Path, payload: dict) -> None:
-    """Write JSON to ``path`` via a temporary file and an atomic rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
-    os.replace(tmp, path)
+    """Write strict JSON to ``path`` via a temporary file and an atomic rename (``logs.jsonio``)."""
+    from logs.jsonio import write_json
+
+    write_json(path, payload)
 
 
-def _json_default(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+def _output_dir(option: str, path: str | Path, writes: tuple[str, ...], force: bool = False,
+                resume: bool = False):
+    from logs.output_dir import OutputDirError, prepare
+
+    try:
+        return prepare(path, writes, option=option, force=force, resume=resume)
+    except OutputDirError as exc:
+        raise UserError(str(exc)) from None
 
 
 def _load(scene_arg: str, overrides: Sequence[str]):
@@ -57,18 +59,24 @@ def cmd_scenes(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from dersim.run import run_scene
-
-    from dersim.run import ResumeError
+    from dersim.run import RUN_FILES, ResumeError, run_scene
 
     scene = _load(args.scene, args.set or [])
     if args.resume and args.out and Path(args.out) != Path(args.resume):
         raise UserError(f"--out {args.out!r} and --resume {args.resume!r} name different directories")
+    if args.resume and not Path(args.resume).is_dir():
+        raise UserError(f"--resume {args.resume!r}: not a directory (give the interrupted run's --out)")
+    if args.resume and args.force:
+        raise UserError("--force with --resume: a resumed run keeps its directory; give one or the other")
     out = Path(args.resume or args.out or Path("runs") / scene.name)
+    target = _output_dir("--resume" if args.resume else "--out", out, RUN_FILES, force=args.force,
+                         resume=bool(args.resume))
     try:
         summary = run_scene(scene, out, progress=not args.quiet, resume=bool(args.resume))
     except ResumeError as exc:
         raise UserError(str(exc)) from None
+    finally:
+        target.cleanup()
     print(f"{scene.name}: {summary['steps']} steps ({summary['rejected']} rejected), "
           f"{summary['newton_iterations']} Newton iterations, {summary['wall_seconds']:.2f} s; "
           f"final ε = {summary['final_elastic_energy']:.6g}, state {summary['final_state']!r} → {out}")
@@ -76,61 +84,86 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_statics(args: argparse.Namespace) -> int:
-    from statics.cli import canonical_param, run_statics
+    from logs.jsonio import dumps
+    from statics.cli import STATICS_FILES, check_target, run_statics
     from studies.bridge import BridgeError
     from studies.from_run import statics_from_run
 
     scene = _load(args.scene, args.set or [])
     try:
-        canonical_param(args.param)
+        check_target(scene, args.param, args.to)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    if not np.isfinite(args.to):
-        raise UserError(f"--to {args.to}: the target must be a finite number")
+    if args.from_run is None and args.frame != -1:
+        raise UserError(f"--frame {args.frame}: only with --from-run")
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_statics"
-    if args.from_run is not None:
-        try:
-            result = statics_from_run(scene, args.from_run, args.param, args.to, out, frame=args.frame)
-        except BridgeError as exc:
-            raise UserError(str(exc)) from None
-    else:
-        if args.frame != -1:
-            raise UserError(f"--frame {args.frame}: only with --from-run")
-        out.mkdir(parents=True, exist_ok=True)
-        result = run_statics(scene, args.param, args.to, out)
-    print(json.dumps(result, indent=2, default=_json_default))
+    writes = STATICS_FILES + (("bridge.json",) if args.from_run is not None else ())
+    target = _output_dir("--out", out, writes, force=args.force)
+    try:
+        if args.from_run is not None:
+            try:
+                result = statics_from_run(scene, args.from_run, args.param, args.to, out, frame=args.frame)
+            except BridgeError as exc:
+                raise UserError(str(exc)) from None
+        else:
+            result = run_statics(scene, args.param, args.to, out)
+    finally:
+        target.cleanup()
+    print(dumps(result))
     return 0
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from dersim.consistency import check_scene
+    from studies.consistency import check_scene
 
     scene = _load(args.scene, args.set or [])
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_check"
-    rates = tuple(float(r) for r in args.rates.split(","))
+    target = _output_dir("--out", out, CHECK_FILES, force=args.force)
     try:
-        report = check_scene(scene, out, rates=rates,
+        report = check_scene(scene, out, rates=args.rates,
                              progress=None if args.quiet else (lambda m: print(m, file=sys.stderr)))
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    loss = report["static_first_instability"]
-    onset = report["extrapolated_onset"]
-    print(f"{scene.name}: static first instability ({loss['type']}) at κ20a = {loss['kappa20a']:.5g}; "
-          f"dynamic onset extrapolated to rate 0: "
-          f"{'none' if onset is None else format(onset['kappa20a'], '.5g')}; "
-          f"checks {report['checks']} → {'passed' if report['passed'] else 'FAILED'} ({out})")
+    finally:
+        target.cleanup()
+    for leg in report["legs"]:
+        loss = leg["static_first_instability"]
+        fit = leg["delay_law"]["symmetric"]
+        onset = "none" if "kappa0" not in fit else (f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± "
+                                                    f"{fit['p_error']:.2f})")
+        print(f"{scene.name} leg {leg['leg']}: {leg['start']['label_statics']} → "
+              f"{leg['landing']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
+              f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}; "
+              f"{'passed' if leg['passed'] else 'FAILED ' + str([k for k, v in leg['checks'].items() if not v])}")
+    print(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'} ({out})")
     return 0 if report["passed"] else 1
 
 
+CHECK_FILES = ("consistency.json", "consistency.png")
+"""The files ``dersim check`` writes into its output directory."""
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
+    from logs.mcap_reader import KILLED_NOTE, LogError, check_mcap
     from logs.replay import replay
 
     path = Path(args.file)
-    if not path.is_file():
-        raise UserError(f"replay: {str(path)!r} is not a file")
+    try:
+        check_mcap(path)
+    except LogError as exc:
+        raise UserError(str(exc)) from None
     rrd = Path(args.rrd) if args.rrd else path.with_suffix(".replay.rrd")
-    replay(path, rrd_out=rrd, spawn=args.spawn)
-    print(f"wrote {rrd}")
+    if rrd.exists() and not rrd.is_file():
+        raise UserError(f"--rrd {str(rrd)!r}: exists and is not a file")
+    if not rrd.parent.is_dir():
+        raise UserError(f"--rrd {str(rrd)!r}: the directory {str(rrd.parent)!r} does not exist")
+    try:
+        info = replay(path, rrd_out=rrd, spawn=args.spawn)
+    except LogError as exc:
+        raise UserError(str(exc)) from None
+    if info["truncated"]:
+        print(f"dersim replay: note: {str(path)!r}: {KILLED_NOTE}", file=sys.stderr)
+    print(f"wrote {rrd} ({info['frames']} frames, {info['events']} events)")
     return 0
 
 
@@ -164,26 +197,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")
     p.add_argument("--out", help="output directory (default runs/<scene name>)")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run recorded in DIR")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the results of an earlier run in --out (else refused)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("statics", help="continue equilibria of a scene in one parameter")
     p.add_argument("scene")
-    p.add_argument("--param", required=True, help="continuation parameter, e.g. overcurvature")
-    p.add_argument("--to", required=True, type=float, help="target value of the parameter")
-    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
-    p.add_argument("--out")
+    p.add_argument("--param", required=True,
+                   help="continuation parameter: overcurvature (O_c), crease_angle (γ, degrees, every "
+                        "crease), kappa20a (every actuated segment), delta (end shortening, open rods)")
+    p.add_argument("--to", required=True, type=finite_float,
+                   help="target value of the parameter, in its units (crease_angle in degrees)")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")
+    p.add_argument("--out", help="output directory (default runs/<scene name>_statics)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the results of an earlier continuation in --out (else refused)")
     p.add_argument("--from-run", metavar="DIR_OR_MCAP",
                    help="start from a recorded dynamic state (a run directory or its trajectory.mcap)")
-    p.add_argument("--frame", type=int, default=-1, help="frame of --from-run (default: the last)")
+    p.add_argument("--frame", type=frame_index, default=-1,
+                   help="frame of --from-run, negative counts from the end (default -1: the last)")
     p.set_defaults(func=cmd_statics)
 
     p = sub.add_parser("check", help="static-vs-dynamic consistency of an actuated scene")
     p.add_argument("scene")
-    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE")
-    p.add_argument("--out")
-    p.add_argument("--rates", default="1,0.5,0.25,0.125", help="ramp rates, comma separated")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")
+    p.add_argument("--out", help="output directory (default runs/<scene name>_check)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the results of an earlier check in --out (else refused)")
+    p.add_argument("--rates", type=rate_list, default=(1.0, 0.5, 0.25, 0.125),
+                   help="κ20a ramp rates (per unit time), two or more, comma separated "
+                        "(default 1,0.5,0.25,0.125)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("bench", help="accuracy-vs-time and speed studies (writes benchmarks/results)")
@@ -217,6 +262,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UserError, InitialStateError, SimulationError) as exc:
         print(f"dersim {args.command}: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"dersim {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

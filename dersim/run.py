@@ -1,4 +1,4 @@
-"""``dersim run``: simulate a scene, record it, detect snaps, and write ``summary.json`` (DESIGN.md §5).
+"""``dersim run``: simulate a scene, record it, detect snaps, and write ``summary.json`` (docs/design.md §5).
 
 Every output frame goes to the recorders (MCAP, rerun) and to the snap detector; finished snaps are
 recorded as events and listed in the summary. ``resume=True`` continues an interrupted run in the same
@@ -23,6 +23,8 @@ from scenarios.spec import Scene
 SUMMARY_FORMAT = 1
 COUNTERS = ("steps", "rejected", "newton_iterations", "frames")
 BACKOFF = ("hold", "remaining", "since_lift")  # the step-size controller's memory of Newton failures
+RUN_FILES = ("summary.json", "trajectory.mcap", "trajectory.rrd", "trajectory.interrupted.mcap")
+"""The files a run writes into its output directory (an earlier run's are refused without --force)."""
 
 
 class ResumeError(ValueError):

@@ -21,6 +21,42 @@ from .mcap_writer import EVENT_TOPIC, META_NAME, SCALAR_PREFIX, STATE_TOPIC
 from .recorder import Frame, RunMeta
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+"""The first eight bytes of every MCAP file."""
+
+KILLED_NOTE = ("it has no footer (its writer was killed): read up to its last complete frame; standard "
+               "tools read it with `mcap recover` or `rerun mcap convert --recover` (docs/logs.md)")
+"""What the reader's users say when they meet a truncated MCAP."""
+
+
+class LogError(ValueError):
+    """A file that is not a readable dersim MCAP (the message names the file and what it is)."""
+
+
+def check_mcap(path, allow_empty: bool = False) -> None:
+    """Raise :class:`LogError` unless ``path`` is a file that starts like an MCAP.
+
+    ``allow_empty``: also accept a file that holds less than the eight magic bytes but starts like them
+    (a writer killed before its first flush), which reads as a truncated run with nothing in it."""
+    path = Path(path)
+    if path.is_dir():
+        raise LogError(f"{str(path)!r} is a directory, not an MCAP file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except FileNotFoundError:
+        raise LogError(f"{str(path)!r}: no such file") from None
+    except OSError as err:
+        raise LogError(f"{str(path)!r}: cannot be read ({err.strerror or err})") from None
+    if allow_empty and MCAP_MAGIC.startswith(head):
+        return
+    if not head:
+        raise LogError(f"{str(path)!r} is empty, not an MCAP file (a run killed before its first flush "
+                       "leaves one)")
+    if head != MCAP_MAGIC:
+        raise LogError(f"{str(path)!r} is not an MCAP file (it does not start with the MCAP magic bytes)")
+
+
 @dataclass
 class Run:
     """Everything a dersim MCAP holds. ``truncated``: the file ended without a valid footer."""
@@ -37,7 +73,9 @@ class Run:
 
 def iter_records(path) -> Iterator[tuple[str, object]]:
     """Yield ("meta", RunMeta), ("frame", Frame), ("event", (t, kind, payload)) in file order,
-    and finally ("end", truncated: bool). Tolerates a truncated or partly written file."""
+    and finally ("end", truncated: bool). Tolerates a truncated or partly written file; raises
+    :class:`LogError` for a file that is not an MCAP at all (an empty file is a truncated one)."""
+    check_mcap(path, allow_empty=True)
     channels: dict[int, Channel] = {}
     schemas_by_id: dict[int, Schema] = {}
     decoders: dict[int, object] = {}
@@ -56,12 +94,12 @@ def iter_records(path) -> Iterator[tuple[str, object]]:
             if isinstance(rec, Footer):
                 truncated = False
             elif isinstance(rec, Metadata) and rec.name == META_NAME:
-                yield "meta", RunMeta.from_json(rec.metadata["meta"])
+                yield "meta", _meta(path, rec)
             elif isinstance(rec, Schema):
                 schemas_by_id[rec.id] = rec
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
-            elif isinstance(rec, Message):
+            elif isinstance(rec, Message) and rec.channel_id in channels:
                 topic = channels[rec.channel_id].topic
                 if topic == STATE_TOPIC:
                     if pending is not None:
@@ -80,6 +118,13 @@ def iter_records(path) -> Iterator[tuple[str, object]]:
     if pending is not None:
         yield "frame", pending
     yield "end", truncated
+
+
+def _meta(path, rec: Metadata) -> RunMeta:
+    try:
+        return RunMeta.from_json(rec.metadata["meta"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise LogError(f"{str(path)!r}: its {META_NAME!r} metadata is not a dersim run's ({err})") from None
 
 
 def _tolerant(records: Iterator) -> Iterator:
@@ -118,7 +163,7 @@ def read_meta(path) -> RunMeta:
     for kind, item in iter_records(path):
         if kind == "meta":
             return item
-    raise ValueError(f"{path}: no dersim metadata record")
+    raise LogError(f"{str(path)!r}: not a dersim MCAP (no {META_NAME!r} metadata record)")
 
 
 def last_state(path) -> Frame:
@@ -128,7 +173,7 @@ def last_state(path) -> Frame:
         if kind == "frame":
             last = item
     if last is None:
-        raise ValueError(f"{Path(path)}: no complete frame")
+        raise LogError(f"{str(path)!r}: the recording holds no complete frame")
     return last
 
 

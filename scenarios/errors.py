@@ -15,5 +15,10 @@ class SceneError(ValueError):
         self.value = value
         self.allowed = allowed
         self.source = source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{key} = {value!r}: {allowed}")
+        where = f"{_printable(source)}: " if source else ""
+        super().__init__(f"{where}{_printable(key)} = {value!r}: {allowed}")
+
+
+def _printable(text: str) -> str:
+    """``text`` as written when every character prints, else its repr (the message stays one line)."""
+    return text if text.isprintable() else repr(text)

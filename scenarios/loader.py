@@ -30,6 +30,8 @@ from scenarios.spec import Scene
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+MAX_SCENE_BYTES = 1 << 20
+"""A scene file is short text; anything larger is refused before parsing (1 MiB)."""
 
 
 def load_scene(name_or_path: str | os.PathLike[str], overrides: Iterable[str] = ()) -> Scene:
@@ -47,17 +49,38 @@ def load_scene(name_or_path: str | os.PathLike[str], overrides: Iterable[str] = 
 def load_scene_file(path: str | os.PathLike[str], overrides: Iterable[str] = ()) -> Scene:
     """Parse, override and validate one TOML scene file (format 1)."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise SceneError("scene", path, "no such scene file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError("scene", path, f"is not valid TOML: {err}") from None
+    data = _parse(path)
     data = apply_overrides(data, overrides)
     stem = os.path.splitext(os.path.basename(path))[0]
     return scene_from_dict(data, name=stem, source_dir=os.path.dirname(os.path.abspath(path)),
                            source=path)
+
+
+def _parse(path: str) -> dict[str, Any]:
+    """The file's TOML tables; every way a path can fail to be a scene file is a SceneError."""
+    if "\0" in path:
+        raise SceneError("scene", path, "a file name cannot contain a NUL character")
+    if os.path.isdir(path):
+        raise SceneError("scene", path, "is a directory; give a scene .toml file or a library name")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+    except FileNotFoundError:
+        raise SceneError("scene", path, "no such scene file") from None
+    except OSError as err:
+        raise SceneError("scene", path, f"cannot be read ({err.strerror or err})") from None
+    if len(raw) > MAX_SCENE_BYTES:
+        raise SceneError("scene", path, f"is larger than {MAX_SCENE_BYTES // 1024} KiB; a scene file is "
+                         "a short TOML text")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError("scene", path, f"is not UTF-8 text (byte {err.start}: {raw[err.start]:#04x}); a "
+                         "scene file is TOML") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError("scene", path, f"is not valid TOML: {err}") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import sys
 import time
@@ -29,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from logs.jsonio import write_json
 from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.continuation import Branch, Continuer, Settings, stderr_progress
@@ -40,11 +40,45 @@ ALIASES = {"overcurvature": "overcurvature", "oc": "overcurvature", "rest.overcu
            "delta": "delta", "shortening": "delta"}
 
 
+STATICS_FILES = ("branches.csv", "special_points.json", "diagram.png")
+"""The files a continuation writes into its output directory."""
+
+
 def canonical_param(param: str) -> str:
+    """The parameter's canonical name (aliases: oc, gamma, angle_deg, actuation, shortening, …)."""
     try:
         return ALIASES[param.lower()]
     except KeyError:
         raise ValueError(f"--param {param!r}: one of overcurvature, crease_angle, kappa20a, delta") from None
+
+
+def check_target(scene: Scene, param: str, to: float) -> str:
+    """``param``'s canonical name, after checking that ``scene`` has it and ``to`` is in its range.
+
+    Ranges are the scene file's: O_c in [0, 1e3], γ in (0, 360) degrees; κ20a and δ any finite number
+    (δ below the rod length). Raises ValueError naming the option, the value and what is allowed.
+    """
+    name = canonical_param(param)
+    if not math.isfinite(to):
+        raise ValueError(f"--to {to!r}: must be a finite number")
+    if name == "delta" and scene.rod.closed:
+        raise ValueError(f"--param {param!r}: delta (end shortening) is for open rods; scene "
+                         f"{scene.name!r} is closed (use overcurvature, crease_angle or kappa20a)")
+    if name != "delta" and not scene.rod.closed:
+        raise ValueError(f"--param {param!r}: an open rod (the clamped–clamped elastica) continues in delta")
+    if name == "overcurvature" and not 0.0 <= to <= 1e3:
+        raise ValueError(f"--to {to!r}: overcurvature O_c must be in [0, 1000]")
+    if name == "crease_angle":
+        if not scene.rest.creases:
+            raise ValueError(f"--param {param!r}: scene {scene.name!r} has no creases")
+        if not 0.0 < to < 360.0:
+            raise ValueError(f"--to {to!r}: the crease angle γ is in degrees, in (0, 360)")
+    if name == "kappa20a" and not scene.actuation:
+        raise ValueError(f"--param {param!r}: scene {scene.name!r} has no [[actuation]] segment")
+    if name == "delta" and not abs(to) < scene.rod.length:
+        raise ValueError(f"--to {to!r}: the end shortening δ must be below the rod length "
+                         f"{scene.rod.length:g}")
+    return name
 
 
 def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
@@ -68,7 +102,7 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
         display = 180.0 / math.pi if param == "crease_angle" else 1.0
     specials = special_points(branches, display)
     _write_csv(out / "branches.csv", branches, display)
-    (out / "special_points.json").write_text(json.dumps(specials, indent=2))
+    write_json(out / "special_points.json", specials)
     draw_diagram(out / "diagram.png", branches, param, display)
     mus = [abs(pt.info["mu"]) for b in branches for pt in b.points if "mu" in pt.info]
     max_mu = max(mus) if mus else 0.0
@@ -239,23 +273,47 @@ def draw_diagram(path: Path, branches: list[Branch], param: str, display: float 
     plt.close(fig)
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The arguments of ``python -m statics.cli`` (those of ``dersim statics`` plus mesh and switching)."""
+    from scenarios.arguments import finite_float
+
+    ap = argparse.ArgumentParser(prog="python -m statics.cli", description=__doc__.splitlines()[0])
+    ap.add_argument("scene", help="library name or path to a scene file")
+    ap.add_argument("--param", required=True,
+                    help="overcurvature, crease_angle (degrees), kappa20a or delta (open rods)")
+    ap.add_argument("--to", type=finite_float, required=True,
+                    help="target value of the parameter, in its units (crease_angle in degrees)")
+    ap.add_argument("--out", default="out/statics", help="output directory (default out/statics)")
+    ap.add_argument("--force", action="store_true", help="overwrite an earlier continuation's files in --out")
+    ap.add_argument("--set", action="append", default=[], dest="overrides", metavar="TABLE.KEY=VALUE",
+                    help="override a scene key")
+    ap.add_argument("--refine", type=int, choices=range(0, 7), default=0, metavar="{0..6}",
+                    help="mesh halvings on top of the default mesh (default 0)")
+    ap.add_argument("--no-switch", action="store_true", help="do not switch branches at branch points")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="dersim statics", description=__doc__.splitlines()[0])
-    ap.add_argument("scene")
-    ap.add_argument("--param", required=True)
-    ap.add_argument("--to", type=float, required=True)
-    ap.add_argument("--out", default="out/statics")
-    ap.add_argument("--set", action="append", default=[], dest="overrides")
-    ap.add_argument("--refine", type=int, default=0, help="mesh halvings on top of the default mesh")
-    ap.add_argument("--no-switch", action="store_true")
-    args = ap.parse_args(argv)
+    """Continue a scene's equilibria; a mistake in the input is one line on stderr and exit status 2."""
+    from logs.output_dir import OutputDirError, prepare
+    from logs.jsonio import dumps
+    from scenarios.errors import SceneError
     from scenarios.loader import load_scene
 
-    scene = load_scene(args.scene, args.overrides)
-    summary = run_statics(scene, args.param, args.to, args.out, switch=not args.no_switch,
-                          mesh=MeshSettings(refine=args.refine))
-    json.dump({k: v for k, v in summary.items()}, sys.stdout, indent=2)
-    print()
+    args = build_parser().parse_args(argv)
+    try:
+        scene = load_scene(args.scene, args.overrides)
+        check_target(scene, args.param, args.to)
+        target = prepare(args.out, STATICS_FILES, force=args.force)
+    except (SceneError, OutputDirError, ValueError) as exc:
+        print(f"statics: {exc}", file=sys.stderr)
+        return 2
+    try:
+        summary = run_statics(scene, args.param, args.to, args.out, switch=not args.no_switch,
+                              mesh=MeshSettings(refine=args.refine))
+    finally:
+        target.cleanup()
+    print(dumps(summary))
     return 0
 
 
