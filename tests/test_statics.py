@@ -41,7 +41,18 @@ def test_rest_curvature_integrates_to_the_crease_angle():
     k = rest.kappa20(s)
     total = np.sum(0.5 * (k[1:] + k[:-1]) * np.diff(s))
     assert total == pytest.approx(2 * (math.pi / 2), rel=1e-6)
-    assert rest.kappa10 == pytest.approx(2 * math.pi * 0.8 / 2.0)
+
+
+@pytest.mark.parametrize("oc", [1.0, 0.8])
+def test_circle_is_stress_free_only_at_unit_overcurvature(oc):
+    """κ10 pairs with the closed circle's curvature 2π/l: the uncreased ring's circle has ε = 0 at
+    O_c = 1 and ε = ½ a l (2π/l)² (1 − O_c)² otherwise (the bending moment M1 = a(2π/l − κ10))."""
+    rs = RodStatics(annulus_scene(0, oc))
+    _, Y, _ = rs.col.split(rs.circle_X(oc))
+    Y = Y.reshape(-1, rs.rod.n)
+    energy = rs.col.quadrature(rs.rod.energy_density(Y).reshape(rs.col.N, rs.col.m))
+    a, l = rs.rod.a, rs.rod.l
+    assert energy == pytest.approx(0.5 * a * l * (2 * math.pi / l) ** 2 * (1 - oc) ** 2, rel=1e-12, abs=1e-20)
 
 
 def _fd_check(col, X, p, seed=0):
@@ -196,7 +207,7 @@ def test_narrow_creases_lower_the_buckling_load():
     assert P == pytest.approx(shooting_buckling_load(spec), abs=1e-6)
 
 
-def test_equilibrium_state_cache_and_frame(tmp_path):
+def test_equilibrium_state_cache_and_frame(tmp_path, monkeypatch):
     from statics.cache import _path, equilibrium_state, load_state
     from statics.route import MeshSettings
 
@@ -211,20 +222,67 @@ def test_equilibrium_state_cache_and_frame(tmp_path):
     # the centreline of a cone is a circle of radius l/(2π)
     centre = r[:-1].mean(axis=0)
     assert np.allclose(np.linalg.norm(r - centre, axis=1), 1 / (2 * math.pi), rtol=1e-6)
+    # the second call reads the file: with the route made to fail it still returns the same state
+    import statics.cache as cache
+
+    def no_route(*args, **kwargs):
+        raise AssertionError("the cached state was recomputed")
+
+    monkeypatch.setattr(cache, "compute_states", no_route)
+    monkeypatch.setattr(cache, "paper_route", no_route)
     s2, r2, _, _ = equilibrium_state(scene, "cone_plus", directory=tmp_path)
     assert np.array_equal(r, r2)
+    path.unlink()  # control: without the file the same call does reach the (failing) route
+    with pytest.raises(AssertionError, match="recomputed"):
+        equilibrium_state(scene, "cone_plus", directory=tmp_path)
+
+
+def _strict_json(text: str):
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+    return json.loads(text, parse_constant=refuse)
 
 
 def test_run_statics_writes_its_files(tmp_path):
+    """The uncreased ring from the stress-free circle (O_c = 1) down to 0.99: special_points.json (strict
+    JSON) holds the planar branch point at its exact O_c = 1 − b/a; branches.csv holds the planar branch
+    with O_c falling monotonically from 1 to 0.99, and both switched cones with their exact energy."""
+    import csv
+
     from statics.cli import run_statics
 
-    scene = annulus_scene(0, 0.95)
-    out = run_statics(scene, "overcurvature", 0.9, tmp_path / "out", cache=tmp_path / "cache",
-                      progress=None)
-    for name in ("branches.csv", "special_points.json", "diagram.png"):
-        assert (tmp_path / "out" / name).stat().st_size > 0
-    json.loads((tmp_path / "out" / "special_points.json").read_text())
-    assert out["branches"] and out["param"] == "overcurvature"
+    scene = annulus_scene(0, 1.0)
+    rs = RodStatics(scene, settings=Settings(ds=0.01, dlam_max=0.002))
+    p = rs.rod.scene_params()
+    out = run_statics(scene, "overcurvature", 0.99, tmp_path / "out", progress=None,
+                      starts=[("circle", rs, rs.circle_X(1.0), p)])
+    assert out["param"] == "overcurvature"
+    specials = _strict_json((tmp_path / "out" / "special_points.json").read_text())
+    assert [(sp["branch"], sp["type"]) for sp in specials] == [("circle", "branch")]
+    assert specials[0]["value"] == pytest.approx(1 - rs.rod.b / rs.rod.a, abs=1e-9)
+    assert specials[0]["stable_before"] is True and specials[0]["stable_after"] is False
+    with open(tmp_path / "out" / "branches.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    by_branch = {}
+    for row in rows:
+        by_branch.setdefault(row["branch"], []).append(row)
+    assert set(by_branch) == {"circle", "circle:bp0+", "circle:bp0-"}
+    for name, pts in by_branch.items():
+        assert [int(r["point"]) for r in pts] == list(range(len(pts)))
+        values = np.array([float(r["value"]) for r in pts])
+        assert max(abs(float(r["mu"])) for r in pts) < 1e-10
+        if name == "circle":
+            assert values[0] == 1.0 and np.all(np.diff(values) < 0)
+            assert values[-1] == pytest.approx(0.99, abs=1e-12)
+            continue
+        assert values.min() <= 0.99  # each cone is followed out of the window
+        a, b, l = rs.rod.a, rs.rod.b, rs.rod.l
+        k = 2 * math.pi / l
+        for r, lam in zip(pts[1:], values[1:]):  # the cone's energy, exact (see the ring tests)
+            k1 = a * k * lam / (a - b)
+            exact = 0.5 * l * (a * (k1 - k * lam) ** 2 + b * (k * k - k1 * k1))
+            assert float(r["energy"]) == pytest.approx(exact, rel=1e-9)
+    assert (tmp_path / "out" / "diagram.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_discrete_hessian_labels_agree_with_conjugate_points(ring):

@@ -57,7 +57,9 @@ def test_route_reaches_the_folded_and_the_inverted_state(two_crease):
     infos = {}
     for name in ("folded", "inverted"):
         X, p = route.states[name]
-        assert p == pytest.approx([0.5, math.pi / 2, 0.0], abs=1e-12)
+        # an equilibrium of the scene itself (its O_c, γ, no actuation), named alike by the vocabulary
+        assert np.max(np.abs(rs.col.residual(X, rs.rod.scene_params()))) < 1e-8
+        assert rs.label(X) == name
         infos[name] = rs.analyse(rs.continuer("overcurvature", p), X, p[0])
         assert infos[name]["stable"]
     # the folded state (creases bend the way the cone does) has far less energy
