@@ -12,7 +12,7 @@ from scipy.integrate import quad
 
 from dersim.delta import (PROFILE_KINDS, DeltaProfile, LorentzProfile, MixedProfile, Power6Profile,
                           crease_angle_error, delta, delta_antiderivative, delta_cell_integral,
-                          make_profile, matched_width, nominal_fraction, periodic_cell_integral)
+                          make_profile, nominal_fraction, periodic_cell_integral)
 
 mpmath = pytest.importorskip("mpmath")
 
@@ -236,8 +236,11 @@ def test_matched_widths_hold_the_same_fraction(kind: str) -> None:
     half, fraction = nominal_fraction(PAPER_C, PAPER_PLATEAU)
     assert round(fraction, 3) == 0.964
     p = make_profile(kind, 1.0, PAPER_C, PAPER_PLATEAU)
-    assert p.C == matched_width(kind, PAPER_C, PAPER_PLATEAU)
     assert float(p.cell_integral(1 - half, 1 + half)) == pytest.approx(fraction, abs=1e-12)
+    # and that width is the only one: 1 % narrower holds more of the crease there, 1 % wider less
+    cls = {"delta1": LorentzProfile, "delta2": Power6Profile, "delta3": MixedProfile}[kind]
+    narrower, wider = (float(cls(1.0, f * p.C).cell_integral(1 - half, 1 + half)) for f in (0.99, 1.01))
+    assert narrower > fraction + 1e-5 and wider < fraction - 1e-5
     # SI §5 as printed: ∫_{0.996}^{1.004} δ_i = 96.4 %, the same as Δ over that interval
     delta_share = float(DeltaProfile(1.0, PAPER_C, PAPER_PLATEAU).cell_integral(0.996, 1.004))
     assert float(p.cell_integral(0.996, 1.004)) == pytest.approx(delta_share, abs=2e-5)

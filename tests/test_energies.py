@@ -155,8 +155,11 @@ def test_hessian_symmetric_and_terms_sum(rig):
     assert np.allclose(sum(parts), H, rtol=0, atol=1e-12 * np.abs(H).max())
     g = rig.grad()
     assert np.allclose(sum(rig.grad([n]) for n in ALL), g, rtol=0, atol=1e-12 * np.abs(g).max())
-    e = rig.eval().energy.numpy()
-    assert rig.energy() == pytest.approx(e.sum(), rel=1e-14)
+    # each effect evaluated on its own gives the energy it contributes to the joint evaluation
+    total = rig.energy()
+    alone = [rig.energy([n]) for n in ALL]
+    assert all(e != 0.0 for e in alone)
+    assert sum(alone) == pytest.approx(total, rel=1e-13)
 
 
 def rotation(rng):
