@@ -41,12 +41,30 @@ def test_ring_mode_velocity_is_the_inextensible_n2_mode(peers):
     assert abs(peers.ring_mode_amplitude(x + 0.1 * v)) == pytest.approx(0.1 * peers.AMPLITUDE, rel=1e-2)
 
 
-def test_dersim_cantilever_meets_euler_bernoulli(peers):
-    """20 edges, 50 implicit-midpoint steps per period: ω₁ and the mean sag within 0.3 %."""
-    t, y, _, simulated = peers.Dersim().run("cantilever", 20, 50, 2.0)
-    assert simulated == pytest.approx(2 * peers.cantilever_reference(20)["period"], rel=1e-9)
-    acc = peers.accuracy("cantilever", 20, t, y)
-    assert acc["omega_error"] < 3e-3 and acc["sag_error"] < 3e-3
+def test_dersim_cantilever_converges_to_euler_bernoulli(peers):
+    """10, 20, 40 edges, 50 implicit-midpoint steps per period, no span convention: ω₁ and the mean sag
+    converge at first order (the discrete clamp sits half an edge in: ω ∝ L⁻², sag ∝ L⁴; fitted order
+    within 0.8–1.3), and their h → 0 limit (Richardson with the h and h² terms removed) is the
+    continuum ω₁ = β₁²√(EI/μ), β₁ = 1.8751041, and sag μgL⁴/(8EI) (L = 1) within 1e-3 (observed
+    1.4e-4 and 3e-5; the margin covers the O(h³) remainder and the finite amplitude).  ω is measured
+    through the midpoint rule's exact dispersion, tan(ω̃h/2) = ωh/2."""
+    omega_c = 1.8751040687 ** 2 * math.sqrt(peers.EI / peers.MU)
+    sag_c = peers.MU * peers.GRAVITY / (8.0 * peers.EI)
+    omegas, sags = [], []
+    for edges in (10, 20, 40):
+        guess = peers.cantilever_reference(edges)
+        h = guess["period"] / 50
+        t, y, _, _ = peers.Dersim().run("cantilever", edges, 50, 2.0)
+        measured, mean = peers.fit_harmonic(t, y, guess["omega"])
+        assert t[-1] * measured / (2 * math.pi) > 1.99  # the fit saw the two periods run
+        omegas.append(2.0 / h * math.tan(0.5 * measured * h))
+        sags.append(mean)
+    for values, exact in ((omegas, omega_c), (sags, sag_c)):
+        a, b, c = values
+        assert 0.8 <= math.log2((a - b) / (b - c)) <= 1.3
+        limit = (8 * c - 6 * b + a) / 3
+        assert abs(limit / exact - 1) < 1e-3
+        assert abs(c / exact - 1) > 1e-2  # the finest mesh alone is still 2–5 % off: the limit is needed
 
 
 def test_dersim_ring_meets_the_in_plane_mode(peers):
