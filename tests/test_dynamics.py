@@ -109,32 +109,48 @@ def cantilever(vertices):
         "output": {"logs": []}}, name="test_cantilever")
 
 
-def test_cantilever_first_frequency_matches_euler_bernoulli():
-    """Clamped–free strip, N = 81 vertices. The clamp holds vertices 0 and 1; the Voronoi cell of
-    vertex 1 (the first bending stencil, and its lumped mass) starts at s = h/2, so the discrete clamp
-    sits there and the free length is L = 1 − h/2. Released with a tip-load deflection in the soft direction (z, stiffness b = 1):
-    ω₁ = 3.516 √(b/L⁴) within 1 %."""
-    n = 81
-    sim = Simulation(cantilever(n))
-    h_edge = 1.0 / (n - 1)
-    length = 1.0 - 0.5 * h_edge
-    xi = np.clip((sim.model.s - 0.5 * h_edge) / length, 0.0, None)
-    shape = xi ** 2 * (3 - xi)  # static tip-load deflection, close to the first mode
+BETA1 = 1.8751040687119611  # first root of cos β cosh β = −1
+
+
+def cantilever_omega(vertices: int, per_period: int = 100, periods: float = 3.0) -> float:
+    """ω₁ of the clamped–free strip (b = 1, length 1) released from the continuum first mode shape with
+    a 1e-4 tip deflection in the soft direction z: a least-squares harmonic fit of the tip, mapped
+    through the implicit midpoint rule's exact dispersion tan(ω̃h/2) = ωh/2."""
+    from scipy.optimize import minimize_scalar
+
+    sim = Simulation(cantilever(vertices))
+    sigma = (math.cosh(BETA1) + math.cos(BETA1)) / (math.sinh(BETA1) + math.sin(BETA1))
+    x = BETA1 * sim.model.s
     q = sim.q.copy()
-    sim.model.positions(q)[:, 2] = 1e-4 * shape
+    sim.model.positions(q)[:, 2] = 1e-4 * (np.cosh(x) - np.cos(x) - sigma * (np.sinh(x) - np.sin(x)))
     sim.reset_state(q)
-    omega_expected = 3.516 * math.sqrt(1.0 / length ** 4)
-    period = 2 * math.pi / omega_expected
-    h = period / 200
+    h = 2 * math.pi / BETA1 ** 2 / per_period
     tip = []
-    for _ in range(int(3.2 * period / h)):
+    for _ in range(int(periods * per_period)):
         sim.advance(h)
         tip.append((sim.t, sim.model.positions(sim.q)[-1, 2]))
-    t_arr, z = np.array(tip).T
-    k = np.nonzero(np.diff(np.sign(z)) != 0)[0]
-    crossings = t_arr[k] - z[k] * (t_arr[k + 1] - t_arr[k]) / (z[k + 1] - z[k])  # linear interpolation
-    measured = 2 * math.pi / (2 * np.mean(np.diff(crossings)))
-    assert abs(measured / omega_expected - 1) < 0.01
+    t, z = np.array(tip).T
+
+    def misfit(w):
+        basis = np.column_stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)])
+        return float(np.sum((basis @ np.linalg.lstsq(basis, z, rcond=None)[0] - z) ** 2))
+
+    w0 = BETA1 ** 2
+    w = minimize_scalar(misfit, bounds=(0.85 * w0, 1.15 * w0), method="bounded",
+                        options={"xatol": 1e-12}).x
+    return 2.0 / h * math.tan(0.5 * w * h)
+
+
+def test_cantilever_first_frequency_converges_to_euler_bernoulli():
+    """N = 21, 41, 81: ω₁ converges at first order (the discrete clamp sits half an edge in, and
+    ω ∝ L⁻²; fitted order within 0.8–1.3) and the h → 0 limit (Richardson with the h and h² terms
+    removed) is the continuum ω₁ = β₁² √b = 3.5160 within 1e-4 (observed 2e-6; the margin covers the
+    O(h³) remainder and the fit), while the finest mesh alone is still > 1 % off."""
+    a, b, c = (cantilever_omega(n) for n in (21, 41, 81))
+    assert 0.8 <= math.log2((a - b) / (b - c)) <= 1.3
+    exact = BETA1 ** 2
+    assert abs((8 * c - 6 * b + a) / 3 / exact - 1) < 1e-4
+    assert abs(c / exact - 1) > 1e-2
 
 
 def test_clamped_strip_buckles_at_four_pi_squared():
