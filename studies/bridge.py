@@ -170,6 +170,10 @@ def continuum_start(rs: RodStatics, st: DiscreteState, p: NDArray[np.float64]) -
     rod, l = rs.rod, st.length
     if abs(l - rod.l) > 1e-9 * l:
         raise BridgeError(f"rod.length = {l} of the state differs from the scene's {rod.l}")
+    handed = np.einsum("ij,ij->i", np.cross(st.d1, st.d2), np.roll(st.x, -1, axis=0) - st.x)
+    if np.any(handed <= 0.0):
+        raise BridgeError(f"the directors of {int(np.sum(handed <= 0.0))} edges are not right-handed "
+                          "(d1 × d2 must point along the edge)")
     strains, frames, _ = _vertex_strains(st)
     if st.s[0] != 0.0:
         raise BridgeError("the discrete mesh must have a vertex at s = 0 (the clamp)")
