@@ -5,6 +5,12 @@ term vanishes and the step is Newton's method on the elastic energy itself, with
 and Levenberg–Marquardt shifts (STYLE item 6: statics and dynamics share one residual). A closed rod's
 six rigid modes are pinned (``boundary.pin_rigid_modes``) so the Newton matrix is not singular; an open
 rod keeps its clamps.
+
+Convergence is absolute: the largest |∂ε/∂q_i| over the free DoFs falls below ``tolerance`` in the
+nondimensional force units (GJ = 1, facet length 1: GJ/l² on positions, GJ/l on twist angles), or to
+its floating-point floor (``NewtonOptions``). It is not relative to the start's forces: a statics
+state interpolated onto the mesh starts with forces ~10⁴–10⁵ at a crease (stretch and bending out of
+balance at EA/GJ = 10⁶), and a relative tolerance left residual forces of that order's fraction.
 """
 
 from __future__ import annotations
@@ -54,23 +60,36 @@ def rigid_pins(model: Model) -> NDArray[np.int64]:
 
 def newton_on_energy(system, model: Model, q: NDArray[np.float64], fixed: NDArray[np.int64],
                      tolerance: float, max_iterations: int):
-    """One inertia-free implicit step from q with the ``fixed`` DoFs held: Newton on ε."""
+    """One inertia-free implicit step from q with the ``fixed`` DoFs held: Newton on ε until
+    max|∇ε| on the free DoFs ≤ ``tolerance`` (absolute, module docstring) or its round-off floor."""
     stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
                               scheme="implicit_euler",
-                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations))
+                              options=NewtonOptions(tolerance=tolerance, max_iterations=max_iterations,
+                                                    force_scale=1.0))
     return stepper.step(q, np.zeros_like(q), STATIC_STEP, q[fixed])
 
 
 def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
-                tolerance: float = 1e-10, max_iterations: int = 200) -> NDArray[np.float64]:
-    """The discrete equilibrium nearest q (Newton on ε at the rest curvature of t = 0), with the twist
-    angles still measured from the director field d1 (E, 3)."""
+                tolerance: float = 1e-10, max_iterations: int = 200
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The discrete equilibrium nearest q (Newton on ε at the rest curvature of t = 0, twist angles in
+    q measured from the director field d1 (E, 3)), as (q, d1): the relaxed positions with θ = 0 and
+    the relaxed material directors d1.
+
+    The directors are returned because the equilibrium's twist angles are measured from frames
+    transported along Newton's path, which a fresh system built from the original d1 (projected onto
+    the new tangents) does not reproduce: it would read a different material frame and start far from
+    equilibrium (forces ~6×10³ at the crease of ``annulus_1crease_switch``)."""
     from dersim.system import RodSystem
 
     system = RodSystem(model, q, d1)
     kappa20a = np.array([evaluate(seg.kappa20a, 0.0) for seg in model.scene.actuation])
     system.set_rest_kappa(model.rest.discrete(kappa20a))
-    return newton_on_energy(system, model, q, rigid_pins(model), tolerance, max_iterations).q
+    relaxed = newton_on_energy(system, model, q, rigid_pins(model), tolerance, max_iterations).q
+    material_d1, _ = system.material_frames(relaxed)
+    relaxed = relaxed.copy()
+    model.thetas(relaxed)[:] = 0.0
+    return relaxed, material_d1
 
 
 def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,

@@ -81,7 +81,7 @@ def build_initial_state(model: Model, scene: Scene) -> InitialState:
     if init.shape == "static" and init.relax:
         from dersim.equilibrium import relax_state
 
-        q = relax_state(model, q, d1)
+        q, d1 = relax_state(model, q, d1)
         if init.perturbation > 0.0:
             model.positions(q)[:] += _smooth_perturbation(model, scene, init.perturbation, init.seed)
     return InitialState(q=q, v=np.zeros(model.n_dof), d1=d1)

@@ -135,7 +135,9 @@ class NewtonOptions:
     ``roundoff``: when the predicted decrease rᵀJ⁻¹r is below ``roundoff``·(1 + |Φ| + |E|/w), Φ cannot
     resolve it and the full Newton step is judged by the residual instead; when that no longer
     falls under a positive-definite matrix, the residual is at its floating-point floor (which may lie
-    above ``tolerance`` when the stiffness is large) and the step has converged."""
+    above ``tolerance`` when the stiffness is large) and the step has converged. ``force_scale``: the
+    force the tolerance is relative to; None takes the step start's 1 + max|∇E| + max|c M (z₀ − q̂)|,
+    a positive number fixes it (1: an absolute tolerance, in force units)."""
 
     tolerance: float = 1e-8
     max_iterations: int = 25
@@ -144,6 +146,7 @@ class NewtonOptions:
     stall_decrease: float = 1e-12
     slow_decrease: float = 1e-8
     roundoff: float = 1e-14
+    force_scale: float | None = None
 
 
 @dataclass
@@ -254,8 +257,9 @@ class ImplicitStepper:
             return phi, r, ev
 
         phi, r, ev = potential_parts(z, True)
-        scale = self._force_scale(ev.gradient, c * M * (z - q_hat))
         opts = self.options
+        scale = (self._force_scale(ev.gradient, c * M * (z - q_hat)) if opts.force_scale is None
+                 else opts.force_scale)
         history: list[tuple[float, float, bool]] = []
         res = float(np.max(np.abs(r)))
         if not (np.isfinite(phi) and np.isfinite(res)):
