@@ -35,7 +35,7 @@ SNAP_RATE = 0.5
 
 
 def equilibrium_study(sizes: list[int]) -> dict:
-    from dersim.consistency import kabsch_distance
+    from scenarios.vocabulary import kabsch_distance
     from dersim.equilibrium import static_equilibrium
     from scenarios.loader import load_scene
     from statics.cache import equilibrium_state, state_summary

@@ -38,35 +38,70 @@ class RampResult:
     settled_elastic: float
     settled_kappa20a: float
     q: NDArray[np.float64]
+    d1: NDArray[np.float64]  # (E, 3): the reference directors the twist angles of q are measured from
     steps: int
     rejected: int
     wall_seconds: float
     trace: NDArray[np.float64]  # (frames, 3): κ20a, ε, kinetic
 
 
-def ramp_scene(scene: Scene, rate: float, kappa_max: float, hold: float, settle: float = 0.0
-               ) -> Scene:
+@dataclass(frozen=True)
+class Approach:
+    """Fast stretches around the measured ramp: κ20a goes 0 → ``kappa`` at ``rate``, is held for
+    ``hold`` (the transient decays), ramps on at the measured rate to ``kappa_max``, and then (if
+    ``finish`` is given) on to ``finish`` at ``rate`` again. The delay of a slow passage depends on the
+    rate at which the instability is crossed, so the fast stretches save time without changing the
+    onset, as long as ``kappa`` lies safely before it and ``kappa_max`` safely after it."""
+
+    kappa: float
+    rate: float = 1.0
+    hold: float = 3.0
+    finish: float | None = None
+
+
+def ramp_scene(scene: Scene, rate: float, kappa_max: float, hold: float, settle: float = 0.0,
+               approach: Approach | None = None) -> Scene:
     """The scene with every actuated segment held at 0 for ``settle``, driven 0 → kappa_max at
-    ``rate``, then held for ``hold``."""
+    ``rate`` (after the ``approach``, if given), then held for ``hold``."""
     if not scene.actuation:
         raise ValueError(f"scene {scene.name!r} has no [[actuation]] segment to ramp")
     if rate <= 0.0:
         raise ValueError(f"ramp rate = {rate!r} must be positive")
-    t_ramp = abs(kappa_max) / rate
-    times = (0.0, settle, settle + t_ramp) if settle > 0.0 else (0.0, t_ramp)
-    values = (0.0, 0.0, kappa_max) if settle > 0.0 else (0.0, kappa_max)
-    schedule = ScheduleSpec(times=times, values=values)
+    times, values = [0.0], [0.0]
+    if settle > 0.0:
+        times.append(settle)
+        values.append(0.0)
+    if approach is not None:
+        if not 0.0 < approach.kappa / kappa_max < 1.0:
+            raise ValueError(f"approach to κ20a = {approach.kappa}: must lie between 0 and {kappa_max}")
+        times += [times[-1] + abs(approach.kappa) / approach.rate, times[-1] + abs(approach.kappa)
+                  / approach.rate + approach.hold]
+        values += [approach.kappa, approach.kappa]
+    times.append(times[-1] + abs(kappa_max - values[-1]) / rate)
+    values.append(kappa_max)
+    if approach is not None and approach.finish is not None:
+        times.append(times[-1] + abs(approach.finish - kappa_max) / approach.rate)
+        values.append(approach.finish)
+    schedule = ScheduleSpec(times=tuple(times), values=tuple(values))
     actuation = tuple(dataclasses.replace(seg, kappa20a=schedule) for seg in scene.actuation)
-    time = dataclasses.replace(scene.time, duration=settle + t_ramp + hold)
+    time = dataclasses.replace(scene.time, duration=times[-1] + hold)
     output = dataclasses.replace(scene.output, stride=1, logs=())
     return dataclasses.replace(scene, actuation=actuation, time=time, output=output)
 
 
-def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: float = 5.0
+def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: float = 5.0,
+             approach: Approach | None = None, start: tuple[NDArray, NDArray] | None = None
              ) -> RampResult:
-    """Run one ramp and return its first snap (None onsets when it never snaps). The detector
-    starts watching when the settling hold ends."""
-    sim = Simulation(ramp_scene(scene, rate, kappa_max, hold, settle))
+    """Run one ramp and return its first snap (None onsets when it never snaps) — with an
+    ``approach``, its first departure from the branch on the measured ramp, a snap or a transient (a
+    jump to a state of the same name). The detector starts watching when the settling hold ends. ``start`` = (q, d1) replaces the scene's initial
+    state (d1 (E, 3) the directors the twist angles of q are measured from)."""
+    if start is not None:  # the initial state is replaced at once: build the cheapest one
+        scene = dataclasses.replace(scene, initial=dataclasses.replace(scene.initial, shape="circle",
+                                                                       perturbation=0.0))
+    sim = Simulation(ramp_scene(scene, rate, kappa_max, hold, settle, approach))
+    if start is not None:
+        sim.reset_state(start[0], None, start[1])
     dense = SimulationDense(sim)
     detector = SnapDetector()
     events: list[dict] = []
@@ -85,7 +120,8 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
 
     sim.on_frame = observe
     stats = sim.run()
-    snap = next((e for e in events if e["kind"] == "snap"), None)
+    snap = next((e for e in events if e["kind"] == "snap" or (approach is not None and _beyond(e, approach))),
+                None)
     final = released_label(sim) if snap is None else ""
     onset = None if snap is None else np.ravel(snap["kappa20a"])[0]  # every segment shares the ramp
     return RampResult(rate=rate, onset_kappa20a=None if onset is None else float(onset),
@@ -94,8 +130,50 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
                       to_label=snap["to"] if snap else final,
                       settled_elastic=sim.energies()["elastic"],
                       settled_kappa20a=float(sim.control.kappa20a(sim.t)[0]), q=sim.q.copy(),
+                      d1=sim.system.frames.reference.u.numpy().copy(),
                       steps=stats.steps, rejected=stats.rejected, wall_seconds=stats.wall_seconds,
                       trace=np.array(trace))
+
+
+@dataclass
+class DelayLaw:
+    """κ_onset(r) = κ_0 + c r^p fitted to onsets at rates r, with standard errors (from the fit's
+    covariance, scaled by the residual variance); ``p`` is free (the saddle-node normal form gives 2/3)."""
+
+    kappa0: float
+    c: float
+    p: float
+    kappa0_error: float
+    c_error: float
+    p_error: float
+    residual_rms: float
+
+
+def fit_delay_law(rates: NDArray[np.float64], onsets: NDArray[np.float64]) -> DelayLaw:
+    """Nonlinear least squares for κ_0, c, p (at least four rates); p starts at 2/3 and is bounded to
+    (0.05, 3)."""
+    from scipy.optimize import curve_fit
+
+    r = np.asarray(rates, dtype=np.float64)
+    k = np.asarray(onsets, dtype=np.float64)
+    if r.size < 4:
+        raise ValueError(f"a delay law with free exponent needs at least 4 rates, got {r.size}")
+    k0, c = extrapolate_onset(r, k)
+    law = lambda rr, a, b, p: a + b * rr ** p  # noqa: E731
+    lo = [-np.inf, -np.inf, 0.05]
+    hi = [np.inf, np.inf, 3.0]
+    popt, pcov = curve_fit(law, r, k, p0=[k0, c, 2.0 / 3.0], bounds=(lo, hi), maxfev=20000)
+    err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
+    res = k - law(r, *popt)
+    return DelayLaw(kappa0=float(popt[0]), c=float(popt[1]), p=float(popt[2]), kappa0_error=float(err[0]),
+                    c_error=float(err[1]), p_error=float(err[2]),
+                    residual_rms=float(np.sqrt(np.mean(res ** 2))))
+
+
+def _beyond(event: dict, approach: Approach) -> bool:
+    """Whether an event (a snap, or a transient: the rod left its branch for one of the same name) set
+    off past the fast approach, i.e. on the measured ramp."""
+    return abs(float(np.ravel(event["kappa20a"])[0])) > abs(approach.kappa)
 
 
 def extrapolate_onset(rates: NDArray[np.float64], onsets: NDArray[np.float64]

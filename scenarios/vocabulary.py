@@ -26,8 +26,9 @@ planar        planar, K = 1, creased
 cone          spatial, K = 1, uncreased (the lampshade that leaves the circle at O_c* = 1 − b/a)
 folded        spatial, K = 1, every facet tilt > 0, convex projection (the pyramid frustum)
 inverted      spatial, K = 1, every facet tilt < 0
-flower        spatial, K = 1, every facet tilt > 0, reflex parts in the projection (petals between
-              the creases: the folded branch of n_c ≥ 3 at large O_c)
+flower        spatial, K = 1, n_c ≥ 3, every facet tilt > 0, reflex parts in the projection (petals
+              between the creases: the folded branch of n_c ≥ 3 at large O_c; with one or two creases
+              there are no petals and such a state is still folded)
 mixed         spatial, K = 1, facets of both tilts (a state with its n_c-fold symmetry broken)
 loopK         K ≥ 2 and the creases fall on ⌈n_c / K⌉ directions about the centroid (each within
               ``ANGLE_MATCH``): a K-fold covered version of a simpler state (uncreased: always loopK)
@@ -85,6 +86,16 @@ def out_of_plane_extent(x: NDArray[np.float64]) -> float:
     """Largest distance of a point of x (P, 3) from the best-fit plane (units of x)."""
     centroid, frame = best_fit_plane(x)
     return float(np.max(np.abs((x - centroid) @ frame[2])))
+
+
+def kabsch_distance(x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
+    """RMS distance between two point sets (P, 3) after the best rotation and translation of y onto x
+    (units of x)."""
+    xc, yc = x - x.mean(axis=0), y - y.mean(axis=0)
+    u, _, vt = np.linalg.svd(yc.T @ xc)
+    d = np.sign(np.linalg.det(u @ vt))
+    rot = u @ np.diag([1.0, 1.0, d]) @ vt
+    return float(np.sqrt(np.mean(np.sum((yc @ rot - xc) ** 2, axis=1))))
 
 
 def _interp(s: NDArray, x: NDArray, length: float, at: NDArray) -> NDArray:
@@ -159,7 +170,7 @@ def _name(info: dict, n_c: int) -> str:
         return "cone"
     tilts = np.array(info["facet_tilt"])
     if np.all(tilts > 0):
-        return "flower" if info["reflex_fraction"] > REFLEX_FRACTION else "folded"
+        return "flower" if n_c >= 3 and info["reflex_fraction"] > REFLEX_FRACTION else "folded"
     if np.all(tilts < 0):
         return "inverted"
     return "mixed"

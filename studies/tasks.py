@@ -179,16 +179,16 @@ def _statics(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
-    from dersim.consistency import check_scene
+    from studies.consistency import check_scene
 
     r = check_scene(scene, out, rates=tuple(options["rates"]))
-    onset = r["extrapolated_onset"]
-    settled = r["settled"]  # in the order of the rates: the last is the slowest ramp
-    return {"final_state": settled[-1]["to"] if settled else None, "check_passed": bool(r["passed"]),
-            "static_instability_type": r["static_first_instability"]["type"],
-            "static_instability_kappa20a": float(r["static_first_instability"]["kappa20a"]),
-            "extrapolated_onset_kappa20a": None if onset is None else float(onset["kappa20a"]),
-            "snap_kappa20a": [per_segment(o["kappa20a"]) for o in r["dynamic_onsets"]]}
+    legs = r["legs"]
+    return {"final_state": legs[-1]["landing"]["label_statics"] if legs else None,
+            "check_passed": bool(r["passed"]),
+            "static_instability_type": [leg["static_first_instability"]["type"] for leg in legs],
+            "static_instability_kappa20a": [float(leg["static_first_instability"]["kappa20a"]) for leg in legs],
+            "extrapolated_onset_kappa20a": [leg["delay_law"]["symmetric"].get("kappa0") for leg in legs],
+            "snap_kappa20a": [[run["onset_kappa20a"] for run in leg["runs"]["symmetric"]] for leg in legs]}
 
 
 RUNNERS = {"run": _run, "statics": _statics, "check": _check}

@@ -1,13 +1,17 @@
-"""Static-vs-dynamic consistency on the one-crease switch (issue 5): slow ramps of κ20a on the half
-opposite the crease snap the inverted state onto the folded branch where the statics say it first
-loses stability, and settle on the stable static branch."""
+"""Static-vs-dynamic consistency (issue 9 item 5): every switch of an actuated scene snaps where its
+static state first loses stability, lands in a state the statics know as stable, and both engines name
+every state alike."""
+
+from __future__ import annotations
 
 import json
 
-from dersim.consistency import check_scene, kabsch_distance
-from scenarios.loader import load_scene
-
 import numpy as np
+import pytest
+
+from scenarios.loader import load_scene
+from scenarios.vocabulary import kabsch_distance
+from studies.consistency import check_scene, schedule_legs
 
 
 def test_kabsch_distance_removes_rigid_motion():
@@ -19,19 +23,64 @@ def test_kabsch_distance_removes_rigid_motion():
     assert kabsch_distance(x, x + 0.1 * rng.normal(size=x.shape)) > 0.05
 
 
+@pytest.mark.parametrize("name, extremes", [("annulus_1crease_switch", [10.0]),
+                                             ("annulus_1crease_cycle", [8.0, -8.0]),
+                                             ("annulus_4crease_switch", [7.0, -7.0]),
+                                             ("annulus_3crease_loop", [-6.0, 6.0])])
+def test_every_switch_of_a_schedule_is_a_leg(name, extremes):
+    assert [leg.extreme for leg in schedule_legs(load_scene(name))] == extremes
+
+
+def _assert_leg_is_consistent(leg: dict) -> None:
+    """What every passed leg must show, beyond its own checks dict."""
+    loss = leg["static_first_instability"]["kappa20a"]
+    for variant in ("symmetric", "imperfect"):
+        onsets = [r["onset_kappa20a"] for r in leg["runs"][variant]]
+        assert all(o is not None for o in onsets)
+        # the ramped system overshoots the static loss of stability, and less so the slower it goes
+        assert all(abs(o) > abs(loss) for o in onsets)
+    fit = leg["delay_law"]["symmetric"]
+    assert fit["relative_difference"] <= 0.002  # tells the branch point from the fold 0.8 % later
+    assert leg["landing"]["converged"] and leg["landing"]["stable"]
+    assert leg["released"]["label_statics"] != leg["start"]["label_statics"]
+
+
+@pytest.mark.slow
 def test_one_crease_switch_agrees_with_statics(tmp_path):
-    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, rates=(1.0, 0.5, 0.25))
-    loss = report["static_first_instability"]["kappa20a"]
-    onset = report["extrapolated_onset"]["kappa20a"]
-    assert abs(onset - loss) / loss < 0.02
-    onsets = [o["kappa20a"] for o in report["dynamic_onsets"]]
-    assert all(k > loss for k in onsets)  # the ramped system overshoots the static point
-    assert onsets == sorted(onsets, reverse=True)  # and less so when slower
-    for run in report["settled"]:
-        assert run["from"] == "inverted" and run["to"] == "folded"
-        assert run["nearest_static"]["state"] == "folded"
-        assert run["energy_error"] < 0.01
-        assert run["nearest_static"]["shape_distance"] < 0.02
+    """Inverted → folded: the static first instability is the symmetry-breaking branch point, the fold
+    0.8 % later; the symmetric ramps extrapolate to one of them within 0.2 % (which one is reported)."""
+    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path)
+    (leg,) = report["legs"]
+    assert leg["start"]["label_statics"] == "inverted" and leg["released"]["label_statics"] == "folded"
+    assert leg["static_first_instability"]["type"] == "branch"
+    _assert_leg_is_consistent(leg)
     assert report["passed"]
     on_disk = json.loads((tmp_path / "consistency.json").read_text())
     assert on_disk["passed"] and (tmp_path / "consistency.png").stat().st_size > 0
+
+
+def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
+    """The quick version of the check (two fast rates, no fit): start, landing and release are each a
+    converged continuum equilibrium named alike by both engines, and the switch goes inverted → folded."""
+    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, rates=(1.0, 0.5),
+                         step_check=False, hold=6.0)
+    (leg,) = report["legs"]
+    assert leg["checks"]["names_agree"] and leg["checks"]["switched"]
+    assert leg["checks"]["landing_converged"] and leg["checks"]["landing_stable"]
+    assert leg["start"]["label_statics"] == "inverted" and leg["released"]["label_statics"] == "folded"
+    loss = leg["static_first_instability"]
+    assert loss["type"] == "branch" and loss["located"]
+    onsets = [r["onset_kappa20a"] for r in leg["runs"]["symmetric"]]
+    assert onsets[0] > onsets[1] > loss["kappa20a"]
+    assert "error" in leg["delay_law"]["symmetric"]  # two rates cannot fit a free exponent: said so
+    assert not report["passed"]  # and the check does not pass without the fit
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["annulus_1crease_cycle", "annulus_4crease_switch", "annulus_3crease_loop"])
+def test_every_library_switch_passes_the_check(tmp_path, name):
+    report = check_scene(load_scene(name), tmp_path)
+    for leg in report["legs"]:
+        assert leg["passed"], (leg["leg"], leg["checks"])
+        _assert_leg_is_consistent(leg)
+    assert report["passed"] and len(report["legs"]) == 2

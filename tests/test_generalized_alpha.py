@@ -216,7 +216,7 @@ def test_one_crease_switch_settles_in_the_statics_folded_state():
     snaps the inverted state, κ20a back to 0 leaves the folded one, whose shape and ε are the continuum
     statics' folded state up to the mesh's discretisation error (docs/accuracy.md: at N = 160 uniform
     the ε error is 0.27 % and the shape error 2.8×10⁻⁴ l)."""
-    from dersim.consistency import kabsch_distance
+    from scenarios.vocabulary import kabsch_distance
     from statics.cache import equilibrium_state, state_summary
 
     scene = switch_scene(0.01, adaptive=True)

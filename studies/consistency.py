@@ -1,0 +1,325 @@
+"""``dersim check``: static-vs-dynamic consistency of every switch an actuated scene makes.
+
+A scene's κ20a schedule (every actuated segment shares it) is cut into **legs**: each excursion of
+κ20a away from 0 is one switch, in the direction of its extreme value (the one-crease cycle has a +
+and a − leg; the three-crease loop a deployment and a looping leg). Every leg is checked the same way,
+and the state the previous leg landed in, released, is where the next one starts:
+
+1. **Start.** The discrete state (the scene's initial state settled with κ20a = 0, or the previous
+   leg's released landing) is converged to a continuum equilibrium by the bridge (``studies.bridge``),
+   named by the shared vocabulary from both engines.
+2. **Statics.** That equilibrium is continued in κ20a in the leg's direction to its first two special
+   points; the first loss of stability (a fold, or a symmetry-breaking branch point) is what a slow
+   ramp must find. Both kinds are reported.
+3. **Dynamics.** κ20a is ramped from the same discrete state at each rate (after a fast approach to
+   ``approach_fraction`` of the static loss, which does not change the delay), once exactly as it is
+   (*symmetric*: only round-off breaks its symmetry) and once with a seeded smooth imperfection of
+   amplitude ``imperfection`` × l (*imperfect*). The onset (the elastic-energy maximum before the
+   kinetic peak, located between steps by dense output) is fitted by κ_onset = κ_0 + c r^p with p free;
+   κ_0 is matched with the nearest static special point (relative difference, tolerance
+   ``Tolerances.onset`` — tight enough to tell a branch point from a fold 0.8 % later). The fastest
+   rate is rerun at half the step to show the onset converged in the step size.
+4. **Landing.** The state each ramp settles in at κ_max is itself bridged to a continuum equilibrium
+   (it must converge, be stable by the conjugate-point test, lie within ``Tolerances.shape`` of the
+   discrete state); then released (κ20a → 0), settled and bridged again: the released state must carry
+   another name than the start (the switch happened), both engines must name every state alike, and
+   it is the next leg's start.
+
+Writes ``consistency.json`` (every figure above, per leg and run) and ``consistency.png`` (per leg:
+the dynamic ε(κ20a) traces of the symmetric and imperfect runs over the static branches of the start
+and of the landing state, stable black, unstable grey, special points marked).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dersim.labels import state_label
+from dersim.ramps import Approach, DelayLaw, RampResult, fit_delay_law, run_ramp
+from dersim.simulation import Simulation
+from scenarios.spec import Scene, ScheduleSpec
+from statics.cli import special_points
+from statics.continuation import Settings
+from statics.route import RodStatics
+from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
+from studies.consistency_plot import draw
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Agreement required: the extrapolated onset against the matched static special point (relative),
+    the landing's discrete-to-continuum distance (RMS, relative to l) and energy (relative)."""
+
+    onset: float = 0.002
+    shape: float = 0.01
+    energy: float = 0.05
+
+
+@dataclass
+class Leg:
+    """One switch: the sign of its κ20a excursion and the extreme scheduled value."""
+
+    index: int
+    extreme: float
+
+
+@dataclass
+class StaticBranch:
+    """A static branch in κ20a: (κ20a, ε, stable) per point and its special points."""
+
+    label: str
+    kappa: NDArray[np.float64]
+    energy: NDArray[np.float64]
+    stable: NDArray[np.bool_]
+    specials: list[dict] = field(default_factory=list)
+    wall_seconds: float = 0.0
+
+
+def schedule_legs(scene: Scene) -> list[Leg]:
+    """The excursions of the shared κ20a schedule away from 0, each with its extreme value."""
+    if not scene.actuation:
+        raise ValueError(f"scene {scene.name!r} has no [[actuation]] segment: nothing to switch")
+    schedules = {seg.kappa20a for seg in scene.actuation}
+    if len(schedules) > 1:
+        raise ValueError(f"scene {scene.name!r}: dersim check needs one κ20a schedule shared by every "
+                         "actuated segment (the statics continues one κ20a)")
+    sched = scene.actuation[0].kappa20a
+    legs, current = [], 0.0
+    for v in sched.values:
+        if v == 0.0:
+            if current:
+                legs.append(Leg(len(legs), current))
+            current = 0.0
+        elif current == 0.0 or math.copysign(1.0, v) == math.copysign(1.0, current):
+            current = v if abs(v) > abs(current) else current
+        else:
+            legs.append(Leg(len(legs), current))
+            current = v
+    if current:
+        legs.append(Leg(len(legs), current))
+    if not legs:
+        raise ValueError(f"scene {scene.name!r}: its actuation schedule never leaves κ20a = 0")
+    return legs
+
+
+def _quiet(scene: Scene, kappa: ScheduleSpec, duration: float, own_initial: bool = True) -> Scene:
+    """The scene with every segment on schedule ``kappa``, no logs, and (unless ``own_initial``) a
+    plain circle as the initial state, for simulations whose state is replaced at once."""
+    actuation = tuple(dataclasses.replace(seg, kappa20a=kappa) for seg in scene.actuation)
+    if not own_initial:
+        scene = dataclasses.replace(scene, initial=dataclasses.replace(scene.initial, shape="circle",
+                                                                       perturbation=0.0))
+    return dataclasses.replace(scene, actuation=actuation,
+                               time=dataclasses.replace(scene.time, duration=duration),
+                               output=dataclasses.replace(scene.output, logs=()))
+
+
+def settle(scene: Scene, duration: float, start: tuple[NDArray, NDArray] | None = None,
+           release_from: float = 0.0, release_rate: float = 1.0) -> Simulation:
+    """Simulate the scene with κ20a going from ``release_from`` to 0 at ``release_rate`` (or held at 0),
+    from its initial state or ``start`` = (q, d1), for ``duration`` more time units."""
+    t_rel = abs(release_from) / release_rate
+    sched = ScheduleSpec(times=(0.0, max(t_rel, 1e-9)), values=(release_from, 0.0))
+    sim = Simulation(_quiet(scene, sched, t_rel + duration, own_initial=start is None))
+    if start is not None:
+        sim.reset_state(start[0], None, start[1])
+    sim.run()
+    return sim
+
+
+def bridge_sim(scene: Scene, sim: Simulation) -> tuple[RodStatics, BridgeResult, dict]:
+    """The simulation's current state as a continuum equilibrium, with both engines' names and the
+    continuum analysis (ε, stability, index)."""
+    d1, d2 = sim.material_frames()
+    kappa = sim.control.kappa20a(sim.t)
+    rs = RodStatics(scene)
+    res = continuum_from_discrete(rs, discrete_state(sim.model, sim.q, d1, d2, kappa))
+    info = rs.analyse(rs.continuer("kappa20a", res.p), res.X, res.p[2]) if res.converged else {}
+    report = {"label_dynamics": state_label(sim.model, sim.q, d1, d2),
+              "label_statics": rs.label(res.X) if res.converged else None,
+              "stable": info.get("stable"), "index": info.get("index"), "kappa20a": float(res.p[2]),
+              **res.report()}
+    return rs, res, report
+
+
+def static_branch(rs: RodStatics, res: BridgeResult, to: float, stop_after: int | None) -> StaticBranch:
+    """Continue the bridged state in κ20a towards ``to`` (to its first ``stop_after`` special points)."""
+    t0 = time.perf_counter()
+    rs.settings = Settings(ds=0.05, ds_max=0.5, dlam_max=0.2)
+    p = res.p.copy()
+    cont = rs.continuer("kappa20a", p)
+    start = cont.start_point(res.X, p[2], math.copysign(1.0, to - p[2]))
+    bounds = tuple(sorted((p[2] - 1e-9 * math.copysign(1.0, to - p[2]), to)))
+    label = rs.label(res.X)
+    if stop_after is not None:
+        br = cont.run(start, label, "kappa20a", lam_bounds=bounds, stop_after=stop_after)
+    else:
+        br = cont.run(start, label, "kappa20a", lam_bounds=bounds, to=to)
+    pts = br.points
+    return StaticBranch(label=label, kappa=np.array([pt.lam for pt in pts]),
+                        energy=np.array([pt.info.get("energy", np.nan) for pt in pts]),
+                        stable=np.array([bool(pt.info.get("stable", False)) for pt in pts]),
+                        specials=special_points([br]), wall_seconds=time.perf_counter() - t0)
+
+
+def _imperfect_start(sim: Simulation, amplitude: float, seed: int) -> tuple[NDArray, NDArray]:
+    """(q, d1) of the simulation with a smooth seeded displacement of RMS size amplitude × l added to
+    its vertices (modes k = 1 … 6 of s, random directions): it has a component in every symmetry class."""
+    model = sim.model
+    rng = np.random.default_rng(seed)
+    s = np.asarray(model.s) / model.length
+    disp = np.zeros((model.n_vertices, 3))
+    for k in range(1, 7):
+        a, b = rng.normal(size=(2, 3))
+        disp += np.outer(np.cos(2 * np.pi * k * s), a) + np.outer(np.sin(2 * np.pi * k * s), b)
+    disp *= amplitude * model.length / np.sqrt(np.mean(np.sum(disp ** 2, axis=1)))
+    q = sim.q.copy()
+    model.positions(q)[:] += disp
+    return q, sim.system.frames.reference.u.numpy().copy()
+
+
+def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625),
+                imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
+                hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = True,
+                progress=None) -> dict:
+    """Check every leg of ``scene``; write consistency.json and consistency.png; return the report."""
+    say = progress or (lambda msg: None)
+    legs = schedule_legs(scene)
+    t0 = time.perf_counter()
+    say(f"settling the initial state ({settle_time:g} time units, κ20a = 0)")
+    sim = settle(scene, settle_time)
+    reports, figures = [], []
+    for leg in legs:
+        rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
+                              tolerances, step_check, say)
+        reports.append(rep)
+        figures.append(fig)
+        sim = fig["released_sim"]
+        if sim is None and leg.index + 1 < len(legs):
+            say(f"leg {leg.index}: no released landing state to start the next leg from")
+            break
+    report = {"scene": scene.name, "legs": reports, "tolerances": dataclasses.asdict(tolerances),
+              "wall_seconds": time.perf_counter() - t0,
+              "passed": bool(reports) and len(reports) == len(legs) and all(r["passed"] for r in reports)}
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    draw(out_dir / "consistency.png", scene, figures, report)
+    from dersim.cli import write_json_atomic
+
+    write_json_atomic(out_dir / "consistency.json", report)
+    return report
+
+
+def _state(sim: Simulation) -> tuple[NDArray, NDArray]:
+    return sim.q.copy(), sim.system.frames.reference.u.numpy().copy()
+
+
+def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
+               step_check, say) -> tuple[dict, dict]:
+    sign = math.copysign(1.0, leg.extreme)
+    say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
+    rs, res, start = bridge_sim(scene, sim)
+    if not res.converged:
+        raise ValueError(f"leg {leg.index}: the start state did not converge to a continuum equilibrium")
+    say(f"leg {leg.index}: start {start['label_statics']} (ε = {res.energy_continuum:.6g}); statics to the "
+        "first loss of stability")
+    first = static_branch(rs, res, sign * 50.0, stop_after=2)
+    loss = next((sp for sp in first.specials if sp["stable_before"] and not sp["stable_after"]), None)
+    if loss is None:
+        raise ValueError(f"leg {leg.index}: the {first.label} branch keeps its stability for |κ20a| ≤ 50")
+    k_loss = float(loss["value"])
+    kappa_max = 1.25 * k_loss
+    # the slow ramp ends past the loss of stability; the scene's own extreme (where its designer drives
+    # the switch) is then reached fast, and the landing state is taken there
+    finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
+    approach = Approach(kappa=approach_fraction * k_loss, finish=finish)
+    kappa_end = kappa_max if finish is None else finish
+    # steps no longer than the scene's dt: an adaptive step that grows on the quasi-static stretches of
+    # a slow ramp turns implicit Euler into a static solve and takes the delay out of the onset
+    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
+    runs = {"symmetric": [], "imperfect": []}
+    starts = {"symmetric": _state(sim), "imperfect": _imperfect_start(sim, imperfection, 7 + leg.index)}
+    for variant, st in starts.items():
+        for rate in rates:
+            say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
+            runs[variant].append(run_ramp(scene, rate, kappa_max, hold, settle=1.0, approach=approach,
+                                          start=st))
+    step = None
+    if step_check:
+        fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=0.5 * scene.time.dt,
+                                                                   dt_max=0.5 * scene.time.dt))
+        say(f"leg {leg.index}: rate {rates[0]:g} again at half the step")
+        r_fine = run_ramp(fine, rates[0], kappa_max, hold, settle=1.0, approach=approach,
+                          start=starts["symmetric"])
+        r_base = runs["symmetric"][0]
+        step = {"rate": rates[0], "onset": r_base.onset_kappa20a, "onset_half_step": r_fine.onset_kappa20a,
+                "relative_change": None if None in (r_base.onset_kappa20a, r_fine.onset_kappa20a) else
+                abs(r_fine.onset_kappa20a - r_base.onset_kappa20a) / abs(r_base.onset_kappa20a)}
+    land_sim = Simulation(_quiet(scene, ScheduleSpec(times=(0.0,), values=(kappa_end,)), 1.0,
+                                own_initial=False))
+    slowest = runs["symmetric"][-1]
+    land_sim.reset_state(slowest.q, None, slowest.d1)
+    land_sim.t = 0.0
+    say(f"leg {leg.index}: bridging the landing state at κ20a = {kappa_end:.5g}")
+    rs_l, res_l, landing = bridge_sim(scene, land_sim)
+    land_branch = static_branch(rs_l, res_l, 0.0, stop_after=None) if res_l.converged else None
+    say(f"leg {leg.index}: releasing the landing state (κ20a → 0) and bridging it")
+    released_sim = settle(scene, settle_time, _state(land_sim), release_from=kappa_end)
+    _, res_r, released = bridge_sim(scene, released_sim)
+    fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in runs.items()}
+    checks = {
+        "onset_symmetric": bool(fits["symmetric"].get("relative_difference", math.inf) <= tol.onset),
+        "landing_converged": bool(res_l.converged),
+        "landing_stable": bool(landing.get("stable")),
+        "landing_shape": bool(res_l.converged and landing["distance_rms"] <= tol.shape),
+        "landing_energy": bool(res_l.converged and landing["energy_relative_difference"] <= tol.energy),
+        "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
+        "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
+    }
+    report = {"leg": leg.index, "direction": sign, "scheduled_extreme": leg.extreme, "start": start,
+              "static_first_instability": {"type": loss["type"], "kappa20a": k_loss,
+                                           "energy": loss["energy"], "located": loss.get("located")},
+              "static_special_points": first.specials, "kappa_max": kappa_max, "kappa_end": kappa_end,
+              "approach_kappa20a": approach.kappa,
+              "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()},
+              "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
+              "static_wall_seconds": first.wall_seconds + (land_branch.wall_seconds if land_branch else 0.0),
+              "checks": checks, "passed": all(checks.values())}
+    figure = {"leg": leg, "first": first, "landing_branch": land_branch, "runs": runs, "report": report,
+              "released_sim": released_sim if res_r.converged else None}
+    return report, figure
+
+
+def _run_entry(r: RampResult) -> dict:
+    return {"rate": r.rate, "onset_kappa20a": r.onset_kappa20a, "from": r.from_label, "to": r.to_label,
+            "settled_energy": r.settled_elastic, "steps": r.steps, "rejected": r.rejected,
+            "wall_seconds": r.wall_seconds}
+
+
+def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
+    snapped = [r for r in runs if r.onset_kappa20a is not None]
+    out: dict = {"rates": [r.rate for r in snapped], "onsets": [r.onset_kappa20a for r in snapped]}
+    if len(snapped) < 4:
+        out["error"] = f"{len(snapped)} of {len(runs)} ramps snapped; the fit needs 4"
+        return out
+    law: DelayLaw = fit_delay_law(np.array(out["rates"]), np.array(out["onsets"]))
+    out.update(dataclasses.asdict(law))
+    out["normal_form_p"] = 2.0 / 3.0
+    if specials:
+        best = min(specials, key=lambda sp: abs(sp["value"] - law.kappa0))
+        out["matched"] = {"type": best["type"], "kappa20a": best["value"]}
+        out["relative_difference"] = abs(law.kappa0 - best["value"]) / abs(best["value"])
+        out["all_special_points"] = [{"type": sp["type"], "kappa20a": sp["value"],
+                                      "relative_difference": abs(law.kappa0 - sp["value"]) / abs(sp["value"])}
+                                     for sp in specials]
+    return out
+
+
+__all__ = ["Tolerances", "check_scene", "schedule_legs", "settle", "bridge_sim", "static_branch"]

@@ -1,0 +1,53 @@
+"""The figure of ``dersim check``: one panel per leg, the dynamic ε(κ20a) traces over the static branches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _branch(ax, br, name: str) -> None:
+    for stable in (True, False):
+        mask = br.stable == stable
+        ax.plot(np.where(mask, br.kappa, np.nan), np.where(mask, br.energy, np.nan), "-",
+                color="black" if stable else "0.6", lw=2.0 if stable else 1.4, zorder=2)
+    ax.annotate(name, (br.kappa[-1], br.energy[-1]), fontsize=7)
+    for sp in br.specials:
+        ax.plot([sp["value"]], [sp["energy"]], "o", ms=5, zorder=4,
+                color="black" if sp["type"] == "branch" else "0.5")
+
+
+def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
+    """Write the check's figure: per leg the start branch (to its first special points), the landing
+    branch (from κ_max back to 0), the symmetric runs (blue shades) and the imperfect runs (red shades),
+    the static special points (black: branch point, grey: fold) and the extrapolated onsets."""
+    n = max(len(figures), 1)
+    fig, axes = plt.subplots(1, n, figsize=(6.0 * n, 4.4), squeeze=False)
+    for ax, f in zip(axes[0], figures):
+        rep = f["report"]
+        _branch(ax, f["first"], f"start: {f['first'].label}")
+        if f["landing_branch"] is not None:
+            _branch(ax, f["landing_branch"], f"landing: {f['landing_branch'].label}")
+        for variant, cmap in (("symmetric", plt.get_cmap("Blues")), ("imperfect", plt.get_cmap("Reds"))):
+            runs = f["runs"][variant]
+            for i, r in enumerate(runs):
+                if r.trace.size:
+                    ax.plot(r.trace[:, 0], r.trace[:, 1], lw=0.8, color=cmap(0.45 + 0.5 * i / max(len(runs) - 1, 1)),
+                            label=f"{variant}, rate {r.rate:g}", zorder=1)
+            fit = rep["delay_law"][variant]
+            if "kappa0" in fit:
+                ax.axvline(fit["kappa0"], color=cmap(0.9), ls="--", lw=1,
+                           label=f"{variant} κ0 = {fit['kappa0']:.5g}, p = {fit['p']:.2f}")
+        ax.set_xlabel("κ20a (added turning per segment, rad)")
+        ax.set_ylabel("elastic energy ε")
+        ax.set_title(f"leg {rep['leg']}: {'passed' if rep['passed'] else 'FAILED'}", fontsize=9)
+        ax.legend(fontsize=5.5, ncol=2)
+    fig.suptitle(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
