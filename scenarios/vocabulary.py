@@ -30,10 +30,13 @@ flower        spatial, K = 1, n_c ≥ 3, every facet tilt > 0, reflex parts in t
               between the creases: the folded branch of n_c ≥ 3 at large O_c; with one or two creases
               there are no petals and such a state is still folded)
 mixed         spatial, K = 1, facets of both tilts (a state with its n_c-fold symmetry broken)
-loopK         K ≥ 2 and the creases fall on ⌈n_c / K⌉ directions about the centroid (each within
-              ``ANGLE_MATCH``): a K-fold covered version of a simpler state (uncreased: always loopK)
-starK         K ≥ 2 and the creases spread over more directions: a star polygon whose corners are the
-              creases (the five-crease star at O_c ≈ 1.5 is star2)
+loopK         K ≥ 2, a K-fold covered ring: its creases fall on ⌈n_c / K⌉ directions about the
+              centroid (each within ``ANGLE_MATCH``: a K-fold covered version of a simpler state), or
+              its projected distance from the centroid is nearly constant (radial contrast
+              ≤ ``STAR_CONTRAST``); uncreased: always loopK
+starK         K ≥ 2, creases spread over more directions and a strongly varying distance from the
+              centroid: a star polygon whose corners are the creases (the five-crease star at
+              O_c ≈ 1.5, a pentagram, is star2)
 ============  ==========================================================================================
 
 Open rods are named by ``dersim.labels`` (straight, buckled±); this module is for closed annuli.
@@ -53,6 +56,9 @@ CREASE_WINDOW = 0.1
 facet measures leave out (clear of the crease's own width 4C + plateau)."""
 REFLEX_FRACTION = 0.05
 """Reflex facet turning (relative to the positive turning) above which a projection is not convex."""
+STAR_CONTRAST = 0.25
+"""Variation (max − min) / mean of the projected distance from the centroid above which a K ≥ 2 state
+whose creases spread over many directions is a star rather than a loop."""
 ANGLE_MATCH = math.radians(20.0)
 """Angular tolerance (about the centroid) for creases that lie on one direction of a K-fold loop."""
 
@@ -142,8 +148,10 @@ def describe(s: NDArray[np.float64], x: NDArray[np.float64], d2: NDArray[np.floa
     positive = float(np.sum(np.clip(turn, 0.0, None)))
     reflex = float(-np.sum(np.clip(turn[np.roll(away, -1)], None, 0.0))) / max(positive, 1e-300)
     directions = _directions(centres, s, x, length, centroid, frame)
+    radius = np.linalg.norm(p, axis=1)
+    contrast = float(np.ptp(radius) / np.mean(radius))
     info = {"covering": covering, "out_of_plane": extent / length, "facet_tilt": tilts,
-            "reflex_fraction": reflex, "crease_directions": directions}
+            "reflex_fraction": reflex, "crease_directions": directions, "radial_contrast": contrast}
     info["label"] = _name(info, n_c)
     return info
 
@@ -161,9 +169,8 @@ def _directions(creases: list[float], s, x, length, centroid, frame) -> int:
 def _name(info: dict, n_c: int) -> str:
     K = abs(info["covering"])
     if K >= 2:
-        if n_c == 0 or info["crease_directions"] <= math.ceil(n_c / K):
-            return f"loop{K}"
-        return f"star{K}"
+        spread = n_c > 0 and info["crease_directions"] > math.ceil(n_c / K)
+        return f"star{K}" if spread and info["radial_contrast"] > STAR_CONTRAST else f"loop{K}"
     if info["out_of_plane"] < PLANAR_TOLERANCE:
         return "planar" if n_c else "circle"
     if n_c == 0:

@@ -15,8 +15,10 @@ and the state the previous leg landed in, released, is where the next one starts
    ``approach_fraction`` of the static loss, which does not change the delay), once exactly as it is
    (*symmetric*: only round-off breaks its symmetry) and once with a seeded smooth imperfection of
    amplitude ``imperfection`` × l (*imperfect*). The onset (the elastic-energy maximum before the
-   kinetic peak, located between steps by dense output) is fitted by κ_onset = κ_0 + c r^p with p free;
-   κ_0 is matched with the nearest static special point (relative difference, tolerance
+   kinetic peak, located between steps by dense output) is fitted by κ_onset = κ_0 + c r^p with p free
+   (normal forms: 2/3 at a fold, 1/2 at a noise-seeded branch point) over the fastest rates that
+   follow one law (slower ones that leave earlier went through another instability and are reported
+   as excluded); κ_0 is matched with the nearest static special point (relative difference, tolerance
    ``Tolerances.onset`` — tight enough to tell a branch point from a fold 0.8 % later). The fastest
    rate is rerun at half the step to show the onset converged in the step size.
 4. **Landing.** The state each ramp settles in at κ_max is itself bridged to a continuum equilibrium
@@ -42,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.labels import state_label
-from dersim.ramps import Approach, DelayLaw, RampResult, fit_delay_law, run_ramp
+from dersim.ramps import Approach, RampResult, fit_delay_law, run_ramp
 from dersim.simulation import Simulation
 from scenarios.spec import Scene, ScheduleSpec
 from statics.cli import special_points
@@ -186,7 +188,7 @@ def _imperfect_start(sim: Simulation, amplitude: float, seed: int) -> tuple[NDAr
 
 
 def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625),
-                imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
+                imperfection: float = 1e-2, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = True,
                 progress=None) -> dict:
     """Check every leg of ``scene``; write consistency.json and consistency.png; return the report."""
@@ -304,14 +306,28 @@ def _run_entry(r: RampResult) -> dict:
 
 
 def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
-    snapped = [r for r in runs if r.onset_kappa20a is not None]
+    """The delay law over the fastest rates that follow one law: the four fastest first, then each
+    slower rate while its onset lies within max(3 × the fit's residual, 10⁻⁴ |κ|) of the law's
+    prediction. A slower onset that falls short of the law left through another instability (a
+    symmetry-breaking mode seeded by round-off or the imperfection, which needs time to grow): it and
+    the rates after it are reported as ``excluded``, with the special point they lie nearest."""
+    snapped = sorted((r for r in runs if r.onset_kappa20a is not None), key=lambda r: -r.rate)
     out: dict = {"rates": [r.rate for r in snapped], "onsets": [r.onset_kappa20a for r in snapped]}
     if len(snapped) < 4:
-        out["error"] = f"{len(snapped)} of {len(runs)} ramps snapped; the fit needs 4"
+        out["error"] = f"{len(snapped)} of {len(runs)} ramps left their branch; the fit needs 4"
         return out
-    law: DelayLaw = fit_delay_law(np.array(out["rates"]), np.array(out["onsets"]))
+    rates, onsets = np.array(out["rates"]), np.array(out["onsets"])
+    used = 4
+    law = fit_delay_law(rates[:used], onsets[:used])
+    while used < rates.size:
+        predicted = law.kappa0 + law.c * rates[used] ** law.p
+        if abs(onsets[used] - predicted) > max(3.0 * law.residual_rms, 1e-4 * abs(predicted)):
+            break
+        used += 1
+        law = fit_delay_law(rates[:used], onsets[:used])
     out.update(dataclasses.asdict(law))
-    out["normal_form_p"] = 2.0 / 3.0
+    out["rates_fitted"] = rates[:used].tolist()
+    out["normal_form_p"] = {"fold": 2.0 / 3.0, "branch": 0.5}
     if specials:
         best = min(specials, key=lambda sp: abs(sp["value"] - law.kappa0))
         out["matched"] = {"type": best["type"], "kappa20a": best["value"]}
@@ -319,6 +335,9 @@ def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
         out["all_special_points"] = [{"type": sp["type"], "kappa20a": sp["value"],
                                       "relative_difference": abs(law.kappa0 - sp["value"]) / abs(sp["value"])}
                                      for sp in specials]
+        out["excluded"] = [{"rate": float(r), "onset": float(k),
+                            "nearest": min(specials, key=lambda sp: abs(sp["value"] - k))["type"]}
+                           for r, k in zip(rates[used:], onsets[used:])]
     return out
 
 
