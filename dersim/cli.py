@@ -68,6 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UserError(f"--resume {args.resume!r}: not a directory (give the interrupted run's --out)")
     if args.resume and args.force:
         raise UserError("--force with --resume: a resumed run keeps its directory; give one or the other")
+    _budget(scene, "run", quiet=args.quiet)
     out = Path(args.resume or args.out or Path("runs") / scene.name)
     target = _output_dir("--resume" if args.resume else "--out", out, RUN_FILES, force=args.force,
                          resume=bool(args.resume))
@@ -80,7 +81,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{scene.name}: {summary['steps']} steps ({summary['rejected']} rejected), "
           f"{summary['newton_iterations']} Newton iterations, {summary['wall_seconds']:.2f} s; "
           f"final ε = {summary['final_elastic_energy']:.6g}, state {summary['final_state']!r} → {out}")
+    if summary["status"] == "stopped":
+        print(f"dersim run: stopped: {summary['error']}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _budget(scene, command: str, quiet: bool = False) -> None:
+    """Refuse a run that cannot fit this machine; warn (on stderr) about one that is costly."""
+    from dersim.budget import BudgetError, check
+
+    try:
+        warnings = check(scene)
+    except BudgetError as exc:
+        raise UserError(str(exc)) from None
+    for warning in warnings:
+        print(f"dersim {command}: warning: {warning}", file=sys.stderr)
 
 
 def cmd_statics(args: argparse.Namespace) -> int:

@@ -31,6 +31,10 @@ class ResumeError(ValueError):
     """A run directory that cannot be resumed (names the file and what is wrong)."""
 
 
+class OutputLimitReached(Exception):
+    """The logs reached ``output.max_bytes``: the run stops after the frame just written."""
+
+
 def run_meta(sim: Simulation):
     """The recorder's RunMeta for a simulation."""
     from logs.recorder import RunMeta
@@ -48,10 +52,12 @@ def run_meta(sim: Simulation):
 class FrameObserver:
     """Called at every output frame: energies, label, snap detection, recording."""
 
-    def __init__(self, recorder, skip_first: bool = False) -> None:
+    def __init__(self, recorder, skip_first: bool = False, files: tuple[Path, ...] = (),
+                 max_bytes: int = 0) -> None:
         self.recorder = recorder
         self.detector = SnapDetector()
         self.skip_first = skip_first
+        self.files, self.max_bytes = files, max_bytes
 
     def __call__(self, sim: Simulation) -> None:
         from logs.recorder import Frame
@@ -76,6 +82,11 @@ class FrameObserver:
         extra["step_backoff"] = np.array([float(getattr(sim.backoff, c)) for c in BACKOFF])
         self.recorder.frame(Frame(t=sim.t, q=sim.q.copy(), v=sim.v.copy(), d1=d1, d2=d2,
                                   kappa20a=kappa20a, scalars=scalars, extra=extra))
+        if self.max_bytes > 0:
+            size = sum(p.stat().st_size for p in self.files if p.exists())
+            if size >= self.max_bytes:
+                raise OutputLimitReached(f"the logs reached output.max_bytes = {self.max_bytes} bytes "
+                                         f"({size} bytes) at t = {sim.t:.6g}; the run stopped there")
 
 
 def restore(sim: Simulation, frame) -> None:
@@ -106,17 +117,22 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool =
     else:
         recorder, events = make_recorder(kinds, out_dir), []
         recorder.open(run_meta(sim))
-    observer = FrameObserver(recorder, skip_first=resume)
+    from logs.recorder import FILE_NAMES
+
+    observer = FrameObserver(recorder, skip_first=resume, max_bytes=scene.output.max_bytes,
+                             files=tuple(out_dir / FILE_NAMES[k] for k in kinds if k in FILE_NAMES))
     sim.on_frame = observer
     sim.stats.events = list(events)
-    error = None
+    error = stopped = None
     try:
         sim.run()
     except SimulationError as exc:
         error = str(exc)
+    except OutputLimitReached as exc:
+        stopped = str(exc)
     finally:
         recorder.close()
-    summary = summarize(sim, error)
+    summary = summarize(sim, error, stopped)
     write_json_atomic(out_dir / "summary.json", summary)
     if error is not None:
         raise SimulationError(f"{error}; partial logs and summary.json are in {out_dir}")
@@ -132,16 +148,39 @@ def _resume(scene: Scene, kinds: list[str], out_dir: Path, sim: Simulation):
         resumed = resume_recorder(kinds, out_dir)
     except (OSError, ValueError) as exc:
         raise ResumeError(f"cannot resume from {out_dir}: {exc}") from None
-    if resumed.meta.scene != scene_to_dict(scene):
+    given = scene_to_dict(scene)
+    if resumed.meta.scene != given:
         resumed.recorder.close()
-        raise ResumeError(f"{out_dir}/trajectory.mcap was recorded from a different scene or overrides")
+        diff = scene_differences(resumed.meta.scene, given)
+        shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
+        raise ResumeError(f"{out_dir}/trajectory.mcap was recorded from a different scene or overrides "
+                          f"(recorded → given): {shown}")
     restore(sim, resumed.frame)
     events = [payload for _, _, payload in resumed.events]
     return resumed.recorder, events
 
 
-def summarize(sim: Simulation, error: str | None) -> dict:
-    """The summary.json payload (keys are stable; add, don't rename)."""
+def scene_differences(recorded: object, given: object, key: str = "") -> list[str]:
+    """``"key: recorded → given"`` for every leaf where two resolved scenes (``scene_to_dict``) differ."""
+    if isinstance(recorded, dict) and isinstance(given, dict):
+        out = []
+        for k in sorted(set(recorded) | set(given), key=str):
+            sub = f"{key}.{k}" if key else str(k)
+            if k not in recorded:
+                out.append(f"{sub}: (absent) → {given[k]!r}")
+            elif k not in given:
+                out.append(f"{sub}: {recorded[k]!r} → (absent)")
+            else:
+                out += scene_differences(recorded[k], given[k], sub)
+        return out
+    if isinstance(recorded, (list, tuple)) and isinstance(given, (list, tuple)) and len(recorded) == len(given):
+        return [d for i, (a, b) in enumerate(zip(recorded, given)) for d in scene_differences(a, b, f"{key}[{i}]")]
+    return [] if recorded == given else [f"{key}: {recorded!r} → {given!r}"]
+
+
+def summarize(sim: Simulation, error: str | None, stopped: str | None = None) -> dict:
+    """The summary.json payload (keys are stable; add, don't rename). ``status``: "completed",
+    "failed" (``error`` says why) or "stopped" (by ``output.max_bytes``; ``error`` says where)."""
     energies = sim.energies()
     d1, d2 = sim.material_frames()
     stats = sim.stats
@@ -149,8 +188,8 @@ def summarize(sim: Simulation, error: str | None) -> dict:
         "format": SUMMARY_FORMAT,
         "scene": sim.scene.name,
         "parameters": scene_to_dict(sim.scene),
-        "status": "failed" if error else "completed",
-        "error": error,
+        "status": "failed" if error else "stopped" if stopped else "completed",
+        "error": error or stopped,
         "vertices": sim.model.n_vertices,
         "dofs": sim.model.n_dof,
         "effects": list(sim.model.effects),

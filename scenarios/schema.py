@@ -284,6 +284,8 @@ TABLES: dict[str, dict[str, Key]] = {
         "stride": Key("int", 10, "every stride-th accepted step is a frame", low=1),
         "logs": Key("choices", ("mcap", "rrd"), "log files written (may be empty)",
                     choices=("mcap", "rrd")),
+        "max_bytes": Key("int", 5_000_000_000, "the run stops cleanly (summary status \"stopped\") once "
+                         "its logs reach this size (0: no limit)", "bytes", low=0),
     },
 }
 

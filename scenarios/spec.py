@@ -210,10 +210,12 @@ class TimeSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """Output: every ``stride``-th accepted step is a frame; ``logs`` names the files written."""
+    """Output: every ``stride``-th accepted step is a frame; ``logs`` names the files written; the run
+    stops once they hold ``max_bytes`` (0: no limit)."""
 
     stride: int = 10
     logs: tuple[str, ...] = ("mcap", "rrd")
+    max_bytes: int = 5_000_000_000
 
 
 @dataclass(frozen=True)

@@ -498,3 +498,90 @@ def test_the_cli_end_to_end_exit_status_and_no_traceback(tmp_path):
                          text=True, cwd=tmp_path, timeout=300)
     one_line_error(out.returncode, out.stderr, "bad.toml", "not UTF-8")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+# ---------------------------------------------------------------- resource guards (issue 13 item 2)
+
+def test_an_absurd_perturbation_is_refused_before_the_run(tmp_path, capsys):
+    one_line_error(*dersim_main(capsys, "run", "annulus_1crease_bistable", *SMALL, "--set",
+                                "initial.perturbation=1e6", "--out", str(tmp_path / "o")),
+                   "initial.perturbation = 1e+06", "at most 0.1 × rod.length")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_run_that_cannot_fit_the_memory_is_refused_with_the_estimate():
+    from dersim.budget import BudgetError, check
+
+    scene = load_scene("annulus_1crease_bistable", ["rod.vertices=1000000"])
+    with pytest.raises(BudgetError, match=r"rod.vertices = 1000000: the run needs 32.3 GB of memory, "
+                                          r"8 GB are available \(at most about 240,000 vertices fit\)"):
+        check(scene, memory=8e9)
+    assert check(load_scene("annulus_1crease_bistable"), memory=8e9) == []
+
+
+def test_costly_runs_are_warned_about_with_the_estimates():
+    from dersim.budget import check
+
+    scene = load_scene("annulus_1crease_bistable", ["rod.vertices=100000", "time.duration=10",
+                                                    "time.dt=0.01", "output.stride=10"])
+    warnings = check(scene, memory=4e9)
+    assert any("3.52 GB of the 4 GB of memory" in w for w in warnings), warnings
+    assert any("logs may reach 2.02 GB (101 frames of 100000 vertices" in w for w in warnings), warnings
+    assert any("may take 1.11 h (1e+03 steps" in w for w in warnings), warnings
+
+
+def _run_sizes(tmp_path, name, duration):
+    out = tmp_path / name
+    code = main_quiet("run", "annulus_1crease_bistable", "--set", "rod.vertices=200", "--set",
+                      f"time.duration={duration}", "--set", "time.dt=0.002", "--set", "time.adaptive=false",
+                      "--set", "output.stride=1", "--quiet", "--out", str(out))
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    return summary["frames"], {k: (out / f"trajectory.{k}").stat().st_size for k in ("mcap", "rrd")}
+
+
+def main_quiet(*argv) -> int:
+    from dersim.cli import main
+
+    return main(list(argv))
+
+
+def test_the_output_estimate_matches_what_a_run_writes(tmp_path):
+    """Bytes per frame of each log, measured as the difference of two runs (fixed costs cancel), within
+    a factor 1.5 of the estimate's coefficients."""
+    from dersim.budget import OUTPUT_PER_VERTEX_FRAME
+
+    f1, s1 = _run_sizes(tmp_path, "short", 0.02)
+    f2, s2 = _run_sizes(tmp_path, "long", 0.08)
+    assert f2 > f1 + 20
+    for kind in ("mcap", "rrd"):
+        measured = (s2[kind] - s1[kind]) / (f2 - f1) / 200
+        assert OUTPUT_PER_VERTEX_FRAME[kind] / 1.5 < measured < 1.5 * OUTPUT_PER_VERTEX_FRAME[kind], (kind, measured)
+
+
+def test_output_max_bytes_stops_the_run_cleanly(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, err = dersim_main(capsys, "run", "annulus_1crease_bistable", "--set", "rod.vertices=200", "--set",
+                            "time.duration=5", "--set", "output.stride=1", "--set", "output.max_bytes=300000",
+                            "--quiet", "--out", str(out))
+    assert code == 1 and "stopped: the logs reached output.max_bytes = 300000 bytes" in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "stopped" and summary["t_final"] < 5.0
+    from logs.mcap_reader import read_run
+
+    run = read_run(out / "trajectory.mcap")
+    assert not run.truncated and run.frames and run.frames[-1].t == pytest.approx(summary["t_final"])
+    sizes = sum((out / f"trajectory.{k}").stat().st_size for k in ("mcap", "rrd"))
+    assert sizes < 3 * 300000
+
+
+def test_resume_names_the_keys_that_differ():
+    from dersim.run import scene_differences
+    from scenarios.loader import scene_to_dict
+
+    a = scene_to_dict(load_scene("annulus_1crease_bistable"))
+    b = scene_to_dict(load_scene("annulus_1crease_bistable", ["rest.overcurvature=0.8", "rod.vertices=64"]))
+    diff = scene_differences(json.loads(json.dumps(a)), b)
+    assert "rest.overcurvature: 0.7 → 0.8" in diff and "rod.vertices: 150 → 64" in diff
+    assert all(d.startswith(("rest.", "rod.", "derived.")) for d in diff), diff
+    assert scene_differences(a, a) == []
