@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dersim.delta import DeltaProfile, make_profile, periodic_cell_integral
+from scenarios.delta import DeltaProfile, make_profile, periodic_cell_integral
 from scenarios.spec import Scene
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dersim.delta import delta
+from scenarios.delta import delta
 from statics.collocation import Collocation, Mesh, graded_mesh
 from statics.rest import delta_prime
 

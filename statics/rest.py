@@ -2,7 +2,7 @@
 
 κ10 = 2π O_c / l (uniform, on κ1); κ20(s) = Σ_i sign_i (π − γ_i) Δ_{C_i}^{(l_bi,l_ei)}(s) (on κ2) and the
 actuation term κ20a Σ_j Δ_{C_j}^{(b_j,e_j)}(s). On a closed rod every profile is wrapped onto the ring
-(images at ±l). Δ′ is analytic: writing Δ = sinh(w)/(2wC cosh u_b cosh u_e) (dersim.delta) gives
+(images at ±l). Δ′ is analytic: writing Δ = sinh(w)/(2wC cosh u_b cosh u_e) (scenarios.delta) gives
 
     Δ′(s) = −Δ(s) (tanh u_b + tanh u_e) / C,      u_b = (s − l_b)/C, u_e = (s − l_e)/C,
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dersim.delta import delta
+from scenarios.delta import delta
 from scenarios.spec import Scene
 
 

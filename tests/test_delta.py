@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from dersim.delta import (PROFILE_KINDS, DeltaProfile, LorentzProfile, MixedProfile, Power6Profile,
+from scenarios.delta import (PROFILE_KINDS, DeltaProfile, LorentzProfile, MixedProfile, Power6Profile,
                           crease_angle_error, delta, delta_antiderivative, delta_cell_integral,
                           make_profile, nominal_fraction, periodic_cell_integral)
 

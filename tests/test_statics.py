@@ -24,7 +24,7 @@ from statics.stability import conjugate_point_test
 
 
 def test_delta_prime_is_the_derivative_of_delta():
-    from dersim.delta import delta
+    from scenarios.delta import delta
 
     lb, le, C = 0.5 - 2e-7, 0.5 + 2e-7, 0.002
     s = np.linspace(0.49, 0.51, 301)
