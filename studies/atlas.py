@@ -46,7 +46,7 @@ class AtlasConfig:
     angle_deg: float = 90.0
     lo: float = 0.3
     hi: float = 3.5
-    seeds: tuple[float, ...] = (0.7, 1.5, 3.0)
+    seeds: tuple[float, ...] = (0.5, 0.7, 1.5, 3.0)  # 0.5: inverted branches that fold below 0.7
     samples: tuple[float, ...] = (0.7, 1.5, 3.0)
     quick: bool = False
     max_steps: int = 400

@@ -34,7 +34,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--param", default="overcurvature", help="continuation parameter (overcurvature)")
     p.add_argument("--from", dest="lo", type=float, default=0.3, help="lower end of the O_c range")
     p.add_argument("--to", dest="hi", type=float, default=3.5, help="upper end of the O_c range")
-    p.add_argument("--seeds", default="0.7,1.5,3.0", help="O_c values where states are discovered")
+    p.add_argument("--seeds", default="0.5,0.7,1.5,3.0", help="O_c values where states are discovered")
     p.add_argument("--samples", default="0.7,1.5,3.0", help="O_c values of the stable-state table")
     p.add_argument("--quick", action="store_true", help="fewer discovery starts (studies.discovery.QUICK)")
     p.add_argument("--max-steps", type=int, default=400, help="points per continuation run")
