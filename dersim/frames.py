@@ -1,7 +1,7 @@
 """Frames: the one place where tangents, reference frames, material frames, curvature binormals and
 reference twists are computed (STYLE item 5).
 
-Per edge j (DESIGN §3, Bergou et al. 2010 §4–5):
+Per edge j (docs/design.md §3, Bergou et al. 2010 §4–5):
     t_j = e_j/|e_j|,  u_j = P_{t⁰_j → t_j} u⁰_j (time-parallel transport from the step start),
     v_j = t_j × u_j,  d1 = cos θ u + sin θ v,  d2 = −sin θ u + cos θ v.
 Per stencil (edges e → f):

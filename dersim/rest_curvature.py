@@ -1,4 +1,4 @@
-"""Per-vertex rest curvature from the continuous κ10, κ20 and actuation fields (DESIGN.md §3).
+"""Per-vertex rest curvature from the continuous κ10, κ20 and actuation fields (docs/design.md §3).
 
 The rest curvature of stencil c is first an integrated turning angle ψ_c = (ψ1, ψ2): the exact integral
 of (κ10, κ20 + Σ_j κ20a_j Δ_j) over the vertex's Voronoi cell [s_c − |ē_e|/2, s_c + |ē_f|/2]. It is then

@@ -105,7 +105,7 @@ def restore(sim: Simulation, frame) -> None:
 
 def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool = False) -> dict:
     """Run ``scene``, writing its logs and ``summary.json`` into ``out_dir``; return the summary."""
-    from dersim.cli import write_json_atomic
+    from logs.jsonio import write_json
     from logs.recorder import make_recorder
 
     out_dir = Path(out_dir)
@@ -133,7 +133,7 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool =
     finally:
         recorder.close()
     summary = summarize(sim, error, stopped)
-    write_json_atomic(out_dir / "summary.json", summary)
+    write_json(out_dir / "summary.json", summary)
     if error is not None:
         raise SimulationError(f"{error}; partial logs and summary.json are in {out_dir}")
     return summary

@@ -1,4 +1,4 @@
-"""logs: recording and replay of dersim runs (DESIGN.md §6).
+"""logs: recording and replay of dersim runs (docs/design.md §6).
 
 The engine talks only to :class:`Recorder` (``open``/``frame``/``event``/``close``) built by
 :func:`make_recorder`. rerun is imported only by the rerun backend (and by :func:`replay` when it

@@ -1,4 +1,4 @@
-"""MCAP backend: the record of a run (DESIGN.md §6).
+"""MCAP backend: the record of a run (docs/design.md §6).
 
 Channels (all times: log_time = publish_time = round(t * 1e9), i.e. one simulated time unit is
 written as one second):

@@ -209,7 +209,7 @@ FILE_NAMES = {"mcap": "trajectory.mcap", "rrd": "trajectory.rrd"}
 def make_recorder(kinds: list[str], out_dir: str | Path, **options) -> MultiRecorder:
     """Build the recorders named in ``kinds`` ("mcap", "rrd", "null") writing into ``out_dir``.
 
-    Files: ``out_dir/trajectory.mcap`` and ``out_dir/trajectory.rrd`` (DESIGN.md §5).
+    Files: ``out_dir/trajectory.mcap`` and ``out_dir/trajectory.rrd`` (docs/design.md §5).
     ``options``: ``mcap={...}`` and ``rrd={...}`` keyword arguments for each backend.
     """
     out = Path(out_dir)

@@ -1,4 +1,4 @@
-"""rerun backend: the view of a run (DESIGN.md §6), written to an ``.rrd`` file.
+"""rerun backend: the view of a run (docs/design.md §6), written to an ``.rrd`` file.
 
 Entities, all on the ``sim_time`` timeline (duration, one simulated time unit = one second) and a
 ``frame`` sequence timeline:

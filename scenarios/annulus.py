@@ -3,7 +3,7 @@
 A creased annulus with n_c creases is a closed rod of length l = n_c (each facet has length 1); crease
 i (i = 1..n_c) is centred at s = i − ½, with width C and plateau l_e − l_b = 2×10⁻⁴ C; κ10 = 2π O_c / l.
 The initial circle lies in a plane with d1 along the plane's normal (the strip's surface normal), so
-the creases and the actuation bend about d2, the width direction (DESIGN.md §3).
+the creases and the actuation bend about d2, the width direction (docs/design.md §3).
 
 The factories build the same nested dict a scene file would hold and pass it through the loader's
 validation, so a factory scene and the equivalent TOML scene are identical and equally checked.

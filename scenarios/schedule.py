@@ -6,7 +6,7 @@ v_k + (v_{k+1} − v_k)(3x² − 2x³), x = (t − t_k)/(t_{k+1} − t_k), whose
 Before the first knot and after the last the value is constant. With ``period`` P > 0 the pattern
 repeats: t is first mapped to t_0 + ((t − t_0) mod P), so P must be at least t_last − t_0 and the value
 stays at v_last from t_last until the next period starts. Times and values carry the units of the
-quantity they drive (time nondimensional as in DESIGN.md §3).
+quantity they drive (time nondimensional as in docs/design.md §3).
 """
 
 from __future__ import annotations

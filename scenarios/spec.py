@@ -1,6 +1,6 @@
 """The Scene: a frozen, validated description of one simulation or continuation problem.
 
-Units are the paper's nondimensional ones (DESIGN.md §3): GJ = 1, a = EI1/GJ, b = EI2/GJ, mass per unit
+Units are the paper's nondimensional ones (docs/design.md §3): GJ = 1, a = EI1/GJ, b = EI2/GJ, mass per unit
 length 1 (times ``section.density``), a facet of a creased annulus has length 1. Angles are in radians
 inside the Scene (the scene file takes degrees where it says so). Arclength s runs over [0, l]; on a
 closed rod s = 0 is the middle of a facet (the paper's clamp), so crease i of an n_c-crease annulus sits

@@ -1,4 +1,4 @@
-"""A study's definition: the scene, the task, fixed overrides and the swept keys (DESIGN.md §5).
+"""A study's definition: the scene, the task, fixed overrides and the swept keys (docs/design.md §5).
 
 Swept values are TOML values, as in ``--set``. On the command line ``--grid KEY=V1,V2,…`` splits on
 the commas outside brackets and quotes (``--grid 'actuation[0].values=[0,8],[0,10]'`` has two

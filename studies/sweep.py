@@ -1,5 +1,5 @@
 """``dersim sweep``: expand a study into content-addressed tasks, run the missing ones on Dask, and
-tabulate every task's record (DESIGN.md §5).
+tabulate every task's record (docs/design.md §5).
 
 Re-running a sweep with the same output directory skips every task whose ``tasks/<hash>/task.json``
 exists (finished, or failed inside the task: a bad override or a run that could not continue), so a

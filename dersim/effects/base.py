@@ -7,7 +7,7 @@ nothing to do.  Effects are found through the registry :func:`effect_class`; a b
 (and so its Warp kernels) is imported only when that effect is asked for, and a Warp module is compiled
 only at its first launch, so effects that a scene does not list cost nothing.
 
-DoF layout (DESIGN §3, fixed): vertex i position at ``q[4i:4i+3]``, edge j twist angle at ``q[4j+3]``.
+DoF layout (docs/design.md §3, fixed): vertex i position at ``q[4i:4i+3]``, edge j twist angle at ``q[4j+3]``.
 
 The bend/twist stencil at vertex c (prev p, next n, edges e = p→c and f = c→n) has 11 local DoFs
 ``[x_p(3), θ_e, x_c(3), θ_f, x_n(3)]``.  Its math is written in *edge coordinates* (derivatives with
@@ -40,7 +40,7 @@ class RodArrays:
     """Topology, rest quantities and stiffness of one rod, as plain numpy arrays (host side).
 
     N vertices, E edges (N−1 open, N closed), S bend/twist stencils (N−2 open, N closed).
-    Nondimensional units of DESIGN §3 (GJ = 1, mass per unit length 1).
+    Nondimensional units of docs/design.md §3 (GJ = 1, mass per unit length 1).
 
     Attributes:
         n_vertices: N.

@@ -1,6 +1,6 @@
 """Anisotropic bending: ε_b = Σ_s ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²] / l̄_s
 with κ1 = ½ κb·(d1_e + d1_f), κ2 = ½ κb·(d2_e + d2_f), κb = 2 t_e × t_f/(1 + t_e·t_f)
-(Bergou et al. 2008 §4.2.1 with the paper's κ1 ↔ a, κ2 ↔ b; DESIGN §3).  Gradient and Hessian of each
+(Bergou et al. 2008 §4.2.1 with the paper's κ1 ↔ a, κ2 ↔ b; docs/design.md §3).  Gradient and Hessian of each
 component k = ½ κb·(D_e + D_f) are the DisMech/Jawed forms written for a general director D
 (D = d1 for κ1, d2 for κ2) with P = ∂D/∂θ (d2 for κ1, −d1 for κ2)."""
 

@@ -1,5 +1,5 @@
 """Stretching: ε_s = Σ_j ½ k_s |ē_j| (|e_j|/|ē_j| − 1)²  (Bergou et al. 2010, eq. 1 with the
-axial strain of each edge; DESIGN §3)."""
+axial strain of each edge; docs/design.md §3)."""
 
 from __future__ import annotations
 
