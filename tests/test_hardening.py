@@ -585,3 +585,16 @@ def test_resume_names_the_keys_that_differ():
     assert "rest.overcurvature: 0.7 → 0.8" in diff and "rod.vertices: 150 → 64" in diff
     assert all(d.startswith(("rest.", "rod.", "derived.")) for d in diff), diff
     assert scene_differences(a, a) == []
+
+
+# ---------------------------------------------------------------- self-contained docs (issue 13 item 7)
+
+def test_nothing_in_the_repository_cites_the_design_outside_it():
+    root = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve()
+    files = [p for ext in ("py", "md", "toml") for p in root.rglob(f"*.{ext}")
+             if ".git" not in p.parts and "egg-info" not in str(p) and p != here]
+    cites = [f"{p.relative_to(root)}" for p in files
+             if any(s in p.read_text(encoding="utf-8", errors="replace") for s in ("../shared/", "DESIGN.md"))]
+    assert cites == [], cites
+    assert (root / "docs" / "design.md").is_file()
