@@ -269,10 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)  # before the engine is imported: --help and usage errors are instant
     from dersim.initial import InitialStateError
     from dersim.simulation import SimulationError
 
-    args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
     except (UserError, InitialStateError, SimulationError) as exc:

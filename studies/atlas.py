@@ -14,7 +14,7 @@ For each n_c (l = n_c, equal creases of angle γ):
 4. **label** every point by the shared vocabulary (``RodStatics.label``) and collect the stable states
    at the sample values.
 
-ε is the paper's normalized energy ε = ½∫[a(κ1 − κ10)² + b(κ2 − κ20)² + τ²] ds (DESIGN §3); O_c is
+ε is the paper's normalized energy ε = ½∫[a(κ1 − κ10)² + b(κ2 − κ20)² + τ²] ds (docs/design.md §3); O_c is
 dimensionless; γ in degrees at the interface.
 """
 

@@ -18,12 +18,14 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from studies.atlas import AtlasConfig, atlas_for, config_record
-from studies.executor import Executor
+# studies.atlas (and through it the engines and Warp) is imported by the functions that run the atlas,
+# not here: this module is loaded to build the `dersim` parser, which must start at once.
+if TYPE_CHECKING:
+    from studies.atlas import AtlasConfig
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -57,6 +59,8 @@ def _floats(name: str, text: str) -> tuple[float, ...]:
 
 
 def config_from_args(args: argparse.Namespace) -> AtlasConfig:
+    from studies.atlas import AtlasConfig
+
     if args.param != "overcurvature":
         raise ValueError(f"--param {args.param!r}: the atlas continues in overcurvature only")
     try:
@@ -76,6 +80,8 @@ def _progress(msg: str) -> None:
 
 def _task(n_c: int, cfg: AtlasConfig) -> dict:
     """One crease count (a top-level function, so Dask can ship it); errors come back as values."""
+    from studies.atlas import atlas_for
+
     try:
         return atlas_for(n_c, cfg, _progress)
     except Exception as err:  # noqa: BLE001 — reported per task, the other crease counts go on
@@ -84,6 +90,9 @@ def _task(n_c: int, cfg: AtlasConfig) -> dict:
 
 def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = None) -> dict:
     """Compute every crease count, write atlas.json, atlas.png and states.png under ``out``."""
+    from studies.atlas import config_record
+    from studies.executor import Executor
+
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results: dict[int, dict] = {}

@@ -20,7 +20,7 @@ s), :func:`continuum_from_discrete` builds the start for the collocation problem
 
 The report gives the Newton iterations, the RMS and largest distances between the discrete vertices and
 the continuum centreline at the same arclengths (relative to l, after the clamp alignment, so without
-any further fitting), and both energies ε (the paper's normalized energy, DESIGN §3).
+any further fitting), and both energies ε (the paper's normalized energy, docs/design.md §3).
 """
 
 from __future__ import annotations

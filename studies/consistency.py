@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 from dersim.labels import state_label
 from dersim.ramps import Approach, RampResult, fit_delay_law, run_ramp
 from dersim.simulation import Simulation
+from logs.jsonio import write_json
 from scenarios.spec import Scene, ScheduleSpec
 from statics.cli import special_points
 from statics.continuation import Settings
@@ -213,9 +214,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     draw(out_dir / "consistency.png", scene, figures, report)
-    from dersim.cli import write_json_atomic
-
-    write_json_atomic(out_dir / "consistency.json", report)
+    write_json(out_dir / "consistency.json", report)
     return report
 
 

@@ -16,9 +16,11 @@ import numpy as np
 
 from dersim.labels import state_label
 from dersim.model import build_model
+from logs.jsonio import write_json
 from logs.mcap_reader import read_run
 from logs.recorder import FILE_NAMES
 from scenarios.spec import Scene
+from statics.cli import run_statics
 from statics.route import RodStatics
 from studies.bridge import BridgeError, continuum_from_discrete, discrete_state
 
@@ -67,9 +69,6 @@ def bridge_frame(scene: Scene, path: str | Path, frame: int = -1) -> tuple[RodSt
 def statics_from_run(scene: Scene, path: str | Path, param: str, to: float, out_dir: str | Path,
                      frame: int = -1, switch: bool = True, progress=None) -> dict:
     """Bridge the frame, continue it in ``param`` to ``to``, write the statics' files and bridge.json."""
-    from dersim.cli import write_json_atomic
-    from statics.cli import run_statics
-
     scene = replace(scene)
     rs, report, result = bridge_frame(scene, path, frame)
     out = Path(out_dir)
@@ -77,7 +76,7 @@ def statics_from_run(scene: Scene, path: str | Path, param: str, to: float, out_
     name = report["label_statics"]
     summary = run_statics(scene, param, to, out, switch=switch, progress=progress,
                           starts=[(name, rs, result.X, result.p)])
-    write_json_atomic(out / "bridge.json", report)
+    write_json(out / "bridge.json", report)
     summary["bridge"] = report
     summary["files"]["bridge.json"] = str(out / "bridge.json")
     return summary
