@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from dersim.labels import state_label
 from dersim.ramps import Approach, RampResult, fit_delay_law, run_ramp
-from dersim.simulation import Simulation
+from dersim.simulation import Simulation, SimulationError
 from logs.jsonio import write_json
 from scenarios.spec import Scene, ScheduleSpec
 from statics.cli import special_points
@@ -247,22 +247,33 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
     runs = {"symmetric": [], "imperfect": []}
     starts = {"symmetric": _state(sim), "imperfect": _imperfect_start(sim, imperfection, 7 + leg.index)}
+    failed: list[dict] = []
     for variant, st in starts.items():
         for rate in rates:
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
-            runs[variant].append(run_ramp(scene, rate, kappa_max, hold, settle=1.0, approach=approach,
-                                          start=st))
+            try:
+                runs[variant].append(run_ramp(scene, rate, kappa_max, hold, settle=1.0, approach=approach,
+                                              start=st))
+            except SimulationError as exc:  # one ramp that cannot go on does not end the check
+                say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
+                failed.append({"variant": variant, "rate": rate, "error": str(exc)})
+    if not runs["symmetric"]:
+        raise ValueError(f"leg {leg.index}: every symmetric ramp failed ({failed[0]['error']})")
     step = None
     if step_check:
         fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=0.5 * scene.time.dt,
                                                                    dt_max=0.5 * scene.time.dt))
-        say(f"leg {leg.index}: rate {rates[0]:g} again at half the step")
-        r_fine = run_ramp(fine, rates[0], kappa_max, hold, settle=1.0, approach=approach,
-                          start=starts["symmetric"])
         r_base = runs["symmetric"][0]
-        step = {"rate": rates[0], "onset": r_base.onset_kappa20a, "onset_half_step": r_fine.onset_kappa20a,
-                "relative_change": None if None in (r_base.onset_kappa20a, r_fine.onset_kappa20a) else
-                abs(r_fine.onset_kappa20a - r_base.onset_kappa20a) / abs(r_base.onset_kappa20a)}
+        say(f"leg {leg.index}: rate {r_base.rate:g} again at half the step")
+        try:
+            k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0, approach=approach,
+                              start=starts["symmetric"]).onset_kappa20a
+        except SimulationError as exc:
+            failed.append({"variant": "half step", "rate": r_base.rate, "error": str(exc)})
+            k_fine = None
+        step = {"rate": r_base.rate, "onset": r_base.onset_kappa20a, "onset_half_step": k_fine,
+                "relative_change": None if None in (r_base.onset_kappa20a, k_fine) else
+                abs(k_fine - r_base.onset_kappa20a) / abs(r_base.onset_kappa20a)}
     land_sim = Simulation(_quiet(scene, ScheduleSpec(times=(0.0,), values=(kappa_end,)), 1.0,
                                 own_initial=False))
     slowest = runs["symmetric"][-1]
@@ -281,6 +292,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         "landing_stable": bool(landing.get("stable")),
         "landing_shape": bool(res_l.converged and landing["distance_rms"] <= tol.shape),
         "landing_energy": bool(res_l.converged and landing["energy_relative_difference"] <= tol.energy),
+        "ramps_completed": not failed,
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
     }
@@ -289,7 +301,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
                                            "energy": loss["energy"], "located": loss.get("located")},
               "static_special_points": first.specials, "kappa_max": kappa_max, "kappa_end": kappa_end,
               "approach_kappa20a": approach.kappa,
-              "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()},
+              "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
               "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
               "static_wall_seconds": first.wall_seconds + (land_branch.wall_seconds if land_branch else 0.0),
               "checks": checks, "passed": all(checks.values())}
