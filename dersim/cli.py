@@ -114,6 +114,19 @@ def cmd_statics(args: argparse.Namespace) -> int:
         raise UserError(f"--frame {args.frame}: only with --from-run")
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_statics"
     writes = STATICS_FILES + (("bridge.json",) if args.from_run is not None else ())
+    if (args.curve is None) != (args.to2 is None):
+        raise UserError("--curve and --to2: give both or neither")
+    if args.curve is not None:
+        from statics.region import REGION_FILES, check_curve
+
+        if args.from_run is not None:
+            raise UserError(f"--curve {args.curve!r}: not with --from-run (fold curves start from the "
+                            f"scene's static states)")
+        try:
+            check_curve(scene, args.param, args.curve, args.to2)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        writes += REGION_FILES
     target = _output_dir("--out", out, writes, force=args.force)
     try:
         if args.from_run is not None:
@@ -122,7 +135,7 @@ def cmd_statics(args: argparse.Namespace) -> int:
             except BridgeError as exc:
                 raise UserError(str(exc)) from None
         else:
-            result = run_statics(scene, args.param, args.to, out)
+            result = run_statics(scene, args.param, args.to, out, curve=args.curve, to2=args.to2)
     finally:
         target.cleanup()
     print(dumps(result))
@@ -233,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from a recorded dynamic state (a run directory or its trajectory.mcap)")
     p.add_argument("--frame", type=frame_index, default=-1,
                    help="frame of --from-run, negative counts from the end (default -1: the last)")
+    p.add_argument("--curve", help="second parameter (as --param): follow every fold found in --param as "
+                                   "it goes to --to2; writes fold_curves.csv and region.png")
+    p.add_argument("--to2", type=finite_float,
+                   help="target value of --curve, in its units (crease_angle in degrees)")
     p.set_defaults(func=cmd_statics)
 
     p = sub.add_parser("check", help="static-vs-dynamic consistency of an actuated scene")

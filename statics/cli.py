@@ -1,5 +1,7 @@
 """``dersim statics SCENE --param P --to X [--out DIR]``: continue a scene's equilibria in one parameter.
 
+With ``--curve Q --to2 Y`` the folds found are then followed in two parameters (``statics.region``).
+
 ``run_statics`` obtains the scene's static states (folded and inverted for a creased annulus, the cones
 or the circle for an uncreased one) by the paper's route (through the cache), continues each in the
 parameter from the scene's value to ``to`` (folds are passed; the run stops where the branch leaves the
@@ -83,12 +85,15 @@ def check_target(scene: Scene, param: str, to: float) -> str:
 
 def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
                 mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
-                progress=stderr_progress, cache=None, starts: list | None = None) -> dict:
+                progress=stderr_progress, cache=None, starts: list | None = None,
+                curve: str | None = None, to2: float | None = None) -> dict:
     """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
     {"param", "to", "max_abs_mu", "branches": [{name, state, points, stop, wall_s}],
     "special_points": [...], "files": {...}}. The starting states are the scene's static states (the
     paper's route, cached) unless ``starts`` gives them as [(name, RodStatics, X, p)] (for instance a
-    dynamic state converged by the bridge)."""
+    dynamic state converged by the bridge). With ``curve`` (and its target ``to2``) every fold found is
+    then followed in that second parameter (``statics.region``: fold_curves.csv, region.png; the
+    summary gains "fold_curves")."""
     param = canonical_param(param)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -104,15 +109,24 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     _write_csv(out / "branches.csv", branches, display)
     write_json(out / "special_points.json", specials)
     draw_diagram(out / "diagram.png", branches, param, display)
+    region = None
+    if curve is not None:
+        from statics.region import fold_region
+
+        region = fold_region(branches, starts, param, canonical_param(curve), to2, out, progress)
     mus = [abs(pt.info["mu"]) for b in branches for pt in b.points if "mu" in pt.info]
     max_mu = max(mus) if mus else 0.0
     if progress and max_mu >= 1e-10:
         progress(f"warning: max |mu| = {max_mu:.2e} ≥ 1e-10 (the quaternion closure is not satisfied)")
-    return {"param": param, "to": to, "max_abs_mu": max_mu,
-            "branches": [{"name": b.name, "state": b.name.split(":")[0], "points": len(b.points),
-                          "stop": b.stop_reason, "wall_s": getattr(b, "wall_s", None)} for b in branches],
-            "special_points": specials,
-            "files": {k: str(out / k) for k in ("branches.csv", "special_points.json", "diagram.png")}}
+    summary = {"param": param, "to": to, "max_abs_mu": max_mu,
+               "branches": [{"name": b.name, "state": b.name.split(":")[0], "points": len(b.points),
+                             "stop": b.stop_reason, "wall_s": getattr(b, "wall_s", None)} for b in branches],
+               "special_points": specials,
+               "files": {k: str(out / k) for k in STATICS_FILES}}
+    if region is not None:
+        summary["fold_curves"] = region
+        summary["files"].update({k: str(out / k) for k in ("fold_curves.csv", "region.png")})
+    return summary
 
 
 def _static_starts(scene, mesh, cache, progress) -> list:
@@ -290,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--refine", type=int, choices=range(0, 7), default=0, metavar="{0..6}",
                     help="mesh halvings on top of the default mesh (default 0)")
     ap.add_argument("--no-switch", action="store_true", help="do not switch branches at branch points")
+    ap.add_argument("--curve", help="second parameter: follow every fold found in --param as it goes to --to2")
+    ap.add_argument("--to2", type=finite_float, help="target value of --curve, in its units (degrees for "
+                    "crease_angle)")
     return ap
 
 
@@ -304,13 +321,21 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scene = load_scene(args.scene, args.overrides)
         check_target(scene, args.param, args.to)
-        target = prepare(args.out, STATICS_FILES, force=args.force)
+        files = STATICS_FILES
+        if (args.curve is None) != (args.to2 is None):
+            raise ValueError("--curve and --to2: give both or neither")
+        if args.curve is not None:
+            from statics.region import REGION_FILES, check_curve
+
+            check_curve(scene, args.param, args.curve, args.to2)
+            files = STATICS_FILES + REGION_FILES
+        target = prepare(args.out, files, force=args.force)
     except (SceneError, OutputDirError, ValueError) as exc:
         print(f"statics: {exc}", file=sys.stderr)
         return 2
     try:
         summary = run_statics(scene, args.param, args.to, args.out, switch=not args.no_switch,
-                              mesh=MeshSettings(refine=args.refine))
+                              mesh=MeshSettings(refine=args.refine), curve=args.curve, to2=args.to2)
     finally:
         target.cleanup()
     print(dumps(summary))

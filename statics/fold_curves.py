@@ -56,7 +56,8 @@ if TYPE_CHECKING:
 @dataclass
 class CurveSettings:
     """Step control of a fold curve. ``ds`` is in the weighted norm of (X, λ, μ); ``dmu_max`` and
-    ``dlam_max`` cap the change of μ and λ per step (in their units: radians for γ)."""
+    ``dlam_max`` cap the change of μ and λ per step relative to max(1, |μ|) and max(1, |λ|) (γ in
+    radians)."""
 
     ds: float = 0.02
     ds_min: float = 1e-6
@@ -256,7 +257,8 @@ class FoldSystem:
         cur = start
         while len(fc.points) < st.max_steps:
             u0 = np.concatenate([cur.X, [cur.lam, cur.mu]])
-            ds = min(ds, st.dmu_max / max(abs(cur.t[-1]), 1e-300), st.dlam_max / max(abs(cur.t[-2]), 1e-300))
+            ds = min(ds, st.dmu_max * max(1.0, abs(cur.mu)) / max(abs(cur.t[-1]), 1e-300),
+                     st.dlam_max * max(1.0, abs(cur.lam)) / max(abs(cur.t[-2]), 1e-300))
             row = self.W * cur.t
             u, ok, it = self.newton(u0 + ds * cur.t, row, float(row @ u0) + ds)
             if ok:
