@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from statics.collocation import Collocation
 from statics.condensed import CondensedLU
+from statics.stability import end_crossings, window
 
 
 @dataclass
@@ -47,12 +48,15 @@ class Point:
 
 @dataclass
 class Special:
-    """A fold ("fold") or simple branch point ("branch") located between points[index−1] and
-    points[index] of its branch (the located point itself is ``point``)."""
+    """A fold ("fold") or branch point ("branch") located between points[index−1] and points[index] of
+    its branch (the located point itself is ``point``); ``multiplicity`` is the number of modes that go
+    critical there (1 at a fold or simple branch point, 2 at a double branch point of a symmetric
+    state, where two conjugate points reach s = l together and det A keeps its sign)."""
 
     kind: str
     index: int
     point: Point
+    multiplicity: int = 1
 
 
 @dataclass
@@ -80,6 +84,7 @@ class Settings:
     locate_tol: float = 1e-9
     ds_detect: float = 1e-5
     locate_iter: int = 40
+    multiple_tol: float = 1e-4
 
 
 class Continuer:
@@ -238,9 +243,11 @@ class Continuer:
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
                 ok = turn < st.max_turn
+            events: list[Special] | None = []
             if ok:
                 self.attach(new)
-                ok = self._one_critical(cur, new, ds)
+                events = self._step_events(cur, new, ds)
+                ok = events is not None
             if not ok:
                 ds *= 0.5
                 if ds < st.ds_min:
@@ -256,11 +263,13 @@ class Continuer:
                 if okf:
                     new = self.make_point(uf, cur.t)
                 self._detect(br, cur, new, ds * w, locate)
+                self._record(br, [e for e in events if (e.point.lam - cur.lam) * (e.point.lam - to) <= 0])
                 br.points.append(new)
                 br.stop_reason = "target"
                 break
             if not cur.info.get("critical"):  # the orientation at a branch point itself is undefined
                 self._detect(br, cur, new, ds, locate)
+            self._record(br, events)
             br.points.append(new)
             prev = None if cur.info.get("critical") else u0
             cur = new
@@ -282,16 +291,128 @@ class Continuer:
             br.stop_reason = "max steps"
         return br
 
-    def _one_critical(self, a: Point, b: Point, ds: float) -> bool:
-        """Whether the step a → b holds at most the one critical point the determinant and tangent
-        tests can see: the conjugate-point index (when the analysis gives it) changes by one at a
-        simple fold or branch point, so a larger change, or a change of one with neither test firing,
-        means several critical points in one step; such steps are halved (down to ``ds_detect``)."""
+    def _step_events(self, a: Point, b: Point, ds: float) -> list[Special] | None:
+        """Check that the step a → b holds no critical point that the determinant and tangent tests miss;
+        None when it must be halved, else the multiple branch points located in it (Specials with
+        index unset, ascending in arclength; usually none).
+
+        The conjugate-point index (when the analysis gives it) changes by one at a simple fold or branch
+        point. A change by k ≥ 2 with neither test firing is a multiple critical point when k of the
+        signed singular values ς of P(l) cross zero in the step in the direction of the change (each
+        crossing moves one conjugate point through s = l) and their zeros, located by regula falsi,
+        coincide to ``multiple_tol`` in the parameter: two modes going critical at once, as the
+        degenerate mode pairs of an n_c-fold symmetric state do; det A keeps its sign there. Any other
+        unexplained change (zeros apart: separate points in one step; ς not crossing as the index says)
+        halves the step, down to ``ds_detect``. A count with backward crossings (conjugate points closer
+        than the mesh resolves) is accepted as it is: halving the step in λ cannot settle it."""
         ia, ib = a.info.get("index"), b.info.get("index")
         if ia is None or ib is None or a.info.get("critical") or ds < self.set.ds_detect:
-            return True
+            return []
         fired = a.det_sign != b.det_sign or np.sign(a.t[-1]) != np.sign(b.t[-1])
-        return abs(ib - ia) <= (1 if fired else 0)
+        d = ib - ia
+        if abs(d) <= (1 if fired else 0):
+            return []
+        if a.info.get("backward") or b.info.get("backward"):
+            return []
+        if fired or "sigma_end" not in a.info or "sigma_end" not in b.info:
+            return None
+        ends = end_crossings(np.asarray(a.info["sigma_end"]), np.asarray(b.info["sigma_end"]))
+        if ends is None:
+            return None
+        w, positions, direction = ends
+        if len(positions) != abs(d) or direction * d < 0:
+            return None
+        return self._locate_crossings(a, b, ds, w, positions)
+
+    def _locate_crossings(self, a: Point, b: Point, ds: float, w: float, positions: list[int]
+                          ) -> list[Special] | None:
+        """The zeros of the crossing ς(l) (``window(ς(l), w)[k]`` for k in ``positions``) on the step
+        length σ ∈ (0, ds), each trial a corrector from the nearest solution found so far followed by the
+        caller's analysis. First the zero of their mean (smooth through a double zero, where the sorted ς
+        themselves have a kink), then each one's own zero from the brackets found so far (Illinois both).
+        Zeros within ``multiple_tol`` in λ are one branch point of that multiplicity, located at their
+        mean λ, with ``split`` the spread of the zeros; None when a zero stands apart (the step is
+        halved). Where a trial fails the point is recorded at b, unlocated."""
+        ua, ub = np.concatenate([a.X, [a.lam]]), np.concatenate([b.X, [b.lam]])
+        wa = window(np.asarray(a.info["sigma_end"]), w)
+        evals = [(0.0, ua, wa), (ds, ub, window(np.asarray(b.info["sigma_end"]), w))]
+        tol = self.set.locate_tol * max(ds, 1e-12)
+
+        def trial(x: float, lo: tuple, hi: tuple) -> tuple[float, NDArray, NDArray]:
+            """The primary branch at σ = x, from the chord between the bracket ends lo and hi (a corrector
+            that lands on a bifurcating branch, whose λ leaves the chord's, is refused)."""
+            f = (x - lo[0]) / (hi[0] - lo[0])
+            guess = (1.0 - f) * lo[1] + f * hi[1]
+            saved = self.set.max_newton
+            self.set.max_newton = max(saved, 25)  # Newton is only linear right at a branch point
+            try:
+                u, ok, _ = self.correct(ua, a.t, x, guess)
+            finally:
+                self.set.max_newton = saved
+            if not ok or abs(u[-1] - guess[-1]) > 0.1 * abs(hi[1][-1] - lo[1][-1]):
+                raise RuntimeError("corrector failed or left the branch while locating a multiple point")
+            win = window(np.asarray(self.analyse(self, u[:-1], u[-1])["sigma_end"]), w)
+            if win.size != wa.size:
+                raise RuntimeError("a signed singular value left the window while locating")
+            evals.append((x, u, win))
+            return evals[-1]
+
+        def zero(f: Callable[[NDArray], float]) -> tuple[float, NDArray, NDArray]:
+            s0 = np.sign(f(wa))
+            lo = max((e for e in evals if np.sign(f(e[2])) == s0), key=lambda e: e[0])
+            hi = min((e for e in evals if e[0] > lo[0] and np.sign(f(e[2])) != s0), key=lambda e: e[0])
+            flo, fhi = f(lo[2]), f(hi[2])
+            side = 0
+            for _ in range(self.set.locate_iter):
+                if hi[0] - lo[0] < tol:
+                    break
+                x = hi[0] - fhi * (hi[0] - lo[0]) / (fhi - flo)
+                if not lo[0] < x < hi[0]:
+                    x = 0.5 * (lo[0] + hi[0])
+                e = trial(x, lo, hi)
+                fx = f(e[2])
+                if fx == 0.0:
+                    return e
+                if np.sign(fx) == s0:
+                    lo, flo = e, fx
+                    if side == -1:
+                        fhi *= 0.5
+                    side = -1
+                else:
+                    hi, fhi = e, fx
+                    if side == 1:
+                        flo *= 0.5
+                    side = 1
+            return min((lo, hi), key=lambda e: abs(f(e[2])))
+
+        try:
+            if len(positions) == 1:
+                return None  # a simple point that det A missed (it flipped twice): halve
+            mid = zero(lambda win: float(np.mean(win[positions])))
+        except (RuntimeError, ValueError):
+            pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False, multiplicity=len(positions)))
+            return [Special("branch", -1, pt, len(positions))]
+        # each ς's own zero, to first order from the located point (their slopes from the nearest trials
+        # on either side): the spread of these is the split of the pair
+        below = max((e for e in evals if e[1][-1] < mid[1][-1]), key=lambda e: e[1][-1], default=evals[0])
+        above = min((e for e in evals if e[1][-1] > mid[1][-1]), key=lambda e: e[1][-1], default=evals[1])
+        slopes = (above[2][positions] - below[2][positions]) / (above[1][-1] - below[1][-1])
+        zeros = mid[1][-1] - mid[2][positions] / slopes
+        split = float(np.max(zeros) - np.min(zeros))
+        if not split <= self.set.multiple_tol:
+            return None
+        pt = self.make_point(mid[1], a.t)
+        pt.t = self.normalize(a.t + b.t)  # the bordered matrix is singular here (see _detect)
+        pt.info.update(located=True, multiplicity=len(positions), split=split,
+                       bracket=float(abs(above[1][-1] - below[1][-1])))
+        return [Special("branch", -1, pt, len(positions))]
+
+    @staticmethod
+    def _record(br: Branch, events: list[Special]) -> None:
+        """Append the multiple branch points located in the step to the point about to be appended."""
+        for e in events:
+            e.index = len(br.points)
+            br.specials.append(e)
 
     def _detect(self, br: Branch, a: Point, b: Point, ds: float, locate: bool) -> None:
         ua = np.concatenate([a.X, [a.lam]])
@@ -411,7 +532,11 @@ class Continuer:
         return Point(u[:-1].copy(), lam, t, self.tangent(u, t)[1], info)
 
     def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0) -> Point:
-        """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch."""
+        """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch (a simple
+        branch point only: at a multiple one φ is not unique, RuntimeError)."""
+        if bp.info.get("multiplicity", 1) > 1:
+            raise RuntimeError(f"branch point at λ = {bp.lam} has multiplicity {bp.info['multiplicity']}: "
+                               f"a single switching direction is undefined there")
         phi = sign * self.switch_direction(bp, seed)
         return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
                      dict(bp.info, critical=True))

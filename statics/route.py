@@ -86,7 +86,8 @@ class RodStatics:
         test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
         y = self.col.split(X)[0]
         return {"energy": energy, "mu": float(z[0]), "stable": test.stable, "index": test.index,
-                "logdetP_end": float(test.logdet[-1]),
+                "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
+                "backward": test.backward,
                 "kappa2_mean": float(np.mean(Yf[:, 4]) / self.rod.b),
                 "z_max": float(np.max(np.abs(y[:, 12])))}
 

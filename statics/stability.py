@@ -371,3 +371,29 @@ def _group(cr: NDArray, tol: float) -> tuple[NDArray, NDArray]:
             pts.append(x)
             mult.append(1)
     return np.array(pts), np.array(mult, dtype=int)
+
+
+def end_crossings(a: NDArray, b: NDArray) -> tuple[float, list[int], int] | None:
+    """The ς at s = l that cross zero between two nearby equilibria (ς(l) ascending, a before and b
+    after), or None when that is not unambiguous.
+
+    Returns (w, positions, direction): the crossing ς are ``window(ς, w)[positions]`` (the ς in
+    (−w, w), ascending), w ∈ [0.1, 0.9] the half-width farthest from every |ς| at both ends, so that a ς
+    jumping between ±1 (θ through π: no conjugate point) stays outside; direction +1 when they go − → +
+    (each puts one conjugate point into (0, l) through s = l: index +1), −1 the reverse. None when a ς
+    enters or leaves the window (the net count leaving (−w, 0) differs from that arriving in [0, w)).
+    An empty list of positions means no ς crossed."""
+    w, _ = _best_window(a, b)
+    la, ha = (int(x) for x in _window_counts(a, w))
+    lb, hb = (int(x) for x in _window_counts(b, w))
+    net = la - lb
+    if net != hb - ha:
+        return None
+    if net >= 0:
+        return w, list(range(la - net, la)), 1
+    return w, list(range(la, la - net)), -1
+
+
+def window(sig: NDArray, w: float) -> NDArray:
+    """The ς with |ς| < w, ascending (ς ascending)."""
+    return sig[np.abs(sig) < w]

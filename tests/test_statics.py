@@ -114,7 +114,26 @@ def ring():
 def test_planar_circle_branch_point_is_exact(ring):
     rs, planar, bp, _ = ring
     assert bp.lam == pytest.approx(1.0 - rs.rod.b / rs.rod.a, abs=1e-9)
-    assert [s.kind for s in planar.specials] == ["branch"]
+    assert [(s.kind, s.multiplicity) for s in planar.specials][0] == ("branch", 1)
+
+
+def test_double_branch_points_of_the_ring_are_located(ring):
+    """Below O_c* the ring's cos/sin mode pairs (degenerate by its rotational symmetry) go critical two
+    at a time: each is one branch point of multiplicity 2 (det A keeps its sign across it), where the
+    index jumps by 2 and both crossing ς(l) vanish together; the two zeros agree far below 1e-6."""
+    _, planar, _, _ = ring
+    doubles = [s for s in planar.specials if s.multiplicity == 2]
+    assert len(doubles) == 2 and all(s.kind == "branch" for s in doubles)
+    for sp_ in doubles:
+        before, after = planar.points[sp_.index - 1], planar.points[sp_.index]
+        assert after.info["index"] - before.info["index"] == 2
+        assert before.det_sign == after.det_sign
+        assert sp_.point.info["located"] and sp_.point.info["bracket"] < 1e-6
+        assert sp_.point.info["split"] < 1e-6
+        small = np.sort(np.abs(sp_.point.info["sigma_end"]))
+        assert small[1] < 1e-8 < 1e-5 < small[2]  # exactly two ς(l) vanish: multiplicity 2, not 3
+    # the planar circle's own test brackets them: index 1 above the first, 3 between, 5 below the second
+    assert 0.99385 < doubles[0].point.lam < 0.995 and 0.99086 < doubles[1].point.lam < 0.99385
 
 
 def test_both_conical_branches_are_reached_with_the_exact_energy(ring):
@@ -258,9 +277,11 @@ def test_run_statics_writes_its_files(tmp_path):
                       starts=[("circle", rs, rs.circle_X(1.0), p)])
     assert out["param"] == "overcurvature"
     specials = _strict_json((tmp_path / "out" / "special_points.json").read_text())
-    assert [(sp["branch"], sp["type"]) for sp in specials] == [("circle", "branch")]
+    # the simple branch point, then the two double branch points of the ring's mode pairs (index +2)
+    assert [(sp["branch"], sp["type"]) for sp in specials] == [("circle", "branch")] * 3
     assert specials[0]["value"] == pytest.approx(1 - rs.rod.b / rs.rod.a, abs=1e-9)
     assert specials[0]["stable_before"] is True and specials[0]["stable_after"] is False
+    assert [sp["index_after"] - sp["index_before"] for sp in specials] == [1, 2, 2]
     with open(tmp_path / "out" / "branches.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     by_branch = {}
