@@ -4,10 +4,12 @@ Hessian with the rigid modes removed, to compare with the conjugate-point label 
 The scene is copied with the rigid-mode pins of the closed rod (vertex 0, two components of vertex 1,
 θ_0 — exactly the six rigid modes), the elastic effects only, and ``[initial] shape = "static"`` for the
 named state, so the engine's own initial-state code starts it from ``statics.cache.equilibrium_state``.
-Newton on the free DoFs with backtracking on |∇ε| (frames committed every iterate; it converges to
-unstable equilibria as well) relaxes it to the discrete equilibrium, with the engine's own static solve
-(``dersim.equilibrium``: line search and Levenberg–Marquardt shifts, minima only) as the fallback; the Hessian there, restricted to the free DoFs, is
-positive definite exactly when the discrete equilibrium is stable.
+Newton on ∇ε = 0 over the free DoFs relaxes it to the discrete equilibrium, stable or not: the merit is
+½|∇ε|², whose minima include saddles of ε, with backtracking on the Newton step and Levenberg–Marquardt
+steps on the merit where Newton does not lower it (frames committed every iterate); no minimizer of ε is
+used, so an unstable state is not carried off to a stable one. The Hessian there, restricted to the
+free DoFs, is positive definite exactly when the discrete equilibrium is stable, and its number of
+negative eigenvalues is the discrete index.
 
 This is the one statics module that imports the engine (``dersim.model``, ``dersim.system``).
 """
@@ -27,8 +29,10 @@ from scenarios.spec import EffectsSpec, InitialSpec, Scene
 @dataclass
 class DiscreteStability:
     """Lowest eigenvalues (ascending) of the free-DoF Hessian at the discrete equilibrium, the gradient
-    norm reached, the Newton iterations, the elastic energy ε (bend + twist), the label, and whether
-    Newton converged (|∇ε| ≤ 1e-8 of its starting value; the label means nothing otherwise)."""
+    norm reached, the Newton iterations, the elastic energy ε (bend + twist), the label, whether
+    Newton converged (|∇ε| ≤ 1e-8 of its starting value; label and index mean nothing otherwise), and
+    the index: the number of negative eigenvalues of the free-DoF Hessian (the six rigid modes pinned),
+    the discrete counterpart of the continuum conjugate-point index."""
 
     eigenvalues: NDArray
     gradient_norm: float
@@ -37,6 +41,7 @@ class DiscreteStability:
     stable: bool
     q: NDArray
     converged: bool = True
+    index: int = 0
 
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
@@ -51,9 +56,8 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
                           tol: float = 1e-10, max_iter: int = 60) -> DiscreteStability:
     """Discrete stability of the continuum state X (of ``rs``: a RodStatics) at parameters p."""
     from dersim.control import Control
-    from dersim.equilibrium import STATIC_STEP, rigid_pins
+    from dersim.equilibrium import rigid_pins
     from dersim.initial import edge_tangents, orthonormalize
-    from dersim.integrator import ImplicitStepper, NewtonOptions
     from dersim.model import build_model
     from dersim.system import RodSystem
 
@@ -84,49 +88,60 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
                           shape=(model.n_dof, model.n_dof))
         return ev.gradient.copy(), H
 
-    # plain Newton first (it converges to unstable equilibria too), frames committed every iterate
+    # Newton on ∇ε = 0 with the merit φ = ½|∇ε|² (saddles are its minima as much as minima of ε are):
+    # the full Newton step when it lowers φ by backtracking, else a Levenberg–Marquardt step on φ,
+    # (HᵀH + μI) dq = −Hᵀg, with μ adapted; frames committed every accepted iterate
     q = q0.copy()
     g, H = evaluate(q)
     g0 = max(1.0, float(np.max(np.abs(g[free]))))
     tol = tol * g0  # relative to the starting gradient
+    mu = 1e-6
     it = 0
     for it in range(1, max_iter + 1):
-        if np.max(np.abs(g[free])) < tol:
+        gf = g[free]
+        if np.max(np.abs(gf)) < tol:
             break
-        dq = np.zeros_like(q)
-        dq[free] = splu(H[free][:, free].tocsc()).solve(-g[free])
-        # backtracking on |∇ε| (a merit function for saddles as well as minima)
-        g_norm = float(np.linalg.norm(g[free]))
-        step = 1.0
-        while step > 1e-4:
-            g_try = system.evaluate(q + step * dq, False).gradient
-            if np.linalg.norm(g_try[free]) < (1.0 - 1e-4 * step) * g_norm:
-                break
-            step *= 0.5
-        q = q + step * dq
-        system.commit(q)
-        g, H = evaluate(q)
-    if not np.max(np.abs(g[free])) <= 1e-8 * g0:
-        # the engine's own static solve (line search, Levenberg–Marquardt): finds minima only
-        system.reinitialize(q0, d1)
-        stepper = ImplicitStepper(system=system, mass=model.mass_diagonal, fixed=fixed,
-                                  scheme="implicit_euler",
-                                  options=NewtonOptions(tolerance=tol, max_iterations=200))
-        q_newton = q
+        Hf = H[free][:, free].tocsc()
+        g_norm = float(np.linalg.norm(gf))
+
+        def merit(dqf: NDArray) -> float:
+            dq = np.zeros_like(q)
+            dq[free] = dqf
+            return float(np.linalg.norm(system.evaluate(q + dq, False).gradient[free]))
+
+        accepted = None
         try:
-            result = stepper.step(q0, np.zeros_like(q0), STATIC_STEP, q0[fixed])
-            q = result.q
-            it += result.newton_iterations
-        except Exception:  # StepFailure: no minimum near the continuum state; keep Newton's iterate
-            q = q_newton
-            system.reinitialize(q0, d1)
-            system.commit(q)
+            dn = splu(Hf).solve(-gf)
+            step = 1.0
+            while step > 1e-3:
+                if merit(step * dn) < (1.0 - 1e-4 * step) * g_norm:
+                    accepted = step * dn
+                    break
+                step *= 0.5
+        except RuntimeError:  # exactly singular H
+            pass
+        if accepted is None:
+            HtH = (Hf.T @ Hf).tocsc()
+            Htg = Hf.T @ gf
+            scale = float(np.max(np.abs(HtH.diagonal())))
+            for _ in range(30):
+                dl = splu((HtH + mu * scale * sp.identity(free.size, format="csc")).tocsc()).solve(-Htg)
+                if merit(dl) < g_norm:
+                    accepted = dl
+                    mu = max(mu / 10.0, 1e-12)
+                    break
+                mu *= 10.0
+        if accepted is None:
+            break
+        q = q.copy()
+        q[free] += accepted
         system.commit(q)
         g, H = evaluate(q)
     Hff = H[free][:, free].toarray()
     Hff = 0.5 * (Hff + Hff.T)
-    eig = np.linalg.eigvalsh(Hff)[:n_eigs]
+    eig_all = np.linalg.eigvalsh(Hff)
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
     g_end = float(np.max(np.abs(g[free])))
-    return DiscreteStability(eig, g_end, it, eps, bool(eig[0] > 0.0), q, bool(g_end <= 1e-8 * g0))
+    return DiscreteStability(eig_all[:n_eigs], g_end, it, eps, bool(eig_all[0] > 0.0), q,
+                             bool(g_end <= 1e-8 * g0), int(np.sum(eig_all < 0.0)))
