@@ -156,7 +156,7 @@ class FoldSystem:
 
     def _linear(self, u: NDArray, row: NDArray):
         """Residual function pieces and a solver for the Newton matrix [[G_X, G_λ, G_μ], [g_X, g_λ, g_μ],
-        [rowᵀ]] at u: returns (G, g, v, solve) with solve(f1, f2, f3) → du."""
+        [rowᵀ]] at u: returns (G, g, v, w, solve) with solve(f1, f2, f3) → du."""
         X, lam, mu = u[:-2], u[-2], u[-1]
         p = self.params(lam, mu)
         col = self.col
@@ -211,7 +211,7 @@ class FoldSystem:
 
     def tangent(self, u: NDArray, t_prev: NDArray) -> tuple[NDArray, NDArray, NDArray, float]:
         """(unit tangent with ⟨t, t_prev⟩ > 0, v, w, g) at u; the bordering is left unchanged."""
-        G, g, v, w, solve = self._linear(u, self.W * t_prev)
+        _, g, v, w, solve = self._linear(u, self.W * t_prev)
         t = self.normalize(solve(np.zeros(self.n), 0.0, 1.0))
         return t, v, w, g
 
