@@ -13,8 +13,9 @@ and the state the previous leg landed in, released, is where the next one starts
    ramp must find. Both kinds are reported.
 3. **Dynamics.** κ20a is ramped from the same discrete state at each rate (after a fast approach to
    ``approach_fraction`` of the static loss, which does not change the delay), once exactly as it is
-   (*symmetric*: only round-off breaks its symmetry) and once with a seeded smooth imperfection of
-   amplitude ``imperfection`` × l (*imperfect*). The onset (the elastic-energy maximum before the
+   (*symmetric*: only round-off breaks its symmetry) and once with every actuated segment shifted by
+   ``imperfection`` × l along s (*imperfect*: a structural imperfection that breaks the actuation's
+   mirror symmetry about the creases). The onset (the elastic-energy maximum before the
    kinetic peak, located between steps by dense output) is fitted by κ_onset = κ_0 + c r^p with p free
    (normal forms: 2/3 at a fold, 1/2 at a noise-seeded branch point) over the fastest rates that
    follow one law (slower ones that leave earlier went through another instability and are reported
@@ -172,27 +173,49 @@ def static_branch(rs: RodStatics, res: BridgeResult, to: float, stop_after: int 
                         specials=special_points([br]), wall_seconds=time.perf_counter() - t0)
 
 
-def _imperfect_start(sim: Simulation, amplitude: float, seed: int) -> tuple[NDArray, NDArray]:
-    """(q, d1) of the simulation with a smooth seeded displacement of RMS size amplitude × l added to
-    its vertices (modes k = 1 … 6 of s, random directions): it has a component in every symmetry class."""
-    model = sim.model
-    rng = np.random.default_rng(seed)
-    s = np.asarray(model.s) / model.length
-    disp = np.zeros((model.n_vertices, 3))
-    for k in range(1, 7):
-        a, b = rng.normal(size=(2, 3))
-        disp += np.outer(np.cos(2 * np.pi * k * s), a) + np.outer(np.sin(2 * np.pi * k * s), b)
-    disp *= amplitude * model.length / np.sqrt(np.mean(np.sum(disp ** 2, axis=1)))
-    q = sim.q.copy()
-    model.positions(q)[:] += disp
-    return q, sim.system.frames.reference.u.numpy().copy()
+def imperfect_scene(scene: Scene, amplitude: float) -> Scene:
+    """The scene with every actuated segment shifted along s by ``amplitude`` × l: a structural
+    imperfection that breaks the mirror symmetries of the actuation about the creases, so the ramp seeds
+    the symmetry-breaking modes at every instant. (A perturbation of the initial state would not do: the
+    start is stable, so it decays long before the ramp reaches the instability.)"""
+    shift = amplitude * scene.rod.length
+    actuation = tuple(dataclasses.replace(seg, begin=seg.begin + shift, end=seg.end + shift)
+                      for seg in scene.actuation)
+    return dataclasses.replace(scene, actuation=actuation)
+
+
+MAX_HANDOVERS = 3
+"""How many times the check follows the dynamics past a static loss of stability they do not leave at."""
+
+
+def _holder(scene: Scene, kappa: float, q: NDArray, d1: NDArray) -> Simulation:
+    """A simulation holding the state (q, d1) at κ20a = ``kappa`` (for the bridge; never run)."""
+    sim = Simulation(_quiet(scene, ScheduleSpec(times=(0.0,), values=(kappa,)), 1.0, own_initial=False))
+    sim.reset_state(q, None, d1)
+    return sim
+
+
+def _handover(scene: Scene, rate: float, k_loss: float, approach_fraction: float,
+              start: tuple[NDArray, NDArray], say) -> Simulation | None:
+    """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
+    branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
+    kappa_max = 1.25 * k_loss
+    probe = run_ramp(scene, rate, kappa_max, 4.0, settle=1.0,
+                     approach=Approach(kappa=approach_fraction * k_loss), start=start)
+    if probe.onset_kappa20a is not None:
+        return None
+    say(f"probe ramp at rate {rate:g}: no departure up to κ20a = {kappa_max:.5g}")
+    return _holder(scene, kappa_max, probe.q, probe.d1)
 
 
 def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625),
-                imperfection: float = 1e-2, approach_fraction: float = 0.9, settle_time: float = 10.0,
+                imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = True,
-                progress=None) -> dict:
-    """Check every leg of ``scene``; write consistency.json and consistency.png; return the report."""
+                variants: tuple[str, ...] = ("symmetric", "imperfect"), progress=None) -> dict:
+    """Check every leg of ``scene``; write consistency.json and consistency.png; return the report.
+    ``variants`` are the ramps run at every rate ("symmetric" is always among them)."""
+    if "symmetric" not in variants or not set(variants) <= {"symmetric", "imperfect"}:
+        raise ValueError(f"variants = {variants}: 'symmetric', optionally with 'imperfect'")
     say = progress or (lambda msg: None)
     legs = schedule_legs(scene)
     t0 = time.perf_counter()
@@ -201,7 +224,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     reports, figures = [], []
     for leg in legs:
         rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
-                              tolerances, step_check, say)
+                              tolerances, step_check, variants, say)
         reports.append(rep)
         figures.append(fig)
         sim = fig["released_sim"]
@@ -223,7 +246,7 @@ def _state(sim: Simulation) -> tuple[NDArray, NDArray]:
 
 
 def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
-               step_check, say) -> tuple[dict, dict]:
+               step_check, variants, say) -> tuple[dict, dict]:
     sign = math.copysign(1.0, leg.extreme)
     say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
     rs, res, start = bridge_sim(scene, sim)
@@ -231,29 +254,43 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         raise ValueError(f"leg {leg.index}: the start state did not converge to a continuum equilibrium")
     say(f"leg {leg.index}: start {start['label_statics']} (ε = {res.energy_continuum:.6g}); statics to the "
         "first loss of stability")
-    first = static_branch(rs, res, sign * 50.0, stop_after=2)
-    loss = next((sp for sp in first.specials if sp["stable_before"] and not sp["stable_after"]), None)
-    if loss is None:
-        raise ValueError(f"leg {leg.index}: the {first.label} branch keeps its stability for |κ20a| ≤ 50")
-    k_loss = float(loss["value"])
-    kappa_max = 1.25 * k_loss
+    # steps no longer than the scene's dt: an adaptive step that grows on the quasi-static stretches of
+    # a slow ramp turns implicit Euler into a static solve and takes the delay out of the onset
+    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
+    start_state = _state(sim)
+    path: list[StaticBranch] = []
+    for _ in range(MAX_HANDOVERS + 1):
+        first = static_branch(rs, res, sign * 50.0, stop_after=2)
+        path.append(first)
+        loss = next((sp for sp in first.specials if sp["stable_before"] and not sp["stable_after"]), None)
+        if loss is None:
+            raise ValueError(f"leg {leg.index}: the {first.label} branch keeps its stability for |κ20a| ≤ 50")
+        k_loss = float(loss["value"])
+        kappa_max = 1.25 * k_loss
+        handed = _handover(scene, rates[0], k_loss, approach_fraction, start_state, say)
+        if handed is None:
+            break
+        # the rod went on quietly past this loss of stability (an exchange of stability with a branch
+        # that crosses here): the statics continue from where the dynamics are
+        rs, res, _ = bridge_sim(scene, handed)
+        say(f"leg {leg.index}: the dynamics pass the static {loss['type']} at κ20a = {k_loss:.5g} without "
+            f"leaving; continuing the statics from their state ({rs.label(res.X)}, ε = "
+            f"{res.energy_continuum:.6g}) at κ20a = {res.p[2]:.5g}")
     # the slow ramp ends past the loss of stability; the scene's own extreme (where its designer drives
     # the switch) is then reached fast, and the landing state is taken there
     finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
     approach = Approach(kappa=approach_fraction * k_loss, finish=finish)
     kappa_end = kappa_max if finish is None else finish
-    # steps no longer than the scene's dt: an adaptive step that grows on the quasi-static stretches of
-    # a slow ramp turns implicit Euler into a static solve and takes the delay out of the onset
-    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
-    runs = {"symmetric": [], "imperfect": []}
-    starts = {"symmetric": _state(sim), "imperfect": _imperfect_start(sim, imperfection, 7 + leg.index)}
+    runs: dict[str, list[RampResult]] = {v: [] for v in variants}
+    start_state = _state(sim)
+    scenes = {"symmetric": scene, "imperfect": imperfect_scene(scene, imperfection)}
     failed: list[dict] = []
-    for variant, st in starts.items():
+    for variant in variants:
         for rate in rates:
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
             try:
-                runs[variant].append(run_ramp(scene, rate, kappa_max, hold, settle=1.0, approach=approach,
-                                              start=st))
+                runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
+                                              approach=approach, start=start_state))
             except SimulationError as exc:  # one ramp that cannot go on does not end the check
                 say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
                 failed.append({"variant": variant, "rate": rate, "error": str(exc)})
@@ -267,18 +304,15 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         say(f"leg {leg.index}: rate {r_base.rate:g} again at half the step")
         try:
             k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0, approach=approach,
-                              start=starts["symmetric"]).onset_kappa20a
+                              start=start_state).onset_kappa20a
         except SimulationError as exc:
             failed.append({"variant": "half step", "rate": r_base.rate, "error": str(exc)})
             k_fine = None
         step = {"rate": r_base.rate, "onset": r_base.onset_kappa20a, "onset_half_step": k_fine,
                 "relative_change": None if None in (r_base.onset_kappa20a, k_fine) else
                 abs(k_fine - r_base.onset_kappa20a) / abs(r_base.onset_kappa20a)}
-    land_sim = Simulation(_quiet(scene, ScheduleSpec(times=(0.0,), values=(kappa_end,)), 1.0,
-                                own_initial=False))
     slowest = runs["symmetric"][-1]
-    land_sim.reset_state(slowest.q, None, slowest.d1)
-    land_sim.t = 0.0
+    land_sim = _holder(scene, kappa_end, slowest.q, slowest.d1)
     say(f"leg {leg.index}: bridging the landing state at κ20a = {kappa_end:.5g}")
     rs_l, res_l, landing = bridge_sim(scene, land_sim)
     land_branch = static_branch(rs_l, res_l, 0.0, stop_after=None) if res_l.converged else None
@@ -286,6 +320,8 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     released_sim = settle(scene, settle_time, _state(land_sim), release_from=kappa_end)
     _, res_r, released = bridge_sim(scene, released_sim)
     fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in runs.items()}
+    handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
+                 for br in path[:-1]]
     checks = {
         "onset_symmetric": bool(fits["symmetric"].get("relative_difference", math.inf) <= tol.onset),
         "landing_converged": bool(res_l.converged),
@@ -299,13 +335,15 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     report = {"leg": leg.index, "direction": sign, "scheduled_extreme": leg.extreme, "start": start,
               "static_first_instability": {"type": loss["type"], "kappa20a": k_loss,
                                            "energy": loss["energy"], "located": loss.get("located")},
-              "static_special_points": first.specials, "kappa_max": kappa_max, "kappa_end": kappa_end,
+              "static_special_points": first.specials, "passed_quietly": handovers,
+              "kappa_max": kappa_max, "kappa_end": kappa_end,
               "approach_kappa20a": approach.kappa,
               "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
               "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
-              "static_wall_seconds": first.wall_seconds + (land_branch.wall_seconds if land_branch else 0.0),
+              "static_wall_seconds": sum(br.wall_seconds for br in path)
+              + (land_branch.wall_seconds if land_branch else 0.0),
               "checks": checks, "passed": all(checks.values())}
-    figure = {"leg": leg, "first": first, "landing_branch": land_branch, "runs": runs, "report": report,
+    figure = {"leg": leg, "first": first, "path": path, "landing_branch": land_branch, "runs": runs, "report": report,
               "released_sim": released_sim if res_r.converged else None}
     return report, figure
 

@@ -23,23 +23,25 @@ def _branch(ax, br, name: str) -> None:
 
 
 def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
-    """Write the check's figure: per leg the start branch (to its first special points), the landing
+    """Write the check's figure: per leg the static path (the start branch to its first special points,
+    and any branch the dynamics went on along past a static loss of stability), the landing
     branch (from κ_max back to 0), the symmetric runs (blue shades) and the imperfect runs (red shades),
     the static special points (black: branch point, grey: fold) and the extrapolated onsets."""
     n = max(len(figures), 1)
     fig, axes = plt.subplots(1, n, figsize=(6.0 * n, 4.4), squeeze=False)
     for ax, f in zip(axes[0], figures):
         rep = f["report"]
-        _branch(ax, f["first"], f"start: {f['first'].label}")
+        for k, br in enumerate(f["path"]):
+            _branch(ax, br, f"{'start' if k == 0 else 'then'}: {br.label}")
         if f["landing_branch"] is not None:
             _branch(ax, f["landing_branch"], f"landing: {f['landing_branch'].label}")
         for variant, cmap in (("symmetric", plt.get_cmap("Blues")), ("imperfect", plt.get_cmap("Reds"))):
-            runs = f["runs"][variant]
+            runs = f["runs"].get(variant, [])
             for i, r in enumerate(runs):
                 if r.trace.size:
                     ax.plot(r.trace[:, 0], r.trace[:, 1], lw=0.8, color=cmap(0.45 + 0.5 * i / max(len(runs) - 1, 1)),
                             label=f"{variant}, rate {r.rate:g}", zorder=1)
-            fit = rep["delay_law"][variant]
+            fit = rep["delay_law"].get(variant, {})
             if "kappa0" in fit:
                 ax.axvline(fit["kappa0"], color=cmap(0.9), ls="--", lw=1,
                            label=f"{variant} κ0 = {fit['kappa0']:.5g}, p = {fit['p']:.2f}")

@@ -62,8 +62,8 @@ def test_one_crease_switch_agrees_with_statics(tmp_path):
 def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
     """The quick version of the check (two fast rates, no fit): start, landing and release are each a
     converged continuum equilibrium named alike by both engines, and the switch goes inverted → folded."""
-    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, rates=(1.0, 0.5),
-                         step_check=False, hold=6.0)
+    report = check_scene(load_scene("annulus_1crease_switch", ["rod.vertices=100"]), tmp_path, rates=(1.0, 0.5),
+                         step_check=False, hold=5.0, settle_time=6.0, variants=("symmetric",))
     (leg,) = report["legs"]
     assert leg["checks"]["names_agree"] and leg["checks"]["switched"]
     assert leg["checks"]["landing_converged"] and leg["checks"]["landing_stable"]
