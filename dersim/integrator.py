@@ -3,30 +3,37 @@
 Every scheme advances (q_n, v_n[, a_n]) to (q_{n+1}, v_{n+1}[, a_{n+1}]) by minimising an incremental
 potential in the unknown z = q_{n+1}:
 
-    Φ(z) = (c/2) (z − q̂)ᵀ M (z − q̂) + E(q_n + w (z − q_n)) / w + gᵀ (z − q_n)
+    Φ(z) = (c/2) (z − q̂)ᵀ M (z − q̂) + E(q_n + w (z − q_n)) / w
            + (k/2) (z − q_n)ᵀ D (z − q_n) + bᵀ D (z − q_n),
 
 with Rayleigh damping D = α M + β K(q_n), which acts on the velocity v_D = k (z − q_n) + b:
-  implicit Euler:    c = 1/h², w = 1, q̂ = q_n + h v_n, g = 0, k = 1/h, b = 0, v_{n+1} = (z − q_n)/h
+  implicit Euler:    c = 1/h², w = 1, q̂ = q_n + h v_n, k = 1/h, b = 0, v_{n+1} = (z − q_n)/h
                      (first order, dissipative);
-  implicit midpoint: c = 2/h², w = ½, q̂ = q_n + h v_n, g = 0, k = 1/h, b = 0,
+  implicit midpoint: c = 2/h², w = ½, q̂ = q_n + h v_n, k = 1/h, b = 0,
                      v_{n+1} = 2(z − q_n)/h − v_n (second order, symplectic);
-  generalized-α (Chung & Hulbert 1993), spectral radius ρ∞ ∈ [0, 1] at h·ω → ∞:
-      α_m = (2ρ∞ − 1)/(ρ∞ + 1), α_f = ρ∞/(ρ∞ + 1), γ = ½ − α_m + α_f, β = ¼(1 − α_m + α_f)²,
-      M a_{n+1−α_m} + (1 − α_f) ∇E(q_{n+1}) + α_f ∇E(q_n) + D v_{n+1−α_f} = 0,
-      x_{n+1−α} = (1 − α) x_{n+1} + α x_n,
+  generalized-α (Chung & Hulbert 1993) with the internal force at the step's end (α_f = 0, the
+  Wood–Bossak–Zienkiewicz member of the family), spectral radius ρ∞ ∈ [0, 1] at h·ω → ∞:
+      α_m = (ρ∞ − 1)/(ρ∞ + 1), γ = ½ − α_m, β = ¼(1 − α_m)²,
+      M a_{n+1−α_m} + ∇E(q_{n+1}) + D v_{n+1} = 0,   a_{n+1−α_m} = (1 − α_m) a_{n+1} + α_m a_n,
       q_{n+1} = q_n + h v_n + h²((½ − β) a_n + β a_{n+1}),  v_{n+1} = v_n + h((1 − γ) a_n + γ a_{n+1});
-    divided by 1 − α_f: c = (1 − α_m)/((1 − α_f) β h²), w = 1,
-    q̂ = q_n + h v_n + h²(½ − β − α_m β/(1 − α_m)) a_n, g = α_f/(1 − α_f) ∇E(q_n), k = γ/(β h) and
-    b = v_{n+1−α_f}(z = q_n)/(1 − α_f). Second order for every ρ∞; ρ∞ = 1 is the non-dissipative
-    trapezoidal rule, ρ∞ < 1 damps only the modes with h·ω ≫ 1. The internal force is interpolated
-    between the step's ends (the form of HHT-α in ABAQUS/Standard), not evaluated at an interpolated
-    configuration: at (1 − α_f) q_{n+1} + α_f q_n a rotating near-inextensible edge is shortened, which
-    is what makes the midpoint rule slow and fragile at EA/GJ = 10⁶.
+    c = (1 − α_m)/(β h²), w = 1, q̂ = q_n + h v_n + h²(½ − β − α_m β/(1 − α_m)) a_n, k = γ/(β h),
+    b = v_{n+1}(z = q_n). Second order for every ρ∞; ρ∞ = 1 is the non-dissipative trapezoidal rule,
+    ρ∞ < 1 damps only the modes with h·ω ≫ 1.
+    Why the force sits at the end point (α_f = 0) and not at (1 − α_f) ∇E(q_{n+1}) + α_f ∇E(q_n)
+    (Chung–Hulbert's α_f = ρ∞/(ρ∞ + 1), the HHT form): the α_f part is an explicit force of the
+    step-start configuration. Under stiff nonlinear motion (near-inextensible edges rotating,
+    EA/GJ = 10⁶) it does work the end configuration does not store, and the run gains energy:
+    forming a crease from the perturbed circle, the mechanical energy rose 1.2×10³ above its start
+    (ρ∞ = 0.8; with α_f = 0 it stays below, in 0.4× the steps and 0.33× the Newton iterations), and the
+    one-crease snap at h = 0.01 took 1.4× as long.
+    With the force at the end point Φ is c/2 |z − q̂|²_M + E(z) plus damping, the same minimisation
+    as implicit Euler's, whose end-point force cannot gain energy where E is convex along the step.
+    Evaluating the force at an interpolated configuration instead shortens rotating edges, which is
+    what makes the midpoint rule slow and fragile at EA/GJ = 10⁶. The price of α_f = 0 is a little
+    more dissipation of the resolved modes at the same ρ∞ (still third order in h·ω).
 ∇Φ = 0 is exactly the discrete equation of motion in force units (for the first two,
-M(v_{n+1} − v_n)/h = −∇E(q_eval) − D v_D; for generalized-α divided by 1 − α_f); its Hessian
-c M + w K(q_eval) + k D is the Newton matrix (for generalized-α, times 1 − α_f:
-(1 − α_m)/(β h²) M + (1 − α_f) K + (1 − α_f) γ/(β h) D). Without inertia (c = 0, D = 0, w = 1) the
+M(v_{n+1} − v_n)/h = −∇E(q_eval) − D v_D; for generalized-α M a_{n+1−α_m} = −∇E(q_{n+1}) − D v_{n+1});
+its Hessian c M + w K(q_eval) + k D is the Newton matrix. Without inertia (c = 0, D = 0, w = 1) the
 same residual is the static equilibrium problem. Newton steps are globalised by a
 backtracking line search on Φ; an indefinite Newton matrix is shifted by a multiple of its diagonal
 until the step descends.
@@ -75,7 +82,8 @@ SCHEMES = ("implicit_euler", "implicit_midpoint", "generalized_alpha")
 
 @dataclass(frozen=True)
 class AlphaParameters:
-    """Generalized-α parameters from the spectral radius at infinity ρ∞ ∈ [0, 1] (Chung & Hulbert)."""
+    """Generalized-α parameters from the spectral radius at infinity ρ∞ ∈ [0, 1] (Chung & Hulbert's
+    family with α_f = 0, the internal force at the step's end; module docstring)."""
 
     rho_inf: float
     alpha_m: float
@@ -87,28 +95,26 @@ class AlphaParameters:
     def from_rho(cls, rho_inf: float) -> "AlphaParameters":
         if not 0.0 <= rho_inf <= 1.0:
             raise ValueError(f"time.rho_inf = {rho_inf!r} must be in [0, 1]")
-        am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
-        af = rho_inf / (rho_inf + 1.0)
-        return cls(rho_inf, am, af, 0.5 - am + af, 0.25 * (1.0 - am + af) ** 2)
+        am = (rho_inf - 1.0) / (rho_inf + 1.0)
+        return cls(rho_inf, am, 0.0, 0.5 - am, 0.25 * (1.0 - am) ** 2)
 
     @property
     def error_constant(self) -> float:
         """C of the local position error C h³ q‴: β − γ/2 + 1/12 (the Newmark position update with
-        a_n approximating the acceleration at t_n + (α_m − α_f) h); 1/12 at ρ∞ = 1."""
+        a_n approximating the acceleration at t_n + (α_m − α_f) h); 1/12 at ρ∞ = 1, 1/3 at ρ∞ = 0."""
         return self.beta - 0.5 * self.gamma + 1.0 / 12.0
 
 
 @dataclass(frozen=True)
 class StepCoefficients:
     """One step's Φ: inertia weight ``c`` (1/time²) and target ``q_hat``, force point weight ``w``,
-    constant force ``g`` (None: zero), damping velocity v_D = ``k`` (z − q_n) + ``b`` (None: zero)."""
+    damping velocity v_D = ``k`` (z − q_n) + ``b`` (None: zero)."""
 
     c: float
     w: float
     q_hat: NDArray[np.float64]
     k: float
     b: NDArray[np.float64] | None = None
-    g: NDArray[np.float64] | None = None
 
 
 class StepFailure(RuntimeError):
@@ -123,7 +129,7 @@ class StepResult:
     energy: float
     residual: float
     a: NDArray[np.float64] | None = None  # generalized-α: the algorithmic acceleration a_{n+1}
-    force: NDArray[np.float64] | None = None  # generalized-α: ∇E(q_{n+1}) (a copy)
+    hessian: NDArray[np.float64] | None = None  # CSR data of K(q_eval) at the converged end point
 
 
 @dataclass
@@ -186,22 +192,20 @@ class ImplicitStepper:
         return np.nonzero(mark[rows] | mark[sys.indices])[0]
 
     def coefficients(self, q_n: NDArray[np.float64], v_n: NDArray[np.float64], h: float,
-                     a_n: NDArray[np.float64] | None = None, force_n: NDArray[np.float64] | None = None
-                     ) -> StepCoefficients:
-        """The scheme's Φ for a step of size h from (q_n, v_n, a_n), ``force_n`` = ∇E(q_n) at the
-        step start (generalized-α only; module docstring)."""
+                     a_n: NDArray[np.float64] | None = None) -> StepCoefficients:
+        """The scheme's Φ for a step of size h from (q_n, v_n, a_n) (a_n: generalized-α only; module
+        docstring)."""
         if self.scheme == "implicit_euler":
             return StepCoefficients(1.0 / (h * h), 1.0, q_n + h * v_n, 1.0 / h)
         if self.scheme == "implicit_midpoint":
             return StepCoefficients(2.0 / (h * h), 0.5, q_n + h * v_n, 1.0 / h)
-        if a_n is None or force_n is None:
-            raise ValueError("generalized-α needs the acceleration and ∇E at the step start")
+        if a_n is None:
+            raise ValueError("generalized-α needs the acceleration at the step start")
         p = self.alpha_parameters
-        am, af, g, b = p.alpha_m, p.alpha_f, p.gamma, p.beta
+        am, g, b = p.alpha_m, p.gamma, p.beta
         q_hat = q_n + h * v_n + (h * h * (0.5 - b - am * b / (1.0 - am))) * a_n
-        v_off = v_n / (1.0 - af) + (h * (1.0 - g - g * (0.5 - b) / b)) * a_n - (g / b) * v_n
-        return StepCoefficients((1.0 - am) / ((1.0 - af) * b * h * h), 1.0, q_hat, g / (b * h), v_off,
-                                (af / (1.0 - af)) * force_n)
+        v_off = v_n + (h * (1.0 - g - g * (0.5 - b) / b)) * a_n - (g / b) * v_n
+        return StepCoefficients((1.0 - am) / (b * h * h), 1.0, q_hat, g / (b * h), v_off)
 
     def newmark_update(self, z: NDArray[np.float64], q_n: NDArray[np.float64], v_n: NDArray[np.float64],
                        a_n: NDArray[np.float64], h: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -212,12 +216,11 @@ class ImplicitStepper:
 
     def step(self, q_n: NDArray[np.float64], v_n: NDArray[np.float64], h: float,
              q_fixed_next: NDArray[np.float64] | None = None, hessian_n: NDArray[np.float64] | None = None,
-             a_n: NDArray[np.float64] | None = None, force_n: NDArray[np.float64] | None = None
-             ) -> StepResult:
+             a_n: NDArray[np.float64] | None = None) -> StepResult:
         """Advance by h. ``q_fixed_next`` gives the prescribed values of the fixed DoFs at t + h;
         ``hessian_n`` the CSR data of K(q_n) for stiffness-proportional damping (needed if β > 0);
-        ``a_n`` the acceleration and ``force_n`` ∇E(q_n) at the step start (generalized-α only)."""
-        co = self.coefficients(q_n, v_n, h, a_n, force_n)
+        ``a_n`` the acceleration at the step start (generalized-α only)."""
+        co = self.coefficients(q_n, v_n, h, a_n)
         c, w, q_hat = co.c, co.w, co.q_hat
         M = self.mass
         damping_data = None
@@ -226,12 +229,11 @@ class ImplicitStepper:
                 raise ValueError("stiffness-proportional damping needs the Hessian at the step start")
             damping_data = self.beta * co.k * hessian_n
         damping_diag = self.alpha * co.k * M
-        offset_force = co.g  # g + D b: the constant part of the residual
+        offset_force = None  # D b: the constant part of the residual
         if co.b is not None and (self.alpha > 0.0 or damping_data is not None):
-            damp = self.alpha * M * co.b
+            offset_force = self.alpha * M * co.b
             if damping_data is not None:
-                damp = damp + self.beta * self._csr_matvec(hessian_n, co.b)
-            offset_force = damp if offset_force is None else offset_force + damp
+                offset_force = offset_force + self.beta * self._csr_matvec(hessian_n, co.b)
 
         # Newton starts from q_n + h v_n, not from q̂: under generalized-α q̂ carries h² a_n, which in
         # unresolved stiff modes (stretch, twist with its small inertia) is (ωh)² times their amplitude.
@@ -284,7 +286,7 @@ class ImplicitStepper:
                         raise StepFailure(f"Newton stalled at iteration {it} on an indefinite matrix "
                                           f"(residual {res:.3g}, h = {h:.3g})")
                     # the residual's floating-point floor: converged as far as float64 allows
-                    return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.gradient.copy())
+                    return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.hessian_data.copy())
             else:
                 z_try, (phi_try, r_try, ev_try) = self._line_search(z, dz, phi, slope, potential_parts, it, h)
             z, phi, r, ev = z_try, phi_try, r_try, ev_try
@@ -292,7 +294,7 @@ class ImplicitStepper:
             if not np.isfinite(res):
                 raise StepFailure(f"non-finite residual (h = {h:.3g})")
             if res <= opts.tolerance * scale:
-                return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.gradient.copy())
+                return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.hessian_data.copy())
             if len(history) >= opts.stall_window:
                 phi_old, res_old, _ = history[-opts.stall_window]
                 all_shifted = all(sh for _, _, sh in history[-opts.stall_window:])
@@ -315,13 +317,47 @@ class ImplicitStepper:
             t *= 0.5
         raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
 
-    def _result(self, z, q_n, v_n, a_n, h, iterations, energy, residual, force) -> StepResult:
+    def _result(self, z, q_n, v_n, a_n, h, iterations, energy, residual, hessian) -> StepResult:
         if self.scheme == "implicit_euler":
-            return StepResult(z, (z - q_n) / h, iterations, energy, residual)
+            return StepResult(z, (z - q_n) / h, iterations, energy, residual, hessian=hessian)
         if self.scheme == "implicit_midpoint":
-            return StepResult(z, 2.0 * (z - q_n) / h - v_n, iterations, energy, residual)
+            return StepResult(z, 2.0 * (z - q_n) / h - v_n, iterations, energy, residual, hessian=hessian)
         v, a = self.newmark_update(z, q_n, v_n, a_n, h)
-        return StepResult(z, v, iterations, energy, residual, a, force)
+        return StepResult(z, v, iterations, energy, residual, a, hessian)
+
+    def newton_weights(self, h: float) -> tuple[float, float, float]:
+        """(c, w, k) of the step's Newton matrix c M + w K + k D for a step of size h."""
+        if self.scheme == "implicit_euler":
+            return 1.0 / (h * h), 1.0, 1.0 / h
+        if self.scheme == "implicit_midpoint":
+            return 2.0 / (h * h), 0.5, 1.0 / h
+        p = self.alpha_parameters
+        return (1.0 - p.alpha_m) / (p.beta * h * h), 1.0, p.gamma / (p.beta * h)
+
+    def filtered(self, x: NDArray[np.float64], hessian: NDArray[np.float64], h: float,
+                 hessian_n: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+        """J⁻¹ c M x with J = c M + w K + k D the Newton matrix of a converged step of size h
+        (``hessian``: K at its force point, ``StepResult.hessian``; ``hessian_n``: K(q_n) for
+        stiffness-proportional damping), prescribed DoFs zero; None when J is not positive definite.
+
+        A mode of frequency ω is scaled by 1/(1 + w ω² / c): resolved modes (ω²/c ≪ 1) keep their
+        value, modes with h·ω ≫ 1 are scaled down by ~c/ω² (the filtered error estimate of stiff
+        integrators, Hairer & Wanner, Solving ODEs II, IV.8)."""
+        c, w, k = self.newton_weights(h)
+        M = self.mass
+        data = w * hessian
+        data[self.system.diagonal_index] += c * M + self.alpha * k * M
+        if self.beta > 0.0 and hessian_n is not None:
+            data += self.beta * k * hessian_n
+        data[self._fixed_entries] = 0.0
+        data[self._fixed_diagonal] = 1.0
+        rhs = c * M * x
+        rhs[~self._free] = 0.0
+        out = self.system.solve_pd(data, rhs)
+        if out is None or not np.all(np.isfinite(out)):
+            return None
+        out[~self._free] = 0.0
+        return out
 
     @staticmethod
     def _force_scale(gradient: NDArray[np.float64], inertia: NDArray[np.float64]) -> float:

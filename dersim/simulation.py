@@ -5,11 +5,20 @@ when its local error estimate exceeds ``time.error_tolerance``. For every integr
 the same thing: the local error of the vertex positions over one step, ∞-norm, a length. Each scheme
 estimates its own leading error term (``local_error``):
   implicit Euler (order 1):     ½ h ‖v_{n+1} − v_n‖ ≈ ½ h² ‖a‖ (its gap to the trapezoidal update);
-  implicit midpoint (order 2):  h²/12 ‖a_{n+1} − a_n‖ ≈ h³/12 ‖q‴‖, with a the acceleration
+  implicit midpoint (order 2):  h²/12 ‖F(a_{n+1} − a_n)‖ ≈ h³/12 ‖q‴‖, with a the acceleration
                                 M⁻¹(−∇E − D v) evaluated at each step's end point;
-  generalized-α (order 2):      |β − γ/2 + 1/12| h² ‖a_{n+1} − a_n‖ with the scheme's own accelerations
-                                (= |C/β|·‖corrected − predicted position‖, the predictor taking
-                                a_{n+1} = a_n); C = 1/12 at ρ∞ = 1, 1/3 at ρ∞ = 0.
+  generalized-α (order 2):      |β − γ/2 + 1/12| h² ‖F(a_{n+1} − a_n)‖ with the scheme's own
+                                accelerations (= |C/β|·‖corrected − predicted position‖, the predictor
+                                taking a_{n+1} = a_n); C = 1/12 at ρ∞ = 1, 1/3 at ρ∞ = 0.
+The second-order estimates are filtered, F = J⁻¹ c M with J = c M + w K + k D the step's own Newton
+matrix (``ImplicitStepper.filtered``): a mode of frequency ω is kept where h·ω ≪ 1 and scaled by
+~1/(h·ω)² where h·ω ≫ 1. Unfiltered, the accelerations of unresolved stiff modes (stretch at
+EA/GJ = 10⁶, which ρ∞ < 1 damps only by ρ∞ per step) enter as (h·ω)² times their amplitude, far above
+the position error they carry: forming a crease (hard_cases.md, ρ∞ = 0.8) the unfiltered estimate was
+1.5–10× the filtered one, and error rejections fell from 37 to 12 with the filter. Implicit
+Euler's estimate needs no filter: its velocity has no ringing stiff part. Where J is not positive
+definite (inside an instability) the unfiltered estimate is used; a run without ``time.adaptive``
+skips the filter (its estimate is not used).
 A rejected step is retried at 0.9 (tol/err)^{1/(p+1)} of its size (p the order; at least 0.2×, at most
 ½×); accepted steps grow by that factor, at most 2×, up to ``time.dt_max`` (no limit when 0; without
 ``time.adaptive`` never past ``time.dt``). The estimate is checked on every converged step, so inside a
@@ -196,7 +205,7 @@ class Simulation:
         self.system.set_rest_kappa(self.control.rest_kappa(0.0))
         self.energy_start, self.work_done = self.mechanical_energy(), 0.0
         self.steps: deque[HermiteStep] = deque(maxlen=2)
-        self._accel: tuple | None = None  # (q, v, t, a, ∇E) of the current state
+        self._accel: tuple | None = None  # (q, v, t, a) of the current state
 
     def reset_state(self, q: NDArray[np.float64], v: NDArray[np.float64] | None = None,
                     d1: NDArray[np.float64] | None = None) -> None:
@@ -252,28 +261,32 @@ class Simulation:
         a[self.model.fixed_dofs] = 0.0
         return a, gradient
 
-    def _start_acceleration(self, hessian_n: NDArray[np.float64] | None
-                            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The acceleration and ∇E belonging to the current (q, v, t): carried over from the last
-        step, or the consistent ones when the state was set from outside (initial, reset, restart)."""
+    def _start_acceleration(self, hessian_n: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        """The acceleration belonging to the current (q, v, t): carried over from the last step, or
+        the consistent one when the state was set from outside (initial, reset, restart)."""
         if self._accel is not None:
-            q, v, t, a, gradient = self._accel
+            q, v, t, a = self._accel
             if t == self.t and np.array_equal(q, self.q) and np.array_equal(v, self.v):
-                return a, gradient
-        a, gradient = self.acceleration(self.q, self.v, self.t, hessian_n)
-        self._accel = (self.q.copy(), self.v.copy(), self.t, a, gradient)
-        return a, gradient
+                return a
+        a, _ = self.acceleration(self.q, self.v, self.t, hessian_n)
+        self._accel = (self.q.copy(), self.v.copy(), self.t, a)
+        return a
 
     def local_error(self, h: float, v_n: NDArray[np.float64], v_next: NDArray[np.float64],
-                    a_n: NDArray[np.float64] | None, a_next: NDArray[np.float64] | None) -> float:
-        """The scheme's estimate of the step's local position error (module docstring), a length."""
+                    a_n: NDArray[np.float64] | None, a_next: NDArray[np.float64] | None,
+                    hessian: NDArray[np.float64] | None = None,
+                    hessian_n: NDArray[np.float64] | None = None) -> float:
+        """The scheme's estimate of the step's local position error (module docstring), a length.
+        ``hessian``: the step's K at its force point, for the filter (unfiltered when None)."""
         pos = self.model.positions
         scheme = self.scene.time.integrator
         if scheme == "implicit_euler":
             return 0.5 * h * float(np.max(np.abs(pos(v_next) - pos(v_n))))
         const = (1.0 / 12.0 if scheme == "implicit_midpoint"
                  else abs(self.stepper.alpha_parameters.error_constant))
-        return const * h * h * float(np.max(np.abs(pos(a_next) - pos(a_n))))
+        jump = h * h * (a_next - a_n)
+        smooth = None if hessian is None else self.stepper.filtered(jump, hessian, h, hessian_n)
+        return const * float(np.max(np.abs(pos(jump if smooth is None else smooth))))
 
     def advance(self, h: float) -> float:
         """Try one step of size h; return its error estimate, or raise StepFailure to retry."""
@@ -283,20 +296,21 @@ class Simulation:
         if self.stepper.beta > 0.0:
             self.system.set_rest_kappa(self.control.rest_kappa(self.t))
             hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
-        a_n, force_n = self._start_acceleration(hessian_n) if scheme != "implicit_euler" else (None, None)
+        a_n = self._start_acceleration(hessian_n) if scheme != "implicit_euler" else None
         t_eval = self.t + (0.5 * h if scheme == "implicit_midpoint" else h)
         self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
         fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None
         guard = self._energy_guarded(fixed_next)
         work = self._rest_work(h, t_eval) if guard else 0.0
-        result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n, a_n, force_n)
+        result = self.stepper.step(self.q, self.v, h, fixed_next, hessian_n, a_n)
         self.stats.newton_iterations += result.newton_iterations
         if not (np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.v))):
             raise StepFailure(f"non-finite state after a converged step (h = {h:.3g})")
-        a_next, force_next = result.a, result.force
+        a_next = result.a
         if scheme == "implicit_midpoint":
-            a_next, force_next = self.acceleration(result.q, result.v, self.t + h, hessian_n)
-        err = self.local_error(h, self.v, result.v, a_n, a_next)
+            a_next, _ = self.acceleration(result.q, result.v, self.t + h, hessian_n)
+        err = self.local_error(h, self.v, result.v, a_n, a_next, result.hessian if ts.adaptive else None,
+                               hessian_n)
         if not math.isfinite(err):
             raise StepFailure(f"non-finite error estimate after a converged step (h = {h:.3g})")
         if ts.adaptive and err > ts.error_tolerance:
@@ -315,7 +329,7 @@ class Simulation:
         self.q, self.v = result.q, result.v
         self.t += h
         if a_next is not None:
-            self._accel = (self.q.copy(), self.v.copy(), self.t, a_next, force_next)
+            self._accel = (self.q.copy(), self.v.copy(), self.t, a_next)
         self.last_newton = result.newton_iterations
         self.stats.steps += 1
         return err

@@ -384,6 +384,54 @@ def test_midpoint_on_the_sharpest_crease_fails_cleanly():
     assert out.worst_excess <= out.bound * (1.0 + 1e-9)
 
 
+# -- generalized-α -------------------------------------------------------------------------------------
+
+ALPHA = {"integrator": "generalized_alpha", "rho_inf": 0.5}
+ALPHA_CASES = {
+    "EA = 1e6": dict(vertices=100),
+    "EA = 1e8": dict(vertices=100, tables={"section": {"stretch_stiffness": 1e8}}),
+    "dt = 1, adaptive": dict(vertices=100, tables={"time": {"dt": 1.0, "duration": 10.0}}),
+}
+
+
+@pytest.mark.parametrize("case", list(ALPHA_CASES))
+def test_generalized_alpha_forms_the_crease(case):
+    """Generalized-α (ρ∞ = 0.5) on the crease-forming cases from the perturbed circle, the violent
+    grid-scale burst included: finished, energy never above its start at any accepted step, settled.
+    (With the internal force interpolated between the step's ends, the Chung–Hulbert/HHT form, the
+    EA = 10⁶ case rose 1.2×10³ above its start; dersim/integrator.py.) Not here because they still
+    fail (docs/hard_cases.md, open): the sharpest crease (+644 above the start at ρ∞ = 0.5) and
+    a/b = 10⁴ (+8.5)."""
+    kw = dict(ALPHA_CASES[case])
+    tables = dict(kw.get("tables", {}))
+    tables["time"] = {**tables.get("time", {}), **ALPHA}
+    kw["tables"] = tables
+    sim = one_crease(**kw)
+    out = run_case(f"generalized-α, {case}", sim)
+    assert_stable(sim, out)
+    assert settled(sim, out, 1e-5)
+
+
+def test_generalized_alpha_ramp_faster_than_the_snap(settled_one_crease):
+    """The ramp to κ20a = −8 in 0.02 under generalized-α: a real snap, energy within its input work at
+    every step, ending in the state implicit Euler reaches (ε 9.97 on this mesh; the same state the
+    implicit-Euler case asserts is 'another state')."""
+    sched = ScheduleSpec(times=(0.0, 0.02), values=(0.0, -8.0))
+    sim = Simulation(creased_annulus(1, 0.7, 90.0, vertices=100, effects=DAMPED,
+                                     actuation=actuated_segments(1, 1, 0.5, sched),
+                                     time={**EULER, **ALPHA, "duration": 2.0}, output={**NO_LOGS, "stride": 1}))
+    q, d1 = settled_one_crease
+    sim.reset_state(q, None, d1)
+    elastic_start = sim.energies()["elastic"]
+    peak = []
+    sim.on_frame = lambda s: peak.append(s.kinetic_energy())
+    out = run_case("generalized-α, ramp in 0.02 (snap)", sim)
+    assert_stable(sim, out)
+    assert max(peak) > 1.0 and out.work > 1.0
+    assert abs(out.elastic_end - elastic_start) > 1.0
+    assert settled(sim, out, 1e-5)
+
+
 # -- finer resolutions (slow) ------------------------------------------------------------------------
 
 @pytest.mark.slow
