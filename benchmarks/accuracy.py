@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
+
 RESULTS = Path(__file__).resolve().parent / "results"
 EQUILIBRIUM_SCENE = "annulus_1crease_bistable"
 SNAP_SCENE = "annulus_1crease_switch"

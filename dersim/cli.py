@@ -287,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # before the engine is imported: --help and usage errors are instant
+    import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
     from dersim.initial import InitialStateError
     from dersim.simulation import SimulationError
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,20 +103,29 @@ def _smooth_perturbation(model: Model, scene: Scene, amplitude: float, seed: int
     return amplitude * disp / np.max(np.abs(disp))
 
 
-def _static_state(model: Model, scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Positions at the vertices and d1 at the edge midpoints, evaluated by the statics' own
-    collocation polynomials (not interpolated between its nodes, which would kink the rod)."""
-    from statics.cache import equilibrium_state
-    from statics.continuation import stderr_progress
+StaticShape = Callable[[Model, Scene], tuple[NDArray[np.float64], NDArray[np.float64]]]
+"""(model, scene) → (positions (N, 3) at the vertices, d1 (E, 3) at the edge midpoints) of the scene's
+named static state; raises ValueError when the state cannot be had."""
 
-    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
-    n = model.n_vertices
+_static_shape: StaticShape | None = None
+
+
+def register_static_shape(provider: StaticShape) -> None:
+    """Install the source of ``[initial] shape = "static"`` states. The engine does not compute
+    continuum equilibria itself; the layer above both engines (``studies.starts``, imported by the
+    command line, the studies and the tests) registers the statics' cached states here."""
+    global _static_shape
+    _static_shape = provider
+
+
+def _static_state(model: Model, scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    if _static_shape is None:
+        raise InitialStateError(f"initial.shape = 'static' (state {scene.initial.state!r}) needs the continuum "
+                                "statics: import studies.starts to register them (the dersim command does)")
     try:
-        _, x, d1, _ = equilibrium_state(scene, scene.initial.state, s=np.concatenate([model.s, s_mid]),
-                                        progress=stderr_progress)
+        return _static_shape(model, scene)
     except ValueError as exc:
         raise InitialStateError(str(exc)) from None
-    return x[:n], d1[n:]
 
 
 def _file_state(model: Model, scene: Scene) -> InitialState:

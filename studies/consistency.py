@@ -54,6 +54,7 @@ from statics.continuation import Settings
 from statics.route import RodStatics
 from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
 from studies.consistency_plot import draw
+import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
 @dataclass(frozen=True)

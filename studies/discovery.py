@@ -34,6 +34,7 @@ from scenarios.build import scene_from_dict
 from scenarios.spec import Scene
 from statics.route import RodStatics
 from studies.bridge import BridgeError, continuum_from_discrete, discrete_energy, discrete_state
+import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 HASH_FORMAT = 1
 RECORD = "task.json"

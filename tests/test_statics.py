@@ -308,7 +308,7 @@ def test_run_statics_writes_its_files(tmp_path):
 
 def test_discrete_hessian_labels_agree_with_conjugate_points(ring):
     pytest.importorskip("warp")
-    from statics.discrete import discrete_stability_of
+    from studies.discrete_stability import discrete_stability_of
 
     rs, planar, bp, cones = ring
     checked = 0

@@ -172,7 +172,7 @@ def test_one_crease_inverted_fold_branch_point_and_switching():
 
 def test_discrete_hessian_agrees_on_the_stable_creased_states(two_crease):
     pytest.importorskip("warp")
-    from statics.discrete import discrete_stability_of
+    from studies.discrete_stability import discrete_stability_of
 
     rs, route = two_crease
     for name in ("folded", "inverted"):

@@ -11,7 +11,7 @@ used, so an unstable state is not carried off to a stable one. The Hessian there
 free DoFs, is positive definite exactly when the discrete equilibrium is stable, and its number of
 negative eigenvalues is the discrete index.
 
-This is the one statics module that imports the engine (``dersim.model``, ``dersim.system``).
+It sits in ``studies`` (above both engines): it is the bridge's other direction, static → discrete.
 """
 
 from __future__ import annotations
@@ -23,7 +23,14 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 from numpy.typing import NDArray
 
+from dersim.control import Control
+from dersim.equilibrium import rigid_pins
+from dersim.initial import edge_tangents, orthonormalize
+from dersim.model import build_model
+from dersim.system import RodSystem
 from scenarios.spec import EffectsSpec, InitialSpec, Scene
+from statics.cache import static_solution
+import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
 @dataclass
@@ -46,7 +53,6 @@ class DiscreteStability:
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
     """Discrete stability of the named cached static state of ``scene``."""
-    from statics.cache import static_solution
 
     rs, X, p = static_solution(scene, state)
     return discrete_stability_of(rs, X, p, vertices, **kw)
@@ -55,11 +61,6 @@ def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **
 def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = None, n_eigs: int = 6,
                           tol: float = 1e-10, max_iter: int = 60) -> DiscreteStability:
     """Discrete stability of the continuum state X (of ``rs``: a RodStatics) at parameters p."""
-    from dersim.control import Control
-    from dersim.equilibrium import rigid_pins
-    from dersim.initial import edge_tangents, orthonormalize
-    from dersim.model import build_model
-    from dersim.system import RodSystem
 
     scene = rs.scene
     rest = replace(scene.rest, overcurvature=float(p[0]),
