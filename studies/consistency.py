@@ -201,9 +201,12 @@ def _handover(scene: Scene, rate: float, k_loss: float, approach_fraction: float
     """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
     branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
     kappa_max = 1.25 * k_loss
-    probe = run_ramp(scene, rate, kappa_max, 4.0, settle=1.0,
+    probe = run_ramp(scene, rate, kappa_max, 8.0, settle=1.0,
                      approach=Approach(kappa=approach_fraction * k_loss), start=start)
-    if probe.onset_kappa20a is not None:
+    energy = probe.trace[:, 1] if probe.trace.size else np.zeros(1)
+    # a departure shows as an event, or (a snap still under way when the probe ends) as the energy
+    # falling from its maximum; a quiet passage keeps ε rising with κ20a
+    if probe.onset_kappa20a is not None or energy.max() - energy[-1] > 0.05 * energy.max():
         return None
     say(f"probe ramp at rate {rate:g}: no departure up to κ20a = {kappa_max:.5g}")
     return _holder(scene, kappa_max, probe.q, probe.d1)
