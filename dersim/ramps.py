@@ -100,8 +100,8 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
         scene = dataclasses.replace(scene, initial=dataclasses.replace(scene.initial, shape="circle",
                                                                        perturbation=0.0))
     sim = Simulation(ramp_scene(scene, rate, kappa_max, hold, settle, approach))
-    if start is not None:
-        sim.reset_state(start[0], None, start[1])
+    if start is not None:  # copies: the caller's start must be the same for every ramp it runs
+        sim.reset_state(np.array(start[0], dtype=np.float64), None, np.array(start[1], dtype=np.float64))
     dense = SimulationDense(sim)
     detector = SnapDetector()
     events: list[dict] = []
