@@ -156,6 +156,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     finally:
         target.cleanup()
     for leg in report["legs"]:
+        if "error" in leg:
+            print(f"{scene.name} leg {leg['leg']}: not checked: {leg['error']}")
+            continue
         loss = leg["static_first_instability"]
         fit = leg["delay_law"]["symmetric"]
         onset = "none" if "kappa0" not in fit else (f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± "

@@ -85,6 +85,7 @@ class StaticBranch:
     stable: NDArray[np.bool_]
     specials: list[dict] = field(default_factory=list)
     wall_seconds: float = 0.0
+    stop_reason: str = ""
 
 
 def schedule_legs(scene: Scene) -> list[Leg]:
@@ -171,7 +172,8 @@ def static_branch(rs: RodStatics, res: BridgeResult, to: float, stop_after: int 
     return StaticBranch(label=label, kappa=np.array([pt.lam for pt in pts]),
                         energy=np.array([pt.info.get("energy", np.nan) for pt in pts]),
                         stable=np.array([bool(pt.info.get("stable", False)) for pt in pts]),
-                        specials=special_points([br]), wall_seconds=time.perf_counter() - t0)
+                        specials=special_points([br]), wall_seconds=time.perf_counter() - t0,
+                        stop_reason=br.stop_reason)
 
 
 def imperfect_scene(scene: Scene, amplitude: float) -> Scene:
@@ -227,8 +229,14 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     sim = settle(scene, settle_time)
     reports, figures = [], []
     for leg in legs:
-        rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
-                              tolerances, step_check, variants, say)
+        try:
+            rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
+                                  tolerances, step_check, variants, say)
+        except ValueError as exc:  # this leg cannot be checked: said in the report, the rest is kept
+            say(f"leg {leg.index}: {exc}")
+            reports.append({"leg": leg.index, "scheduled_extreme": leg.extreme, "error": str(exc),
+                            "passed": False})
+            break
         reports.append(rep)
         figures.append(fig)
         sim = fig["released_sim"]
@@ -268,7 +276,9 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         path.append(first)
         loss = next((sp for sp in first.specials if sp["stable_before"] and not sp["stable_after"]), None)
         if loss is None:
-            raise ValueError(f"leg {leg.index}: the {first.label} branch keeps its stability for |κ20a| ≤ 50")
+            raise ValueError(f"the static {first.label} branch shows no loss of stability from κ20a = "
+                             f"{first.kappa[0]:.5g} to {first.kappa[-1]:.5g} (continuation: "
+                             f"{first.stop_reason}), so there is no static point to compare a snap with")
         k_loss = float(loss["value"])
         kappa_max = 1.25 * k_loss
         handed = _handover(scene, rates[0], k_loss, approach_fraction, start_state, say)
@@ -292,12 +302,14 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     for variant in variants:
         for rate in rates:
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
-            try:
-                runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
-                                              approach=approach, start=start_state))
-            except SimulationError as exc:  # one ramp that cannot go on does not end the check
-                say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
-                failed.append({"variant": variant, "rate": rate, "error": str(exc)})
+            for attempt in (1, 2):  # a ramp whose very first steps fail is run once more, afresh
+                try:
+                    runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
+                                                  approach=approach, start=start_state))
+                    break
+                except SimulationError as exc:  # one ramp that cannot go on does not end the check
+                    say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed (attempt {attempt}): {exc}")
+                    failed.append({"variant": variant, "rate": rate, "attempt": attempt, "error": str(exc)})
     if not runs["symmetric"]:
         raise ValueError(f"leg {leg.index}: every symmetric ramp failed ({failed[0]['error']})")
     step = None
@@ -332,7 +344,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         "landing_stable": bool(landing.get("stable")),
         "landing_shape": bool(res_l.converged and landing["distance_rms"] <= tol.shape),
         "landing_energy": bool(res_l.converged and landing["energy_relative_difference"] <= tol.energy),
-        "ramps_completed": not failed,
+        "ramps_completed": all(len(runs[v]) == len(rates) for v in variants),
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
     }

@@ -183,7 +183,7 @@ def _check(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
     from studies.consistency import check_scene
 
     r = check_scene(scene, out, rates=tuple(options["rates"]))
-    legs = r["legs"]
+    legs = [leg for leg in r["legs"] if "error" not in leg]
     return {"final_state": legs[-1]["landing"]["label_statics"] if legs else None,
             "check_passed": bool(r["passed"]),
             "static_instability_type": [leg["static_first_instability"]["type"] for leg in legs],
