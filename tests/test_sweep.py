@@ -174,7 +174,8 @@ def test_a_task_that_fails_on_its_worker_is_recorded_and_the_sweep_goes_on(tmp_p
     assert rc == 1
     rows = table(tmp_path)
     assert [r["status"] for r in rows] == ["failed", "failed"]
-    assert all(r["error"].startswith("dersim check needs [initial] shape") for r in rows)
+    # the bistable scene has no actuation: the check has no switch to test (a worker-side failure)
+    assert all("has no [[actuation]] segment" in r["error"] and "\n" not in r["error"] for r in rows)
     recorded = json.loads((tmp_path / "tasks" / rows[0]["hash"] / "task.json").read_text())
     assert recorded["status"] == "failed" and recorded["error"] == rows[0]["error"]
 
