@@ -22,13 +22,39 @@ def _branch(ax, br, name: str) -> None:
                 color="black" if sp["type"] == "branch" else "0.5")
 
 
+def _delay(ax, f: dict) -> None:
+    """Onset against ramp rate (log scale) for both variants, the fitted laws, the static points."""
+    rep = f["report"]
+    for variant, colour in (("symmetric", "tab:blue"), ("imperfect", "tab:red")):
+        fit = rep["delay_law"].get(variant)
+        if not fit or not fit.get("rates"):
+            continue
+        r, k = np.array(fit["rates"]), np.array(fit["onsets"])
+        ax.plot(r, k, "o", color=colour, ms=4, label=f"{variant} onsets")
+        if "kappa0" in fit:
+            rr = np.geomspace(r.min() / 4, r.max(), 100)
+            ax.plot(rr, fit["kappa0"] + fit["c"] * rr ** fit["p"], "-", color=colour, lw=1,
+                    label=f"κ0 + c r^p: κ0 = {fit['kappa0']:.5g} ± {fit['kappa0_error']:.1g}, "
+                          f"p = {fit['p']:.2f} ± {fit['p_error']:.2f}")
+    for sp in rep["static_special_points"]:
+        ax.axhline(sp["value"], color="black" if sp["type"] == "branch" else "0.5", ls=":", lw=1,
+                   label=f"static {sp['type']} {sp['value']:.5g}")
+    ax.set_xscale("log")
+    ax.set_xlabel("ramp rate r (rad per time unit)")
+    ax.set_ylabel("onset κ20a")
+    ax.legend(fontsize=6)
+
+
 def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
     """Write the check's figure: per leg the static path (the start branch to its first special points,
     and any branch the dynamics went on along past a static loss of stability), the landing
     branch (from κ_max back to 0), the symmetric runs (blue shades) and the imperfect runs (red shades),
     the static special points (black: branch point, grey: fold) and the extrapolated onsets."""
     n = max(len(figures), 1)
-    fig, axes = plt.subplots(1, n, figsize=(6.0 * n, 4.4), squeeze=False)
+    fig, axes = plt.subplots(2, n, figsize=(6.0 * n, 8.4), squeeze=False,
+                             gridspec_kw={"height_ratios": [1.3, 1.0]})
+    for ax, f in zip(axes[1], figures):
+        _delay(ax, f)
     for ax, f in zip(axes[0], figures):
         rep = f["report"]
         for k, br in enumerate(f["path"]):
