@@ -32,11 +32,11 @@ flower        spatial, K = 1, n_c ≥ 3, every facet tilt > 0, reflex parts in t
 mixed         spatial, K = 1, facets of both tilts (a state with its n_c-fold symmetry broken)
 loopK         K ≥ 2, a K-fold covered ring: its creases fall on ⌈n_c / K⌉ directions about the
               centroid (each within ``ANGLE_MATCH``: a K-fold covered version of a simpler state), or
-              its projected distance from the centroid is nearly constant (radial contrast
-              ≤ ``STAR_CONTRAST``); uncreased: always loopK
-starK         K ≥ 2, creases spread over more directions and a strongly varying distance from the
-              centroid: a star polygon whose corners are the creases (the five-crease star at
-              O_c ≈ 1.5, a pentagram, is star2)
+              its creases are not its outermost points (crease tips ≤ ``STAR_TIPS``); uncreased:
+              always loopK
+starK         K ≥ 2, creases spread over more directions and lying out at the tips (their mean
+              distance from the centroid ``STAR_TIPS`` above the centreline's): a star polygon whose
+              corners are the creases (the five-crease star at O_c ≈ 1.5, a pentagram, is star2)
 ============  ==========================================================================================
 
 Open rods are named by ``dersim.labels`` (straight, buckled±); this module is for closed annuli.
@@ -56,9 +56,10 @@ CREASE_WINDOW = 0.1
 facet measures leave out (clear of the crease's own width 4C + plateau)."""
 REFLEX_FRACTION = 0.05
 """Reflex facet turning (relative to the positive turning) above which a projection is not convex."""
-STAR_CONTRAST = 0.25
-"""Variation (max − min) / mean of the projected distance from the centroid above which a K ≥ 2 state
-whose creases spread over many directions is a star rather than a loop."""
+STAR_TIPS = 0.1
+"""How far (relative) the creases' mean projected distance from the centroid must exceed the
+centreline's mean for a K ≥ 2 state whose creases spread over many directions to be a star (its
+creases are the tips) rather than a loop."""
 ANGLE_MATCH = math.radians(20.0)
 """Angular tolerance (about the centroid) for creases that lie on one direction of a K-fold loop."""
 
@@ -149,9 +150,12 @@ def describe(s: NDArray[np.float64], x: NDArray[np.float64], d2: NDArray[np.floa
     reflex = float(-np.sum(np.clip(turn[np.roll(away, -1)], None, 0.0))) / max(positive, 1e-300)
     directions = _directions(centres, s, x, length, centroid, frame)
     radius = np.linalg.norm(p, axis=1)
-    contrast = float(np.ptp(radius) / np.mean(radius))
+    tips = 0.0
+    if centres:
+        at = (_interp(s, x, length, np.array(centres)) - centroid) @ frame[:2].T
+        tips = float(np.mean(np.linalg.norm(at, axis=1)) / np.mean(radius) - 1.0)
     info = {"covering": covering, "out_of_plane": extent / length, "facet_tilt": tilts,
-            "reflex_fraction": reflex, "crease_directions": directions, "radial_contrast": contrast}
+            "reflex_fraction": reflex, "crease_directions": directions, "crease_tips": tips}
     info["label"] = _name(info, n_c)
     return info
 
@@ -170,7 +174,7 @@ def _name(info: dict, n_c: int) -> str:
     K = abs(info["covering"])
     if K >= 2:
         spread = n_c > 0 and info["crease_directions"] > math.ceil(n_c / K)
-        return f"star{K}" if spread and info["radial_contrast"] > STAR_CONTRAST else f"loop{K}"
+        return f"star{K}" if spread and info["crease_tips"] > STAR_TIPS else f"loop{K}"
     if info["out_of_plane"] < PLANAR_TOLERANCE:
         return "planar" if n_c else "circle"
     if n_c == 0:
