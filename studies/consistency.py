@@ -60,7 +60,8 @@ import studies.starts  # noqa: F401  (registers the continuum static starts with
 @dataclass(frozen=True)
 class Tolerances:
     """Agreement required: the extrapolated onset against the matched static special point (relative),
-    the landing's discrete-to-continuum distance (RMS, relative to l) and energy (relative)."""
+    the landing's discrete-to-continuum distance (RMS, relative to l) and energy (relative to the larger
+    of the landing's and the leg's start energy)."""
 
     onset: float = 0.002
     shape: float = 0.01
@@ -206,11 +207,15 @@ def _handover(scene: Scene, rate: float, k_loss: float, approach_fraction: float
     probe = run_ramp(scene, rate, kappa_max, 8.0, settle=1.0,
                      approach=Approach(kappa=approach_fraction * k_loss), start=start)
     energy = probe.trace[:, 1] if probe.trace.size else np.zeros(1)
-    # a departure shows as an event, or (a snap still under way when the probe ends) as the energy
-    # falling from its maximum; a quiet passage keeps ε rising with κ20a
-    if probe.onset_kappa20a is not None or energy.max() - energy[-1] > 0.05 * energy.max():
+    kinetic = probe.trace[:, 2] if probe.trace.size else np.zeros(1)
+    # a departure is a detected event, or a snap still under way when the probe ends; a rod at rest
+    # at κ_max without an event passed quietly (an exchange of stability) or by a jump too small for
+    # the detector to call a snap — either way it is on another branch now, which the statics follow
+    if probe.onset_kappa20a is not None or kinetic[-1] > 1e-3 * energy.max():
         return None
-    say(f"probe ramp at rate {rate:g}: no departure up to κ20a = {kappa_max:.5g}")
+    drop = float(energy.max() - energy[-1])
+    say(f"probe ramp at rate {rate:g}: no snap up to κ20a = {kappa_max:.5g} (ε fell by {drop:.3g} from its "
+        "maximum on the way)")
     return _holder(scene, kappa_max, probe.q, probe.d1)
 
 
@@ -335,7 +340,10 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     say(f"leg {leg.index}: releasing the landing state (κ20a → 0) and bridging it")
     released_sim = settle(scene, settle_time, _state(land_sim), release_from=kappa_end)
     _, res_r, released = bridge_sim(scene, released_sim)
-    fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in runs.items()}
+    # an onset past κ_max (in the fast finish) is another instability's, not this one's
+    in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= abs(kappa_max)]
+                 for v, rr in runs.items()}
+    fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in in_window.items()}
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
                  for br in path[:-1]]
     checks = {
@@ -343,7 +351,9 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         "landing_converged": bool(res_l.converged),
         "landing_stable": bool(landing.get("stable")),
         "landing_shape": bool(res_l.converged and landing["distance_rms"] <= tol.shape),
-        "landing_energy": bool(res_l.converged and landing["energy_relative_difference"] <= tol.energy),
+        # relative to the leg's energy scale: a landing near ε = 0 makes a plain ratio meaningless
+        "landing_energy": bool(res_l.converged and abs(res_l.energy_continuum - res_l.energy_discrete)
+                               <= tol.energy * max(res_l.energy_continuum, res.energy_continuum)),
         "ramps_completed": all(len(runs[v]) == len(rates) for v in variants),
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
@@ -379,7 +389,7 @@ def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
     snapped = sorted((r for r in runs if r.onset_kappa20a is not None), key=lambda r: -r.rate)
     out: dict = {"rates": [r.rate for r in snapped], "onsets": [r.onset_kappa20a for r in snapped]}
     if len(snapped) < 4:
-        out["error"] = f"{len(snapped)} of {len(runs)} ramps left their branch; the fit needs 4"
+        out["error"] = f"{len(snapped)} ramps left their branch before κ_max; the fit needs 4"
         return out
     rates, onsets = np.array(out["rates"]), np.array(out["onsets"])
     used = 4
