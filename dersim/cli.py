@@ -164,7 +164,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         onset = "none" if "kappa0" not in fit else (f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± "
                                                     f"{fit['p_error']:.2f})")
         print(f"{scene.name} leg {leg['leg']}: {leg['start']['label_statics']} → "
-              f"{leg['landing']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
+              f"{leg['released']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
               f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}; "
               f"{'passed' if leg['passed'] else 'FAILED ' + str([k for k, v in leg['checks'].items() if not v])}")
     print(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'} ({out})")

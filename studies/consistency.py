@@ -281,9 +281,12 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         path.append(first)
         loss = next((sp for sp in first.specials if sp["stable_before"] and not sp["stable_after"]), None)
         if loss is None:
-            raise ValueError(f"the static {first.label} branch shows no loss of stability from κ20a = "
-                             f"{first.kappa[0]:.5g} to {first.kappa[-1]:.5g} (continuation: "
-                             f"{first.stop_reason}), so there is no static point to compare a snap with")
+            seen = ", ".join(f"{sp['type']} at {sp['value']:.5g} (index {sp['index_before']} → "
+                             f"{sp['index_after']})" for sp in first.specials) or "no special point"
+            raise ValueError(f"the static {first.label} branch (start: index {start['index']}) shows no "
+                             f"loss of stability from κ20a = {first.kappa[0]:.5g} to {first.kappa[-1]:.5g} "
+                             f"({seen}; continuation: {first.stop_reason}), so there is no static point "
+                             "to compare a snap with")
         k_loss = float(loss["value"])
         kappa_max = 1.25 * k_loss
         handed = _handover(scene, rates[0], k_loss, approach_fraction, start_state, say)
