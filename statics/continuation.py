@@ -87,6 +87,16 @@ class Settings:
     multiple_tol: float = 1e-4
 
 
+def adapt_step(ds: float, newton_iterations: int, ds_max: float) -> float:
+    """The next pseudo-arclength step after a corrector that took ``newton_iterations``: longer after an
+    easy step (×1.6 for ≤ 2, ×1.25 for 3, capped at ds_max), shorter after a hard one (×0.7 for ≥ 6)."""
+    if newton_iterations <= 2:
+        return min(ds * 1.6, ds_max)
+    if newton_iterations <= 3:
+        return min(ds * 1.25, ds_max)
+    return ds * 0.7 if newton_iterations >= 6 else ds
+
+
 class Continuer:
     """Continuation of ``col``'s problem in parameter index ``k`` about base parameters ``p``."""
 
@@ -281,12 +291,7 @@ class Continuer:
             if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
                 br.stop_reason = "bounds"
                 break
-            if it <= 2:
-                ds = min(ds * 1.6, st.ds_max)
-            elif it <= 3:
-                ds = min(ds * 1.25, st.ds_max)
-            elif it >= 6:
-                ds *= 0.7
+            ds = adapt_step(ds, it, st.ds_max)
         else:
             br.stop_reason = "max steps"
         return br

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from scipy.sparse.linalg import splu
 
 from statics.collocation import Collocation
+from statics.continuation import adapt_step
 
 if TYPE_CHECKING:
     from statics.continuation import Point
@@ -296,12 +297,7 @@ class FoldSystem:
             if not lam_bounds[0] <= cur.lam <= lam_bounds[1]:
                 fc.stop_reason = "bounds"
                 break
-            if it <= 2:
-                ds = min(ds * 1.6, st.ds_max)
-            elif it <= 3:
-                ds = min(ds * 1.25, st.ds_max)
-            elif it >= 6:
-                ds *= 0.7
+            ds = adapt_step(ds, it, st.ds_max)
         else:
             fc.stop_reason = "max steps"
         fc.wall_s = time.perf_counter() - t0

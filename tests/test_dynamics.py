@@ -10,6 +10,7 @@ import numpy as np
 
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
+from shared_scenes import cantilever
 
 
 def ring_scene(**tables):
@@ -98,15 +99,6 @@ def test_midpoint_energy_bounded_over_100_periods():
     assert worst < 0.01
 
 
-def cantilever(vertices):
-    return scene_from_dict({
-        "rod": {"closed": False, "length": 1.0, "vertices": vertices},
-        "section": {"a": 50.0, "b": 1.0, "stretch_stiffness": 1e5},
-        "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight"},
-        "effects": {"enabled": ["stretch", "bend", "twist"]},
-        "boundary": {"clamp": [{"end": "start"}]},
-        "time": {"duration": 1.0, "dt": 1e-3, "integrator": "implicit_midpoint", "adaptive": False},
-        "output": {"logs": []}}, name="test_cantilever")
 
 
 BETA1 = 1.8751040687119611  # first root of cos β cosh β = −1
@@ -118,7 +110,7 @@ def cantilever_omega(vertices: int, per_period: int = 100, periods: float = 3.0)
     through the implicit midpoint rule's exact dispersion tan(ω̃h/2) = ωh/2."""
     from scipy.optimize import minimize_scalar
 
-    sim = Simulation(cantilever(vertices))
+    sim = Simulation(cantilever(vertices, "implicit_midpoint"))
     sigma = (math.cosh(BETA1) + math.cos(BETA1)) / (math.sinh(BETA1) + math.sin(BETA1))
     x = BETA1 * sim.model.s
     q = sim.q.copy()

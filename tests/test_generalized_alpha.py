@@ -20,6 +20,7 @@ from scipy.optimize import brentq
 from dersim.integrator import AlphaParameters
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
+from shared_scenes import cantilever
 from scenarios.errors import SceneError
 
 SCHEMES = ("implicit_euler", "implicit_midpoint", "generalized_alpha")
@@ -60,15 +61,6 @@ def test_rho_inf_out_of_range_is_a_one_line_error():
 
 # -- cantilever: a single eigenmode, exact solution --------------------------------------------------------
 
-def cantilever(vertices: int = 41):
-    return scene_from_dict({
-        "rod": {"closed": False, "length": 1.0, "vertices": vertices},
-        "section": {"a": 50.0, "b": 1.0, "stretch_stiffness": 1e5},
-        "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight"},
-        "effects": {"enabled": ["stretch", "bend", "twist"]},
-        "boundary": {"clamp": [{"end": "start"}]},
-        "time": {"duration": 1.0, "dt": 1e-3, "integrator": "implicit_euler", "adaptive": False},
-        "output": {"logs": []}}, name="test_cantilever")
 
 
 def first_mode(sim: Simulation) -> tuple[float, np.ndarray]:
