@@ -30,13 +30,11 @@ flower        spatial, K = 1, n_c ≥ 3, every facet tilt > 0, reflex parts in t
               between the creases: the folded branch of n_c ≥ 3 at large O_c; with one or two creases
               there are no petals and such a state is still folded)
 mixed         spatial, K = 1, facets of both tilts (a state with its n_c-fold symmetry broken)
-loopK         K ≥ 2, a K-fold covered ring: its creases fall on ⌈n_c / K⌉ directions about the
-              centroid (each within ``ANGLE_MATCH``: a K-fold covered version of a simpler state), or
-              its creases are not its outermost points (crease tips ≤ ``STAR_TIPS``); uncreased:
-              always loopK
-starK         K ≥ 2, creases spread over more directions and lying out at the tips (their mean
-              distance from the centroid ``STAR_TIPS`` above the centreline's): a star polygon whose
-              corners are the creases (the five-crease star at O_c ≈ 1.5, a pentagram, is star2)
+loopK         K ≥ 2 and not a star: a K-fold covered ring (uncreased: always loopK)
+starK         K ≥ 2, n_c > 2K, the creases on more than ⌈n_c / K⌉ directions about the centroid (each
+              within ``ANGLE_MATCH``) and out at the tips (their mean distance from the centroid
+              ``STAR_TIPS`` above the centreline's): a star polygon {n_c/K} whose corners are the
+              creases (the five-crease star at O_c ≈ 1.5, a pentagram, is star2)
 ============  ==========================================================================================
 
 Open rods are named by ``dersim.labels`` (straight, buckled±); this module is for closed annuli.
@@ -173,7 +171,9 @@ def _directions(creases: list[float], s, x, length, centroid, frame) -> int:
 def _name(info: dict, n_c: int) -> str:
     K = abs(info["covering"])
     if K >= 2:
-        spread = n_c > 0 and info["crease_directions"] > math.ceil(n_c / K)
+        # a star polygon {n/K} needs n > 2K corners (the pentagram {5/2}); fewer creases than that on a
+        # K-covered ring make corners of a loop, not the tips of a star
+        spread = n_c > 2 * K and info["crease_directions"] > math.ceil(n_c / K)
         return f"star{K}" if spread and info["crease_tips"] > STAR_TIPS else f"loop{K}"
     if info["out_of_plane"] < PLANAR_TOLERANCE:
         return "planar" if n_c else "circle"

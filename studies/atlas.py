@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from statics.continuation import Branch, Continuer, Point
 from statics.route import RodStatics
+from studies.bridge import continuum_energy
 from studies.discovery import QUICK, DiscoverySettings, DiscreteStart, FoundState, discover, same_state, \
     statics_for
 
@@ -157,10 +158,16 @@ class NcAtlas:
                 if (lams[i] - lam) * (lams[i + 1] - lam) > 0 or lams[i] == lams[i + 1]:
                     continue
                 w = (lam - lams[i]) / (lams[i + 1] - lams[i])
-                e = (1 - w) * es[i] + w * es[i + 1]
                 j = i if w < 0.5 else i + 1
-                if same_state(energy, c, e, self.centreline(br.cont_rs, br.points[j].X), self.n_c,
-                              float(self.n_c), cfg):
+                # the branch's own state at exactly this O_c (Newton from its nearest point), so that a
+                # curved ε(O_c) between two long steps cannot hide a state that lies on it
+                p = br.cont_rs.rod.scene_params()
+                p[0] = lam
+                Xb, ok, _ = br.cont_rs.col.newton(br.points[j].X, p)
+                if not ok:
+                    Xb = br.points[j].X
+                e = continuum_energy(br.cont_rs, Xb) if ok else (1 - w) * es[i] + w * es[i + 1]
+                if same_state(energy, c, e, self.centreline(br.cont_rs, Xb), self.n_c, float(self.n_c), cfg):
                     return br
         return None
 
