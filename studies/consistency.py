@@ -211,11 +211,14 @@ def _handover(scene: Scene, rate: float, k_loss: float, approach_fraction: float
     # a departure is a detected event, or a snap still under way when the probe ends; a rod at rest
     # at κ_max without an event passed quietly (an exchange of stability) or by a jump too small for
     # the detector to call a snap — either way it is on another branch now, which the statics follow
-    if probe.onset_kappa20a is not None or kinetic[-1] > 1e-3 * energy.max():
+    snapped = probe.onset_kappa20a is not None and probe.from_label != probe.to_label
+    if snapped or kinetic[-1] > 1e-3 * energy.max():
         return None
     drop = float(energy.max() - energy[-1])
+    jump = ("" if probe.onset_kappa20a is None else
+            f", a jump to another {probe.to_label} state at κ20a = {probe.onset_kappa20a:.5g}")
     say(f"probe ramp at rate {rate:g}: no snap up to κ20a = {kappa_max:.5g} (ε fell by {drop:.3g} from its "
-        "maximum on the way)")
+        f"maximum on the way{jump})")
     return _holder(scene, kappa_max, probe.q, probe.d1)
 
 
