@@ -30,8 +30,23 @@ def test_one_crease_inverted_branch_ends_in_a_fold_near_1(one_crease: dict) -> N
     folds = [s for s in one_crease["special_points"] if s["branch"] in inverted and s["type"] == "fold"]
     assert folds, "no fold located on the inverted branch"
     fold = min(folds, key=lambda s: s["value"])
-    assert 0.95 < fold["value"] < 1.1
+    # the same continuum fold the paper's route reaches (tests/test_statics_creased.py locates it at
+    # 1.01197933; here the branch starts from a dynamic state through the bridge): equal to the
+    # location tolerance, not merely "near 1"
+    assert abs(fold["value"] - 1.0119793310) < 1e-6
     assert fold["stable_before"] != fold["stable_after"]
+
+
+def test_two_crease_atlas_finds_both_states_and_the_inverted_fold() -> None:
+    """n_c = 2, O_c ∈ [0.45, 0.75]: discovery at 0.5 finds the bistable pair, and the inverted branch
+    ends in its fold at O_c = 0.68416458 (the value the statics' own route gives)."""
+    cfg = AtlasConfig(creases=(2,), lo=0.45, hi=0.75, seeds=(0.5,), samples=(0.5,), quick=True, max_steps=60)
+    res = atlas_for(2, cfg)
+    states = {s["label"]: s["energy"] for s in res["stable_states"]["0.5"]}
+    assert set(states) == {"folded", "inverted"} and states["folded"] < states["inverted"]
+    inverted = [b["name"] for b in res["branches"] if b["label"] == "inverted"]
+    folds = [s for s in res["special_points"] if s["branch"] in inverted and s["type"] == "fold"]
+    assert folds and abs(folds[0]["value"] - 0.6841645762) < 1e-6
 
 
 def test_two_crease_folded_state_found_and_bridged() -> None:
