@@ -4,8 +4,9 @@ Collocation (``statics.collocation``) of the Kirchhoff BVP (``statics.rod``: S4,
 (``statics.elastica``: S12–S14), pseudo-arclength continuation with fold and branch-point detection and
 branch switching (``statics.continuation``), the conjugate-point test (``statics.stability``: S9–S11),
 the paper's route to the folded and inverted states (``statics.route``), the state cache used by the
-dynamics (``statics.cache.equilibrium_state``), the DER Hessian bridge (``statics.discrete``) and the
-command ``dersim statics`` (``statics.cli.run_statics``). See docs/statics.md.
+dynamics (``statics.cache.equilibrium_state``) and the command ``dersim statics``
+(``statics.cli.run_statics``). The DER Hessian bridge lives above both engines in
+``studies.discrete_stability``. See docs/statics.md.
 """
 
 from statics.cache import equilibrium_state, static_solution
