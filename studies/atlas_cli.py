@@ -133,7 +133,7 @@ def draw_atlas(path: Path, results: dict[int, dict], cfg: AtlasConfig) -> None:
     cols = min(3, n)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
-    for ax, n_c in zip(axes.flat, cfg.creases):
+    for ax, n_c in zip(axes.flat, sorted(cfg.creases)):
         r = results[n_c]
         ax.set_title(f"$n_c = {n_c}$, γ = {cfg.angle_deg:g}°")
         ax.set_xlabel("$O_c$")
@@ -171,7 +171,7 @@ def draw_states(path: Path, results: dict[int, dict], cfg: AtlasConfig) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cells = [(v, n_c, t) for v in cfg.samples for n_c in cfg.creases
+    cells = [(v, n_c, t) for v in cfg.samples for n_c in sorted(cfg.creases)
              for t in results[n_c].get("thumbnails", {}).get(str(v), [])]
     per_row = {v: [c for c in cells if c[0] == v] for v in cfg.samples}
     cols = max([len(c) for c in per_row.values()] + [1])
