@@ -24,7 +24,8 @@ and the state the previous leg landed in, released, is where the next one starts
    rate is rerun at half the step to show the onset converged in the step size.
 4. **Landing.** The state each ramp settles in at κ_max is itself bridged to a continuum equilibrium
    (it must converge, be stable by the conjugate-point test, lie within ``Tolerances.shape`` of the
-   discrete state); then released (κ20a → 0), settled and bridged again: the released state must carry
+   discrete state); then released (κ20a → 0, with the structural imperfection), settled and bridged
+   again: the released state must carry
    another name than the start (the switch happened), both engines must name every state alike, and
    it is the next leg's start.
 
@@ -344,7 +345,10 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     rs_l, res_l, landing = bridge_sim(scene, land_sim)
     land_branch = static_branch(rs_l, res_l, 0.0, stop_after=None) if res_l.converged else None
     say(f"leg {leg.index}: releasing the landing state (κ20a → 0) and bridging it")
-    released_sim = settle(scene, settle_time, _state(land_sim), release_from=kappa_end)
+    # released with the structural imperfection, as a real strip would be: on a symmetric branch that
+    # turns unstable on the way down, a perfectly symmetric release could not leave it
+    release_scene = scenes["imperfect"] if "imperfect" in variants else scene
+    released_sim = settle(release_scene, settle_time, _state(land_sim), release_from=kappa_end)
     _, res_r, released = bridge_sim(scene, released_sim)
     # an onset past κ_max (in the fast finish) is another instability's, not this one's
     in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= abs(kappa_max)]
