@@ -145,6 +145,14 @@ def test_folded_branch_in_overcurvature(two_crease):
         assert abs(fd - slope) < 1e-5 * abs(slope), (pt.lam, fd, slope)
 
 
+def _inverse_gain(rs, X, p) -> float:
+    """‖G_X⁻¹ b‖ / ‖b‖ for a fixed random b: of order 1/σ_min(G_X), large at a singular point."""
+    from scipy.sparse.linalg import splu
+
+    b = np.random.default_rng(0).standard_normal(X.size)
+    return float(np.linalg.norm(splu(rs.col.jacobian(X, p)).solve(b)) / np.linalg.norm(b))
+
+
 @pytest.mark.slow
 def test_one_crease_inverted_fold_branch_point_and_switching():
     """n_c = 1: the inverted branch folds at O_c ≈ 1.0120 and, on its unstable part, meets a simple
@@ -158,8 +166,15 @@ def test_one_crease_inverted_fold_branch_point_and_switching():
     kinds = [s.kind for s in br.specials]
     assert kinds == ["fold", "branch"]
     fold, bp = (s.point for s in br.specials)
-    assert fold.lam == pytest.approx(1.01198, abs=1e-4)
-    assert bp.lam == pytest.approx(1.00757, abs=1e-4) and bp.info["located"]
+    # independent of any recorded value: both located points make G_X singular (its inverse amplifies a
+    # random right-hand side ≥ 10⁴ times more than at a regular point of the same branch), the fold is
+    # the branch's largest O_c, and the branch point comes after it, on the unstable part, below it
+    regular = min(br.points, key=lambda pt: abs(pt.lam - (fold.lam - 0.1)))
+    gain = {name: _inverse_gain(rs, pt.X, cont.params(pt.lam)) for name, pt in
+            (("regular", regular), ("fold", fold), ("branch", bp))}
+    assert gain["fold"] > 1e4 * gain["regular"] and gain["branch"] > 1e4 * gain["regular"], gain
+    assert fold.lam >= max(pt.lam for pt in br.points) - 1e-12
+    assert bp.lam < fold.lam and bp.info["located"]
     old = cont.run(cont.start_point(br.points[-1].X, br.points[-1].lam, -1.0), "old", "overcurvature",
                    to=0.95)
     e_old = old.points[-1].info["energy"]
