@@ -292,6 +292,9 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
                              f"({seen}; continuation: {first.stop_reason}), so there is no static point "
                              "to compare a snap with")
         k_loss = float(loss["value"])
+        if abs(k_loss) > abs(leg.extreme):
+            raise ValueError(f"the {first.label} branch first loses stability at κ20a = {k_loss:.5g}, beyond "
+                             f"the schedule's extreme {leg.extreme:g}: this leg switches nothing")
         kappa_max = 1.25 * k_loss
         handed = _handover(scene, rates[0], k_loss, approach_fraction, start_state, say)
         if handed is None:
