@@ -17,8 +17,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dpbsv as _dpbsv
-from scipy.linalg.lapack import dpbtrf as _dpbtrf
-from scipy.linalg.lapack import dpbtrs as _dpbtrs
 from threadpoolctl import threadpool_limits
 
 # The band solves are far too small to gain from BLAS threads, and on a loaded machine a threaded
@@ -76,22 +74,6 @@ class BandedSolver:
         out[self.perm] = x
         return out
 
-    def factor_pd(self, data: NDArray[np.float64]) -> bool:
-        """Keep the banded Cholesky factor of A (CSR values ``data``) for :meth:`solve_factored`;
-        False (and no factor) when A is not positive definite."""
-        self._sym_flat.fill(0.0)
-        self._sym_flat[self._upper_dst] = data[self._upper_src]
-        factor, info = _dpbtrf(self._sym, lower=0, overwrite_ab=1)
-        self._factor = factor if info == 0 else None
-        return self._factor is not None
-
-    def solve_factored(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Solve with the factor kept by the last successful :meth:`factor_pd` (two band triangular solves)."""
-        x, info = _dpbtrs(self._factor, rhs[self.perm], lower=0, overwrite_b=1)
-        out = np.empty_like(x)
-        out[self.perm] = x
-        return out
-
     def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
         """Solve A x = rhs for the CSR values ``data``: Cholesky, or banded LU when A is indefinite."""
         x = self.solve_pd(data, rhs)
@@ -118,15 +100,6 @@ class SuperLUSolver:
     def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """SuperLU has no definiteness test: the LU solution, left to the caller's descent check."""
         return self.solve(data, rhs)
-
-    def factor_pd(self, data: NDArray[np.float64]) -> bool:
-        """Keep the LU factors of A for :meth:`solve_factored` (no definiteness test, as ``solve_pd``)."""
-        A = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
-        self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")
-        return True
-
-    def solve_factored(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self._lu.solve(rhs)
 
 
 def make_solver(indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int, n_vertices: int,

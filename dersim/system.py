@@ -102,15 +102,6 @@ class RodSystem:
         """Positive-definite solve on the fixed pattern (None when the matrix is not PD)."""
         return self._solver.solve_pd(data, rhs)
 
-    def factor_pd(self, data: NDArray[np.float64]) -> bool:
-        """Factorise the matrix with CSR values ``data`` and keep the factor; False when not PD."""
-        return self._solver.factor_pd(data)
-
-    def solve_factored(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Solve with the factor of the last successful :meth:`factor_pd` (a chord / modified Newton
-        step reuses one factorisation over several iterations)."""
-        return self._solver.solve_factored(rhs)
-
     def commit(self, q: NDArray[np.float64]) -> None:
         """Transport the frames to the accepted configuration q and make them the new step start."""
         self._q_host[:] = q
