@@ -61,9 +61,6 @@ creases are the tips) rather than a loop."""
 ANGLE_MATCH = math.radians(20.0)
 """Angular tolerance (about the centroid) for creases that lie on one direction of a K-fold loop."""
 
-NAMES = ("circle", "planar", "cone", "folded", "inverted", "flower", "mixed", "loopK", "starK")
-
-
 def best_fit_plane(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Centroid (3,) and orthonormal rows (u, v, n̂) (3, 3), n̂ oriented by the circulation of the closed
     polygon x (P, 3) about the centroid (the projected signed area is positive)."""
@@ -103,8 +100,9 @@ def kabsch_distance(x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(np.sum((yc @ rot - xc) ** 2, axis=1))))
 
 
-def _interp(s: NDArray, x: NDArray, length: float, at: NDArray) -> NDArray:
-    """Positions at arclengths ``at`` (periodic) by linear interpolation of samples (s, x)."""
+def periodic_interp(s: NDArray, x: NDArray, length: float, at: NDArray) -> NDArray:
+    """Values (P, 3) at arclengths ``at`` (taken modulo l) by linear interpolation of the samples (s, x)
+    of a closed rod (s ascending in [0, l))."""
     s_ext = np.append(s, length)
     x_ext = np.vstack([x, x[:1]])
     at = np.mod(at, length)
@@ -128,8 +126,8 @@ def describe(s: NDArray[np.float64], x: NDArray[np.float64], d2: NDArray[np.floa
     n_c = len(centres)
     sigma = float(np.sign(sum(sg for _, sg in creases))) if creases else 1.0
     grid = np.linspace(0.0, length, max(2000, 400 * max(n_c, 1)), endpoint=False)
-    xs = _interp(s, x, length, grid)
-    ws = _interp(s, d2, length, grid)
+    xs = periodic_interp(s, x, length, grid)
+    ws = periodic_interp(s, d2, length, grid)
     centroid, frame = best_fit_plane(xs)
     p = (xs - centroid) @ frame[:2].T
     extent = out_of_plane_extent(xs)
@@ -150,7 +148,7 @@ def describe(s: NDArray[np.float64], x: NDArray[np.float64], d2: NDArray[np.floa
     radius = np.linalg.norm(p, axis=1)
     tips = 0.0
     if centres:
-        at = (_interp(s, x, length, np.array(centres)) - centroid) @ frame[:2].T
+        at = (periodic_interp(s, x, length, np.array(centres)) - centroid) @ frame[:2].T
         tips = float(np.mean(np.linalg.norm(at, axis=1)) / np.mean(radius) - 1.0)
     info = {"covering": covering, "out_of_plane": extent / length, "facet_tilt": tilts,
             "reflex_fraction": reflex, "crease_directions": directions, "crease_tips": tips}
@@ -162,7 +160,7 @@ def _directions(creases: list[float], s, x, length, centroid, frame) -> int:
     """Number of distinct directions (about the centroid, within ANGLE_MATCH) on which the creases lie."""
     if not creases:
         return 0
-    q = (_interp(s, x, length, np.array(creases)) - centroid) @ frame[:2].T
+    q = (periodic_interp(s, x, length, np.array(creases)) - centroid) @ frame[:2].T
     phi = np.sort(np.mod(np.arctan2(q[:, 1], q[:, 0]), 2.0 * np.pi))
     gaps = np.diff(np.append(phi, phi[0] + 2.0 * np.pi))
     return max(1, int(np.sum(gaps > ANGLE_MATCH)))

@@ -340,7 +340,7 @@ class CondensedLU:
     def _finish(self, rhs: NDArray, a: NDArray) -> NDArray:
         """Given a_j = S_j⁻¹ r_s, solve the mesh system and recover the stages."""
         col = self.col
-        n, N, nz = col.n, col.N, col.n_z
+        n, N = col.n, col.N
         _, _, rc = self._body(rhs)
         cb = np.array(rhs[N * col.block:], dtype=float)  # boundary rows, then the border row
         if self.n_b:

@@ -314,15 +314,8 @@ def rod_fold_system(rs: "RodStatics", p: NDArray, lam_param: str, mu_param: str,
         if name not in names:
             raise ValueError(f"--{key} {name!r}: one of {', '.join(names)}")
     k_lam = names.index(lam_param)
-    col = rs.col
-    shape = (col.N, col.m)
-
-    def energy(X: NDArray) -> float:
-        _, Y, _ = col.split(X)
-        return col.quadrature(rs.rod.energy_density(Y.reshape(-1, rs.rod.n)).reshape(shape))
-
     weights = rs.continuer(lam_param, p).W[:-1]
-    return FoldSystem(col, p, k_lam, names.index(mu_param), weights, energy, settings, progress)
+    return FoldSystem(rs.col, p, k_lam, names.index(mu_param), weights, rs.energy, settings, progress)
 
 
 def follow_fold(rs: "RodStatics", fold: "Point", p: NDArray, lam_param: str, mu_param: str, to: float,

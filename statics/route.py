@@ -78,11 +78,16 @@ class RodStatics:
         return Continuer(self.col, p, PARAMS.index(param), self.scales, self.settings,
                          analyse=self.analyse, progress=self.progress)
 
+    def energy(self, X: NDArray) -> float:
+        """ε of the collocation solution X: Gauss quadrature of ½[M1²/a + M2²/b + M3²]."""
+        _, Y, _ = self.col.split(X)
+        return self.col.quadrature(self.rod.energy_density(Y.reshape(-1, self.rod.n)).reshape(self.col.N, self.col.m))
+
     def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
         p = cont.params(lam)
         _, Y, z = self.col.split(X)
         Yf = Y.reshape(-1, self.rod.n)
-        energy = self.col.quadrature(self.rod.energy_density(Yf).reshape(self.col.N, self.col.m))
+        energy = self.energy(X)
         test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
         y = self.col.split(X)[0]
         return {"energy": energy, "mu": float(z[0]), "stable": test.stable, "index": test.index,

@@ -30,7 +30,6 @@ from numpy.typing import NDArray
 
 from statics.continuation import Branch, Continuer, Point
 from statics.route import RodStatics
-from studies.bridge import continuum_energy
 from studies.discovery import QUICK, DiscoverySettings, DiscreteStart, FoundState, discover, same_state, \
     statics_for
 
@@ -166,7 +165,7 @@ class NcAtlas:
                 Xb, ok, _ = br.cont_rs.col.newton(br.points[j].X, p)
                 if not ok:
                     Xb = br.points[j].X
-                e = continuum_energy(br.cont_rs, Xb) if ok else (1 - w) * es[i] + w * es[i + 1]
+                e = br.cont_rs.energy(Xb) if ok else (1 - w) * es[i] + w * es[i + 1]
                 if same_state(energy, c, e, self.centreline(br.cont_rs, Xb), self.n_c, float(self.n_c), cfg):
                     return br
         return None

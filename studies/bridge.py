@@ -113,9 +113,13 @@ def statics_parameters(rs: RodStatics, kappa20a: NDArray[np.float64]) -> NDArray
     return p
 
 
-def _vertex_strains(st: DiscreteState) -> tuple[NDArray, NDArray, NDArray]:
-    """Integrated (κ1, κ2, τ) per vertex (n, 3) (radians), the vertex frames (n, 3, 3) as rows d1, d2, d3
-    (mean of the two edges', orthonormalized), and the edge tangents (n, 3)."""
+CLAMP = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+"""The clamp frame (S7) as rows d1, d2, d3: d1 = z, d2 = −y, d3 = x at s = 0."""
+
+
+def _vertex_strains(st: DiscreteState) -> tuple[NDArray, NDArray]:
+    """Integrated (κ1, κ2, τ) per vertex (n, 3) (radians) and the vertex frames (n, 3, 3) as rows
+    d1, d2, d3 (mean of the two edges', orthonormalized)."""
     ev = np.roll(st.x, -1, axis=0) - st.x
     t = ev / np.linalg.norm(ev, axis=1, keepdims=True)
     te, tf = np.roll(t, 1, axis=0), t  # vertex i sits between edge i−1 (e) and edge i (f)
@@ -128,8 +132,15 @@ def _vertex_strains(st: DiscreteState) -> tuple[NDArray, NDArray, NDArray]:
     d1t = _transport(d1e, te, tf)
     tw = np.arctan2(np.sum(np.cross(d1t, d1f) * tf, axis=1), np.sum(d1t * d1f, axis=1))
     F = np.stack([d1e + d1f, d2e + d2f, te + tf], axis=1)
-    frames = _orthonormal_rows(F)
-    return np.stack([k1, k2, tw], axis=1), frames, t
+    return np.stack([k1, k2, tw], axis=1), _orthonormal_rows(F)
+
+
+def _clamp_aligned(st: DiscreteState) -> tuple[NDArray, NDArray, NDArray]:
+    """(strains (n, 3), positions (n, 3), vertex frames (n, 3, 3)) with the rigid motion that puts
+    vertex 0 at the origin and its frame on the clamp's."""
+    strains, frames = _vertex_strains(st)
+    R = CLAMP.T @ frames[0]
+    return strains, (st.x - st.x[0]) @ R.T, frames @ R.T
 
 
 def _transport(v: NDArray, a: NDArray, b: NDArray) -> NDArray:
@@ -174,14 +185,9 @@ def continuum_start(rs: RodStatics, st: DiscreteState, p: NDArray[np.float64]) -
     if np.any(handed <= 0.0):
         raise BridgeError(f"the directors of {int(np.sum(handed <= 0.0))} edges are not right-handed "
                           "(d1 × d2 must point along the edge)")
-    strains, frames, _ = _vertex_strains(st)
     if st.s[0] != 0.0:
         raise BridgeError("the discrete mesh must have a vertex at s = 0 (the clamp)")
-    # rigid alignment: vertex 0 to the origin, its frame to the clamp's (d1 = z, d2 = −y, d3 = x)
-    clamp = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])  # rows d1, d2, d3
-    R = clamp.T @ frames[0]
-    x = (st.x - st.x[0]) @ R.T
-    frames = frames @ R.T
+    strains, x, frames = _clamp_aligned(st)
     # moments per vertex from the discrete strains
     ell = st.voronoi
     M = np.empty((st.s.size, 3))
@@ -234,7 +240,7 @@ def _hat(v: NDArray) -> NDArray:
 
 def discrete_energy(st: DiscreteState, a: float, b: float) -> float:
     """ε = ½ Σ [a(κ1 − κ̄1)² + b(κ2 − κ̄2)² + τ²]/ℓ of the discrete state (bend + twist)."""
-    strains, _, _ = _vertex_strains(st)
+    strains, _ = _vertex_strains(st)
     d = strains[:, :2] - st.rest_kappa
     return float(0.5 * np.sum((a * d[:, 0] ** 2 + b * d[:, 1] ** 2 + strains[:, 2] ** 2) / st.voronoi))
 
@@ -248,23 +254,14 @@ def continuum_from_discrete(rs: RodStatics, st: DiscreteState, tol: float = 1e-1
     X, ok, it = damped_newton(rs, X0, p, tol, max_iter)
     x_c = rs.state_arrays(X, st.s)[1]
     x_0 = rs.state_arrays(X0, st.s)[1]
-    strains, frames, _ = _vertex_strains(st)
-    clamp = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
-    R = clamp.T @ frames[0]
-    x_d = (st.x - st.x[0]) @ R.T
+    _, x_d, _ = _clamp_aligned(st)
     d = np.linalg.norm(x_c - x_d, axis=1) / st.length
     d0 = np.linalg.norm(x_0 - x_d, axis=1) / st.length
     return BridgeResult(X=X, X0=X0, p=p, converged=ok, iterations=it,
                         start_distance=float(np.sqrt(np.mean(d0 ** 2))),
                         distance_rms=float(np.sqrt(np.mean(d ** 2))), distance_max=float(d.max()),
                         energy_discrete=discrete_energy(st, rs.rod.a, rs.rod.b),
-                        energy_continuum=continuum_energy(rs, X))
-
-
-def continuum_energy(rs: RodStatics, X: NDArray) -> float:
-    """ε of the collocation solution X (Gauss quadrature of ½[M1²/a + M2²/b + M3²])."""
-    _, Y, _ = rs.col.split(X)
-    return rs.col.quadrature(rs.rod.energy_density(Y.reshape(-1, rs.rod.n)).reshape(rs.col.N, rs.col.m))
+                        energy_continuum=rs.energy(X))
 
 
 def damped_newton(rs: RodStatics, X: NDArray, p: NDArray, tol: float = 1e-10, max_iter: int = 40
@@ -295,5 +292,5 @@ def damped_newton(rs: RodStatics, X: NDArray, p: NDArray, tol: float = 1e-10, ma
     return X, bool(np.max(np.abs(r)) < 1e-8), max_iter
 
 
-__all__ = ["BridgeError", "BridgeResult", "DiscreteState", "continuum_energy", "continuum_from_discrete",
+__all__ = ["BridgeError", "BridgeResult", "DiscreteState", "continuum_from_discrete",
            "continuum_start", "discrete_state", "statics_parameters"]

@@ -32,6 +32,7 @@ from dersim.labels import state_label
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
 from scenarios.spec import Scene
+from scenarios.vocabulary import periodic_interp
 from statics.route import RodStatics
 from studies.bridge import BridgeError, continuum_from_discrete, discrete_energy, discrete_state
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
@@ -179,9 +180,7 @@ def _settle(sim: Simulation, source: str) -> Settled:
 
 def resample(s: NDArray, x: NDArray, length: float, count: int) -> NDArray:
     """Positions (count, 3) at s = k·l/count (periodic linear interpolation of the samples (s, x))."""
-    at = np.arange(count) * (length / count)
-    s_ext, x_ext = np.append(s, length), np.vstack([x, x[:1]])
-    return np.stack([np.interp(at, s_ext, x_ext[:, k]) for k in range(3)], axis=1)
+    return periodic_interp(s, x, length, np.arange(count) * (length / count))
 
 
 def shape_distance(a: NDArray, b: NDArray, n_c: int, length: float) -> float:

@@ -9,7 +9,6 @@ vocabulary from each engine, Newton's iterations and the discrete-to-continuum d
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +68,6 @@ def bridge_frame(scene: Scene, path: str | Path, frame: int = -1) -> tuple[RodSt
 def statics_from_run(scene: Scene, path: str | Path, param: str, to: float, out_dir: str | Path,
                      frame: int = -1, switch: bool = True, progress=None) -> dict:
     """Bridge the frame, continue it in ``param`` to ``to``, write the statics' files and bridge.json."""
-    scene = replace(scene)
     rs, report, result = bridge_frame(scene, path, frame)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,7 @@ from dersim.simulation import Simulation
 from scenarios.loader import load_scene
 from statics.cache import static_solution
 from statics.route import RodStatics
-from studies.bridge import BridgeError, continuum_energy, continuum_from_discrete, discrete_state
+from studies.bridge import BridgeError, continuum_from_discrete, discrete_state
 
 
 def _discrete(scene, t_end: float | None = None) -> tuple[Simulation, object]:
@@ -34,7 +34,7 @@ def _discrete(scene, t_end: float | None = None) -> tuple[Simulation, object]:
 def test_round_trip_recovers_the_static_state_at_second_order(state):
     base = load_scene("annulus_1crease_switch", [f'initial.state="{state}"', "output.logs=[]"])
     rs, X_static, _ = static_solution(base, state)
-    eps_static = continuum_energy(rs, X_static)
+    eps_static = rs.energy(X_static)
     distances, energy_gaps = [], []
     for n in (150, 300):
         scene = load_scene("annulus_1crease_switch", [f'initial.state="{state}"', f"rod.vertices={n}",
@@ -90,7 +90,10 @@ def test_route_states_carry_the_vocabulary_names():
     for name in ("folded", "inverted"):
         rs, X, _ = static_solution(scene, name)
         assert rs.label(X) == name
-    eps = {n: continuum_energy(*static_solution(scene, n)[:2]) for n in ("folded", "inverted")}
+    eps = {}
+    for n in ("folded", "inverted"):
+        rs, X, _ = static_solution(scene, n)
+        eps[n] = rs.energy(X)
     assert eps["folded"] < eps["inverted"]  # the paper's folded state is the lower one
 
 

@@ -17,7 +17,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scenarios.errors import SceneError
@@ -589,12 +589,15 @@ def test_resume_names_the_keys_that_differ():
 
 # ---------------------------------------------------------------- self-contained docs (issue 13 item 7)
 
+# the paths of the design notes a user does not have, spelt so that this file does not cite them itself
+FOREIGN_DOCS = ("../" + "shared/", "DESIGN" + ".md")
+
+
 def test_nothing_in_the_repository_cites_the_design_outside_it():
     root = Path(__file__).resolve().parents[1]
-    here = Path(__file__).resolve()
     files = [p for ext in ("py", "md", "toml") for p in root.rglob(f"*.{ext}")
-             if ".git" not in p.parts and "egg-info" not in str(p) and p != here]
+             if ".git" not in p.parts and "egg-info" not in str(p)]
     cites = [f"{p.relative_to(root)}" for p in files
-             if any(s in p.read_text(encoding="utf-8", errors="replace") for s in ("../shared/", "DESIGN.md"))]
+             if any(s in p.read_text(encoding="utf-8", errors="replace") for s in FOREIGN_DOCS)]
     assert cites == [], cites
     assert (root / "docs" / "design.md").is_file()
