@@ -279,14 +279,20 @@ class FrameTracker:
         wp.copy(r.u, g.u)
         wp.copy(r.twist, g.ref_twist)
 
-    def initialize(self, q, d1=None, seam_turns: int = 0) -> Geometry:
+    def initialize(self, q, d1=None) -> Geometry:
         """Reference frames for a new rod at configuration q (numpy or wp array, (n_dof,)).
 
         d1: (E, 3) directions; u_j is d1_j made ⟂ t_j (so θ = 0 makes the material d1 that field).
         Without d1, u is space-parallel transported along the rod from an arbitrary u_0.
-        Reference twists start at their wrapped values in (−π, π]; for a closed rod, ``seam_turns``
-        adds 2π·seam_turns to the closing stencil (the one whose edge f is edge 0), for a frame whose
-        twist lives in the θ's.  Returns the geometry (frames committed).
+        Each stencil's reference twist is the representative (mod 2π) of the angle between the
+        transported u_e and u_f that puts the stencil's twist m_ref + θ_f − θ_e in (−π, π]: the
+        smallest rotation the material frames allow. A resolved rod twists far less than π per
+        stencil, so this recovers the twist of any state whose θ's were continued in time (a
+        reference twist accumulated past ±π, compensated by the θ's, as a long run leaves it), and
+        it puts turns stored in the θ's (a closed rod's θ running through 2πn) into the seam's
+        stencil. (Wrapping m_ref alone would add ±2π to such a stencil's twist: an energy of
+        (2π)² GJ / Δs out of nothing, and a closed rod whose total twist changed by a turn.)
+        Returns the geometry (frames committed).
         """
         rod = self.rod
         qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q, np.float64)
@@ -316,9 +322,12 @@ class FrameTracker:
         self.reference.twist.zero_()
         qa = q if isinstance(q, wp.array) else wp.array(qn, dtype=wp.float64, device=dev)
         self.update(qa)
-        if seam_turns and rod.closed:
-            tw = self.geometry.ref_twist.numpy()
-            tw[rod.stencil_edges[:, 1] == 0] += 2.0 * math.pi * seam_turns
-            self.geometry.ref_twist.assign(tw)
+        if rod.n_stencils:
+            edges = np.asarray(rod.stencil_edges).reshape(-1, 2)
+            theta = qn[4 * np.arange(rod.n_edges) + 3]
+            m_ref = self.geometry.ref_twist.numpy()
+            twist = m_ref + theta[edges[:, 1]] - theta[edges[:, 0]]
+            wrapped = twist - 2.0 * math.pi * np.ceil((twist - math.pi) / (2.0 * math.pi))
+            self.geometry.ref_twist.assign(wp.array(m_ref + (wrapped - twist), dtype=wp.float64, device=dev))
         self.commit()
         return self.geometry

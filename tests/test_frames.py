@@ -165,9 +165,9 @@ def test_closed_ring_keeps_its_turns(turns):
     assert abs(total_twist(tr, qa, rod) - 2 * np.pi * turns) < 0.5
 
 
-def test_seam_turns_match_a_twisted_d1_field():
-    """Twist stored in the θ's plus ``seam_turns`` gives the same per-stencil twists as a reference
-    frame that carries the turns itself."""
+def test_turns_in_the_thetas_match_a_twisted_d1_field():
+    """Twist stored in the θ's (running through 2πn, so the seam's Δθ is ≈ −2πn) gives the same
+    per-stencil twists as a reference frame that carries the turns itself."""
     N, n = 16, 2
     rod = RodArrays.build(N, True, rest_length=1.0)
     x = ring(N)
@@ -179,7 +179,7 @@ def test_seam_turns_match_a_twisted_d1_field():
     ga = a.initialize(qa, d1=d1).ref_twist.numpy().copy()
     b = FrameTracker(rod)
     qb = wp.array(q_of(x, phi - phi[0], True), dtype=wp.float64)
-    b.initialize(qb, d1=np.tile([0, 0, 1.0], (N, 1)), seam_turns=n)
+    b.initialize(qb, d1=np.tile([0, 0, 1.0], (N, 1)))
     th = qb.numpy()[4 * np.arange(N) + 3]
     e, f = rod.stencil_edges[:, 0], rod.stencil_edges[:, 1]
     mb = th[f] - th[e] + b.reference.twist.numpy()
