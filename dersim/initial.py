@@ -1,5 +1,12 @@
 """Initial states: circle, straight rod, a cached static equilibrium, or a saved state.
 
+Twist: an open rod's ``initial.twist`` goes into the twist angles θ_j (linear in arclength). A closed
+rod's ``initial.twist_turns`` = n goes into the director field instead: d1 is turned by 2πn·s/l about
+the tangent, so every stencil's reference twist, the seam between the last and the first edge included,
+is the same 2πn/N-sized angle and the N of them sum to 2πn. A ramp in θ cannot do this: θ_0 and θ_{N−1}
+are neighbours, so the seam would take the opposite twist and the total would be zero. Carried by the
+directors, the turns survive any re-initialisation of the reference frames from them.
+
 Every initial state gives q (positions and twist angles), v, and a director field ``d1`` per edge that
 seeds the reference frames (θ is measured from it). The paper's clamp frame is used throughout: at s = 0
 the tangent d3 is +x, the surface normal d1 is +z and the width direction d2 = d3 × d1 is −y; a circle
@@ -54,6 +61,13 @@ def orthonormalize(d1: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[n
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def rotate_about(d: NDArray[np.float64], t: NDArray[np.float64], angle: NDArray[np.float64]
+                 ) -> NDArray[np.float64]:
+    """Each director d_j ⟂ t_j turned by angle_j (radians, right-handed about t_j): cos·d + sin·(t × d)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return c * d + s * np.cross(t, d)
+
+
 def build_initial_state(model: Model, scene: Scene) -> InitialState:
     """The scene's [initial] state on the model's mesh, with perturbation and initial twist applied."""
     init = scene.initial
@@ -76,9 +90,11 @@ def build_initial_state(model: Model, scene: Scene) -> InitialState:
     model.positions(q)[:] = x
     t = edge_tangents(model, x)
     d1 = orthonormalize(d1, t)
+    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
     if init.twist != 0.0:
-        s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
         model.thetas(q)[:] = init.twist * s_mid / scene.rod.length
+    if init.twist_turns != 0:
+        d1 = rotate_about(d1, t, 2.0 * np.pi * init.twist_turns * s_mid / scene.rod.length)
     if init.shape == "static" and init.relax:
         from dersim.equilibrium import relax_state
 

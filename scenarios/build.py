@@ -263,8 +263,18 @@ def _initial(t: dict[str, Any], rod: RodSpec, source_dir: str) -> InitialSpec:
             raise SceneError("initial.path", t["path"], f"must be an existing file (looked for {path})")
     elif path:
         raise SceneError("initial.path", path, "is used only with initial.shape = file")
+    if rod.closed and t["twist"] != 0.0:
+        raise SceneError("initial.twist", t["twist"], "must be 0 on a closed rod: its total twist is a "
+                         "whole number of turns (give initial.twist_turns, an integer)")
+    if not rod.closed and t["twist_turns"] != 0:
+        raise SceneError("initial.twist_turns", t["twist_turns"], "must be 0 on an open rod (give its "
+                         "total twist in radians as initial.twist)")
+    if shape == "file" and (t["twist"] != 0.0 or t["twist_turns"] != 0):
+        key = "initial.twist" if t["twist"] != 0.0 else "initial.twist_turns"
+        raise SceneError(key, t[key.split(".")[1]], "must be 0 with initial.shape = file (the saved "
+                         "state holds its own twist)")
     return InitialSpec(shape=shape, state=t["state"], path=path, perturbation=t["perturbation"],
-                       seed=t["seed"], twist=t["twist"], relax=t["relax"])
+                       seed=t["seed"], twist=t["twist"], relax=t["relax"], twist_turns=t["twist_turns"])
 
 
 def _effects(t: dict[str, Any]) -> EffectsSpec:

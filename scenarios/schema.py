@@ -241,7 +241,11 @@ TABLES: dict[str, dict[str, Key]] = {
         "perturbation": Key("float", 0.0, "amplitude of a seeded random displacement", "length",
                             low=0.0),
         "seed": Key("int", 0, "seed of the perturbation", low=0, high=2 ** 63 - 1),
-        "twist": Key("float", 0.0, "total twist added linearly along the rod", "radians"),
+        "twist": Key("float", 0.0, "open rods: total twist added linearly along the rod (closed rods: "
+                     "use twist_turns)", "radians"),
+        "twist_turns": Key("int", 0, "closed rods: whole turns of the material frame about the tangent "
+                           "once around the ring, uniform in arclength", "turns", low=-10_000,
+                           high=10_000),
         "relax": Key("bool", True, "shape = static: relax the continuum state onto the discrete "
                      "equilibrium (Newton on ε) before the run, so it starts at rest"),
     },

@@ -138,8 +138,13 @@ class InitialSpec:
     "circle": the planar circle of radius l/(2π) (closed rods), d1 along the plane normal;
     "straight": a straight rod along x (open rods); "static": a named equilibrium from the statics cache
     (``state`` such as "folded" or "inverted"); "file": a saved state ``path`` (.npz, relative to the
-    scene file). ``perturbation`` is the amplitude of a seeded random displacement; ``twist`` is the
-    total twist in radians added linearly along the rod.
+    scene file). ``perturbation`` is the amplitude of a seeded random displacement.
+
+    Twist (right-handed about the tangent d3, positive θ turns d1 towards d2): on an open rod ``twist``
+    is the total twist in radians added linearly along the rod. On a closed rod the material frame must
+    close on itself, so its total twist is a whole number of turns (a fractional total twist cannot
+    exist on a closed framed rod): ``twist_turns`` = n turns the frame n times about the tangent going
+    once around, uniformly in arclength (twist density 2πn/l), and ``twist`` must be 0.
     """
 
     shape: InitialShape = "circle"
@@ -149,6 +154,7 @@ class InitialSpec:
     seed: int = 0
     twist: float = 0.0
     relax: bool = True
+    twist_turns: int = 0
 
 
 @dataclass(frozen=True)
