@@ -8,6 +8,23 @@ change E(q_n; κ̄(t + h)) − E(q_n; κ̄(t)) of the rest-curvature change at t
 (zero when nothing is driven, so a damped undriven run must never gain energy). A case where no step
 can succeed must stop with a clear SimulationError and a readable log, in bounded time.
 
+"Energy ≤ input work" alone is met by any over-damping bug, so the implicit-Euler cases also close the
+energy balance of the scheme exactly. A step from (q₀, v₀) to (q₁, v₁ = (q₁ − q₀)/h) solves
+M(v₁ − v₀)/h + ∇E(q₁) + αMv₁ = 0 with α the scene's ``effects.damping_mass``; its dot product with
+q₁ − q₀ gives ΔK + ΔE = −h α v₁ᵀMv₁ − ½|v₁ − v₀|²_M − R, R = ∇E(q₁)·(q₁ − q₀) − (E(q₁) − E(q₀)) (all
+at the rest curvature of the step's end). The ledger books the damped work (the first term) and the
+scheme's numerical dissipation (the other two) from the scene's α and the states alone, and the sum
+E_end + damped + numerical − E_start − input work must vanish to 1e-7 of the energy turned over: each
+step's error is Newton's residual times q₁ − q₀, and Newton stops at 1e-8 of the step's force scale
+(10× margin; observed 2e-13 to 1.3e-8). A damping coefficient off by any fraction, or energy lost
+elsewhere, breaks it by that fraction of the damped work (0.2–5 % of the energy turned over here).
+
+A settled state must be an equilibrium with the expected stability: Newton on ε (inertia-free, the
+six rigid modes pinned) from it reaches max|∂ε/∂q_i| ≤ 1e-14 · max|K_ii| · l (a residual force that
+the stiffest DoF balances by a displacement of 10⁻¹⁴ l; the floating-point floor is ~2e-17) without
+moving any vertex more than 10⁻³ l, and the Hessian on the free DoFs there is positive definite
+(stable) or has a negative eigenvalue (the unstable circle).
+
 Resolutions are chosen so each case is a real test (the crease resolved, the instability resolved,
 the snap violent) yet takes seconds. ``DERSIM_HARD_REPORT=FILE`` writes each case's numbers to FILE
 (JSON) for the table in docs/hard_cases.md.
@@ -29,11 +46,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dersim.labels import covering_number, out_of_plane_extent
+import scipy.sparse as sp
+
+from dersim.equilibrium import newton_on_energy, rigid_pins
+from dersim.labels import covering_number, out_of_plane_extent, state_label
 from dersim.simulation import Simulation, SimulationError
 from scenarios.annulus import actuated_segments, annulus_data, creased_annulus
 from scenarios.build import scene_from_dict
 from scenarios.spec import ScheduleSpec
+from studies.discrete_stability import discrete_stability
 
 pytestmark = pytest.mark.hard
 
@@ -41,7 +62,9 @@ DAMPED = {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": 2.
 EULER = {"duration": 3.0, "dt": 0.01, "integrator": "implicit_euler"}
 NO_LOGS = {"logs": []}
 PAPER_SHARPEST_C = 8.42e-4
-STABLE_ONE_CREASE = (5.182, 13.214)  # ε of the two stable states of one_crease() at 100 vertices
+BALANCE = 1e-7  # closure of the implicit-Euler energy balance, relative to the energy turned over
+STATIONARY = 1e-14  # max |∂ε/∂q_i| at the relaxed equilibrium, relative to max |K_ii|·l
+SETTLED_MOVE = 1e-3  # the settled state lies within this distance (× l) of the relaxed equilibrium
 TIME_LIMIT_S = 120  # per case; every case takes seconds, so this only catches hangs
 REPORT: dict[str, dict] = {}
 
@@ -62,6 +85,9 @@ class Outcome:
     kinetic_end: float
     worst_excess: float
     error: str | None
+    damped: float = math.nan
+    numerical: float = math.nan
+    balance_residual: float = math.nan
 
     @property
     def bound(self) -> float:
@@ -79,21 +105,35 @@ def potential_at(sim: Simulation, q: np.ndarray, t: float) -> float:
 
 
 class EnergyLedger:
-    """Wraps ``sim.advance`` to integrate the input work and track the worst excess over the bound."""
+    """Wraps ``sim.advance`` to integrate the input work and track the worst excess over the bound;
+    for implicit Euler also the damped work and the scheme's numerical dissipation (module docstring)."""
 
     def __init__(self, sim: Simulation) -> None:
         self.sim, self._advance = sim, sim.advance
         self.start = mechanical_energy(sim)
         self.work, self.worst = 0.0, -math.inf
+        self.balanced = (sim.scene.time.integrator == "implicit_euler" and sim.model.fixed_dofs.size == 0
+                         and sim.scene.effects.damping_stiffness == 0.0)
+        damping = "damping" in sim.scene.effects.enabled
+        self.alpha = sim.scene.effects.damping_mass if damping else 0.0
+        self.damped = self.numerical = 0.0
         sim.advance = self.advance
 
     def advance(self, h: float) -> float:
         sim = self.sim
-        q, t = sim.q.copy(), sim.t
-        dw = potential_at(sim, q, t + h) - potential_at(sim, q, t) if sim.scene.actuation else 0.0
+        q, v, t = sim.q.copy(), sim.v.copy(), sim.t
+        e_end_rest = potential_at(sim, q, t + h)
+        dw = e_end_rest - potential_at(sim, q, t) if sim.scene.actuation else 0.0
         err = self._advance(h)  # raises on a rejected step: no work is booked
         self.work += dw
         self.worst = max(self.worst, mechanical_energy(sim) - self.start - self.work)
+        if self.balanced:
+            M = sim.model.mass_diagonal
+            sim.system.set_rest_kappa(sim.control.rest_kappa(t + h))
+            ev = sim.system.evaluate(sim.q, False)
+            dq, dv = sim.q - q, sim.v - v
+            self.damped += h * self.alpha * float(sim.v @ (M * sim.v))
+            self.numerical += 0.5 * float(dv @ (M * dv)) + float(ev.gradient @ dq) - (ev.energy - e_end_rest)
         return err
 
 
@@ -124,10 +164,16 @@ def run_case(name: str, sim: Simulation, expect_error: bool = False) -> Outcome:
             error = str(exc)
     wall = time.perf_counter() - start
     e = sim.energies()
+    end = mechanical_energy(sim)
+    balance = {}
+    if ledger.balanced:
+        balance = dict(damped=ledger.damped, numerical=ledger.numerical,
+                       balance_residual=end + ledger.damped + ledger.numerical - ledger.start - ledger.work)
     out = Outcome(t_final=sim.t, steps=sim.stats.steps, rejected=sim.stats.rejected,
                   newton_iterations=sim.stats.newton_iterations, wall_seconds=wall,
-                  energy_start=ledger.start, work=ledger.work, energy_end=mechanical_energy(sim),
-                  elastic_end=e["elastic"], kinetic_end=e["kinetic"], worst_excess=ledger.worst, error=error)
+                  energy_start=ledger.start, work=ledger.work, energy_end=end,
+                  elastic_end=e["elastic"], kinetic_end=e["kinetic"], worst_excess=ledger.worst, error=error,
+                  **balance)
     REPORT[name] = {**asdict(out), "bound": out.bound, "vertices": sim.model.n_vertices}
     return out
 
@@ -146,6 +192,54 @@ def assert_stable(sim: Simulation, out: Outcome) -> None:
 def settled(sim: Simulation, out: Outcome, fraction: float = 1e-6) -> bool:
     """At rest: kinetic energy a negligible fraction of the energy released."""
     return out.kinetic_end < fraction * max(out.energy_start, out.bound)
+
+
+def assert_balance_closes(name: str, out: Outcome) -> None:
+    """The implicit-Euler energy balance (module docstring) closes to ``BALANCE`` of the energy turned
+    over, and the damping did real work (a run with the damping switched off would book none)."""
+    turned_over = out.energy_start + abs(out.work) + out.damped + abs(out.numerical)
+    REPORT[name]["balance_relative"] = out.balance_residual / turned_over
+    assert abs(out.balance_residual) <= BALANCE * turned_over, (out.balance_residual, turned_over)
+    assert out.damped > 0.0
+
+
+def relaxed_equilibrium(sim: Simulation, iterations: int = 20) -> tuple[np.ndarray, float, np.ndarray]:
+    """Plain Newton on ∇ε = 0 (no inertia, no line search, so a saddle stays a saddle; rest curvature
+    of the final time; the six rigid modes pinned; frames committed every iterate) from the final
+    state, each step a least-squares solve that drops the modes softer than 1e-12 of the stiffest
+    (the uncreased ring's shape sliding along its own arclength is neutral). Returns the relaxed q, its
+    max|∂ε/∂q_i| on the free DoFs relative to max|K_ii|·l, and the three lowest eigenvalues of the
+    free-DoF Hessian there."""
+    system, n = sim.system, sim.model.n_dof
+    system.set_rest_kappa(sim.control.rest_kappa(sim.t))
+    free = np.setdiff1d(np.arange(n), rigid_pins(sim.model))
+    q = sim.q.copy()
+    for _ in range(iterations + 1):
+        ev = system.evaluate(q, True)
+        K = sp.csr_matrix((ev.hessian_data, system.indices, system.indptr), shape=(n, n)).toarray()
+        K = K[np.ix_(free, free)]
+        g = ev.gradient[free]
+        gradient = float(np.abs(g).max()) / (float(np.abs(np.diag(K)).max()) * sim.scene.rod.length)
+        if gradient <= 0.1 * STATIONARY:
+            break
+        q[free] -= np.linalg.lstsq(K, g, rcond=1e-12)[0]
+        system.commit(q)
+    return q, gradient, np.linalg.eigvalsh(0.5 * (K + K.T))[:3]
+
+
+def assert_equilibrium(name: str, sim: Simulation, stable: bool = True, neutral: int = 0) -> np.ndarray:
+    """The final state relaxes, without moving, to a stationary point of the expected stability
+    (``neutral`` modes of a continuous symmetry skipped: their eigenvalue must be ~0); returns the
+    relaxed q."""
+    relaxed, gradient, lowest = relaxed_equilibrium(sim)
+    moved = float(np.abs(sim.model.positions(relaxed) - sim.model.positions(sim.q)).max())
+    REPORT[name].update(relaxed_gradient=gradient, relaxed_move=moved, lowest_eigenvalues=lowest.tolist())
+    assert gradient <= STATIONARY
+    assert moved <= SETTLED_MOVE * sim.scene.rod.length
+    assert (lowest[neutral] > 0.0) == stable, lowest
+    if neutral:
+        assert abs(lowest[0]) < 1e-5 * lowest[1], lowest
+    return relaxed
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -183,7 +277,9 @@ def test_sharpest_crease_of_the_paper():
     assert sim.model.rest_length.min() < 1.2 * PAPER_SHARPEST_C
     out = run_case("sharpest crease C = 8.42e-4", sim)
     assert_stable(sim, out)
+    assert_balance_closes("sharpest crease C = 8.42e-4", out)
     assert settled(sim, out)
+    assert_equilibrium("sharpest crease C = 8.42e-4", sim)
     assert out.elastic_end < 0.01 * out.energy_start
 
 
@@ -194,6 +290,8 @@ def test_overcurvature_three_settles_into_a_triply_covered_loop():
                                      effects=DAMPED, time={**EULER, "duration": 4.0}, output=NO_LOGS))
     out = run_case("overcurvature 3", sim)
     assert_stable(sim, out)
+    assert_balance_closes("overcurvature 3", out)
+    assert_equilibrium("overcurvature 3", sim)
     assert covering_number(np.array(sim.model.positions(sim.q))) == 3
     assert out.elastic_end < 1e-3 * out.energy_start
 
@@ -205,7 +303,9 @@ def test_six_creases():
                                      effects=DAMPED, time={**EULER, "duration": 5.0}, output=NO_LOGS))
     out = run_case("six creases", sim)
     assert_stable(sim, out)
+    assert_balance_closes("six creases", out)
     assert settled(sim, out)
+    assert_equilibrium("six creases", sim)
 
 
 # -- stiffness ---------------------------------------------------------------------------------------
@@ -216,7 +316,9 @@ def test_stiffness_ratio(a):
     sim = one_crease(vertices=100, tables={"section": {"a": a, "b": 1.0}})
     out = run_case(f"a/b = {a:g}", sim)
     assert_stable(sim, out)
+    assert_balance_closes(f"a/b = {a:g}", out)
     assert settled(sim, out)
+    assert_equilibrium(f"a/b = {a:g}", sim)
 
 
 @pytest.mark.parametrize("k", [1e6, 1e8])
@@ -225,7 +327,9 @@ def test_stretch_stiffness(k):
     sim = one_crease(vertices=100, tables={"section": {"stretch_stiffness": k}})
     out = run_case(f"stretch stiffness {k:g}", sim)
     assert_stable(sim, out)
+    assert_balance_closes(f"stretch stiffness {k:g}", out)
     assert settled(sim, out, 1e-5)
+    assert_equilibrium(f"stretch stiffness {k:g}", sim)
 
 
 # -- fast actuation ------------------------------------------------------------------------------------
@@ -268,6 +372,8 @@ def test_ramp_faster_than_the_snap(settled_one_crease):
     assert out.work > 1.0
     assert abs(out.elastic_end - elastic_start) > 1.0  # it ended in another state
     assert settled(sim, out, 1e-5)
+    assert_balance_closes("ramp in 0.02 (snap)", out)
+    assert_equilibrium("ramp in 0.02 (snap)", sim)  # stable under the held κ20a = −8
 
 
 # -- long steps ----------------------------------------------------------------------------------------
@@ -278,12 +384,25 @@ def test_steps_100x_the_default(adaptive):
     it through the crease's formation and grows it back. Not adaptive: only Newton failures shrink it,
     and it returns to dt (never beyond)."""
     sim = one_crease(vertices=100, tables={"time": {"dt": 1.0, "duration": 10.0, "adaptive": adaptive}})
-    out = run_case(f"dt = 1 (100x), adaptive = {adaptive}", sim)
+    name = f"dt = 1 (100x), adaptive = {adaptive}"
+    out = run_case(name, sim)
     assert_stable(sim, out)
+    assert_balance_closes(name, out)
     assert settled(sim, out)
-    # One of the annulus's two stable states on this mesh (ε ≈ 5.18 and 13.21, the states that
-    # dt = 0.01 and the ramp test reach); which one depends on the path the long steps take.
-    assert min(abs(out.elastic_end / e - 1.0) for e in STABLE_ONE_CREASE) < 0.01
+    relaxed = assert_equilibrium(name, sim)
+    # Which stable state the long steps reach depends on their path; whichever it is, it must be the
+    # discrete equilibrium that the statics' state of the same name relaxes to on this mesh
+    # (studies.discrete_stability: the continuum state placed on the 100 vertices, Newton on ∇ε = 0).
+    d1, d2 = sim.material_frames()
+    label = state_label(sim.model, sim.q, d1, d2)
+    assert label in ("folded", "inverted")
+    static = discrete_stability(sim.scene, label, vertices=sim.model.n_vertices)
+    assert static.converged and static.stable
+    sim.system.set_rest_kappa(sim.control.rest_kappa(sim.t))
+    terms = sim.system.energy_terms(relaxed)
+    relaxed_eps = terms["bend"] + terms["twist"]
+    REPORT[name].update(label=label, relaxed_energy=relaxed_eps, static_energy=static.energy)
+    assert relaxed_eps == pytest.approx(static.energy, rel=1e-8)
 
 
 # -- an unstable equilibrium ----------------------------------------------------------------------------
@@ -304,17 +423,23 @@ def test_unstable_circle_without_perturbation_stays_finite():
     sim = planar_circle(0.0, 0.03)
     out = run_case("unstable circle, no perturbation", sim)
     assert_stable(sim, out)
+    assert_balance_closes("unstable circle, no perturbation", out)
     assert out_of_plane_extent(np.array(sim.model.positions(sim.q))) < 1e-12
     assert out.rejected < 0.1 * out.steps
+    assert_equilibrium("unstable circle, no perturbation", sim, stable=False)  # still on the saddle
 
 
 def test_unstable_circle_with_tiny_perturbation_leaves_and_settles():
     sim = planar_circle(1e-9, 3.0)
     out = run_case("unstable circle, perturbation 1e-9", sim)
     assert_stable(sim, out)
+    assert_balance_closes("unstable circle, perturbation 1e-9", out)
     assert out_of_plane_extent(np.array(sim.model.positions(sim.q))) > 0.01
     assert out.elastic_end < 0.02 * out.energy_start
     assert settled(sim, out)
+    # stable; the uncreased ring (uniform rest curvature) has one neutral mode, the shape sliding along
+    # its own arclength, whose eigenvalue the mesh lifts only to ~1e-7
+    assert_equilibrium("unstable circle, perturbation 1e-9", sim, neutral=1)
 
 
 # -- no step can succeed ---------------------------------------------------------------------------------
@@ -440,7 +565,9 @@ def test_sharpest_crease_fine_mesh():
                      tables={"rod": {"mesh": "graded", "grading_min_spacing": 0.5 * PAPER_SHARPEST_C}})
     out = run_case("sharpest crease C = 8.42e-4, 300 vertices", sim)
     assert_stable(sim, out)
+    assert_balance_closes("sharpest crease C = 8.42e-4, 300 vertices", out)
     assert settled(sim, out)
+    assert_equilibrium("sharpest crease C = 8.42e-4, 300 vertices", sim)
 
 
 @pytest.mark.slow
@@ -449,4 +576,6 @@ def test_six_creases_fine_mesh():
                                      effects=DAMPED, time={**EULER, "duration": 5.0}, output=NO_LOGS))
     out = run_case("six creases, 600 vertices", sim)
     assert_stable(sim, out)
+    assert_balance_closes("six creases, 600 vertices", out)
     assert settled(sim, out)
+    assert_equilibrium("six creases, 600 vertices", sim)
