@@ -61,7 +61,8 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str) -> Scene:
     meta = tables["scene"]
     rod = _rod(tables["rod"], tables["rest"])
     creases = _creases(tables["rest"], rod)
-    rest = RestSpec(overcurvature=tables["rest"]["overcurvature"], creases=creases,
+    overcurvature = tables["rest"].get("overcurvature", 1.0 if rod.closed else 0.0)
+    rest = RestSpec(overcurvature=overcurvature, creases=creases,
                     profile=tables["rest"]["profile"], sampling=tables["rest"]["sampling"])
     raw_actuation = data.get("actuation", [])
     if not isinstance(raw_actuation, list):

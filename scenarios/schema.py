@@ -192,7 +192,9 @@ TABLES: dict[str, dict[str, Key]] = {
                        open_low=True),
     },
     "rest": {
-        "overcurvature": Key("float", 1.0, "O_c; κ10 = 2π O_c / l", low=0.0, high=1e3),
+        "overcurvature": Key("float", DERIVED, "O_c; κ10 = 2π O_c / l; default 1 on a closed rod (its "
+                             "circle is stress free), 0 on an open one (straight at rest)",
+                             low=0.0, high=1e3),
         "count": Key("int", 0, "n equal creases at s = (i − ½) l/n, i = 1..n (not with [[rest.crease]])",
                      low=0, high=10_000),
         "angle_deg": Key("float", DERIVED, "crease angle γ of the counted creases (180: flat); "

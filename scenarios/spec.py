@@ -95,7 +95,8 @@ class RestSpec:
 
     ``profile`` selects Δ or one of the SI's δ1, δ2, δ3 (widths matched to Δ's nominal region);
     ``sampling`` is "integrated" (exact integral over each Voronoi cell, the default) or "pointwise"
-    (the comparison case: density at the vertex times the cell length).
+    (the comparison case: density at the vertex times the cell length). The scene format's default
+    overcurvature is 1 on a closed rod (a stress-free circle) and 0 on an open one (straight at rest).
     """
 
     overcurvature: float = 1.0
