@@ -2,20 +2,35 @@
 Hessian with the rigid modes removed, to compare with the conjugate-point label of the continuum state.
 
 The scene is copied with the rigid-mode pins of the closed rod (vertex 0, two components of vertex 1,
-θ_0 — exactly the six rigid modes), the elastic effects only, and ``[initial] shape = "static"`` for the
-named state, so the engine's own initial-state code starts it from ``statics.cache.equilibrium_state``.
-Newton on ∇ε = 0 over the free DoFs relaxes it to the discrete equilibrium, stable or not: the merit is
-½|∇ε|², whose minima include saddles of ε, with backtracking on the Newton step and Levenberg–Marquardt
-steps on the merit where Newton does not lower it (frames committed every iterate); no minimizer of ε is
-used, so an unstable state is not carried off to a stable one. The Hessian there, restricted to the
-free DoFs, is positive definite exactly when the discrete equilibrium is stable, and its number of
-negative eigenvalues is the discrete index.
+θ_0 — exactly the six rigid modes), the elastic effects only, the continued parameters (O_c, every
+crease angle γ, a constant κ20a on every actuated segment), and the continuum state sampled with its
+collocation polynomials at the vertices (positions) and the edge midpoints (d1). Two stages take it to
+the discrete equilibrium, stable or not, without a minimizer of ε over the whole rod:
+
+1. **Sharp features relaxed locally.** Where the rest curvature changes over a width C below the mesh
+   spacing (a crease, an actuation end) the sampled start is far from the discrete crease shape: forces
+   ~10⁴–10⁵ and a few negative Hessian eigenvalues ~−10² localized there. ε is minimized over the DoFs
+   of a few vertices around each such feature with every other DoF held (``dersim.equilibrium.
+   newton_on_energy``); the held rod keeps the global soft modes, so an unstable state stays unstable.
+2. **Newton on ∇ε = 0 over all free DoFs**, with Deuflhard's error-oriented damping (the natural
+   monotonicity test: a trial step λΔq is accepted when the simplified correction H⁻¹∇ε(q + λΔq), with
+   the same factorization, is shorter than (1 − λ/4)|Δq|). The test is affine invariant, so it is blind
+   to the stretch stiffness EA/GJ ~ 10⁶ that makes |∇ε| useless as a merit (a linearized rotation
+   stretches the edges to second order), and it has no preference between minima and saddles of ε.
+   Frames are committed after every accepted step.
+
+Converged when the Newton correction is below ``tol`` (max over the DoFs, in units of the facet length
+and radians) after a full step; the gradient there sits at its round-off floor (~10⁻⁶ of forces whose
+Hessian entries reach 10¹⁰). The Hessian restricted to the free DoFs is positive definite exactly when
+the discrete equilibrium is stable; its number of negative eigenvalues is the discrete index, the
+counterpart of the continuum conjugate-point index (``statics.stability``).
 
 It sits in ``studies`` (above both engines): it is the bridge's other direction, static → discrete.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -24,22 +39,24 @@ from scipy.sparse.linalg import splu
 from numpy.typing import NDArray
 
 from dersim.control import Control
-from dersim.equilibrium import rigid_pins
+from dersim.equilibrium import newton_on_energy, rigid_pins
 from dersim.initial import edge_tangents, orthonormalize
-from dersim.model import build_model
+from dersim.model import Model, build_model
 from dersim.system import RodSystem
-from scenarios.spec import EffectsSpec, InitialSpec, Scene
+from scenarios.spec import EffectsSpec, InitialSpec, Scene, ScheduleSpec
 from statics.cache import static_solution
+from statics.rod import frames
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
 @dataclass
 class DiscreteStability:
-    """Lowest eigenvalues (ascending) of the free-DoF Hessian at the discrete equilibrium, the gradient
-    norm reached, the Newton iterations, the elastic energy ε (bend + twist), the label, whether
-    Newton converged (|∇ε| ≤ 1e-8 of its starting value; label and index mean nothing otherwise), and
-    the index: the number of negative eigenvalues of the free-DoF Hessian (the six rigid modes pinned),
-    the discrete counterpart of the continuum conjugate-point index."""
+    """Lowest eigenvalues (ascending) of the free-DoF Hessian at the discrete equilibrium, the largest
+    |∂ε/∂q| over the free DoFs reached, the Newton iterations, the elastic energy ε (bend + twist), the
+    label, the DoF vector, whether Newton converged (label and index mean nothing otherwise), the index
+    (negative eigenvalues of the free-DoF Hessian, the six rigid modes pinned), and the index of the
+    start after the local relaxation of stage 1 (a difference from ``index`` says Newton changed
+    basin)."""
 
     eigenvalues: NDArray
     gradient_norm: float
@@ -49,6 +66,7 @@ class DiscreteStability:
     q: NDArray
     converged: bool = True
     index: int = 0
+    start_index: int = 0
 
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
@@ -58,91 +76,115 @@ def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **
     return discrete_stability_of(rs, X, p, vertices, **kw)
 
 
+def discrete_scene(scene: Scene, p: NDArray, vertices: int | None = None) -> Scene:
+    """``scene`` at the statics' parameters p = (O_c, γ (radians, every crease), κ20a (every actuated
+    segment, constant in time)), with the rigid-mode pins and the elastic effects only."""
+    rest = replace(scene.rest, overcurvature=float(p[0]),
+                   creases=tuple(replace(c, angle=float(p[1])) for c in scene.rest.creases))
+    actuation = tuple(replace(a, kappa20a=ScheduleSpec(times=(0.0,), values=(float(p[2]),)))
+                      for a in scene.actuation)
+    rod = scene.rod if vertices is None else replace(scene.rod, vertices=vertices)
+    return replace(scene, rod=rod, rest=rest, actuation=actuation,
+                   boundary=replace(scene.boundary, pin_rigid_modes=True),
+                   effects=EffectsSpec(enabled=("stretch", "bend", "twist")),
+                   initial=InitialSpec(shape="circle"))
+
+
+def feature_dofs(model: Model, margin: int = 3) -> NDArray[np.int64]:
+    """DoFs (positions of the vertices, twist of the edges) within ``margin`` vertices plus 4C of each
+    sharp feature of the rest curvature: every crease centre and every actuation end."""
+    scene = model.scene
+    features = [(c.centre, c.C + 0.5 * c.plateau) for c in scene.rest.creases]
+    features += [(math.fmod(s, model.length), a.C) for a in scene.actuation for s in (a.begin, a.end)]
+    n = model.n_vertices
+    h = float(np.min(model.rest_length))
+    vertices = []
+    for centre, width in features:
+        d = np.abs((model.s - centre + 0.5 * model.length) % model.length - 0.5 * model.length)
+        c = int(np.argmin(d))
+        w = margin + int(math.ceil(4.0 * width / h))
+        vertices.append(np.arange(c - w, c + w + 1) % n)
+    if not vertices:
+        return np.zeros(0, dtype=np.int64)
+    v = np.unique(np.concatenate(vertices))
+    edges = v[v < model.n_edges]
+    return np.sort(np.concatenate([4 * v, 4 * v + 1, 4 * v + 2, 4 * edges + 3])).astype(np.int64)
+
+
+def sampled_start(rs, X: NDArray, model: Model) -> tuple[NDArray, NDArray]:
+    """Vertex positions (N, 3) and edge directors d1 (E, 3) of the continuum state X on the model's mesh.
+
+    Each edge is laid along the continuum tangent d3 at its midpoint with its rest length, from the
+    continuum's vertex 0; the closure gap (of the order of the collocation error) is spread linearly in
+    arclength. The turning between consecutive edges is then the continuum's turning over the vertex's
+    Voronoi cell, the quantity the discrete rest curvature integrates, so a crease narrower than the
+    mesh is not split between its vertex and the neighbours as chords of the continuum curve split it.
+    """
+    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
+    _, x, d1, _ = rs.state_arrays(X, np.append(model.s[:1], s_mid))
+    tangents = frames(rs.col.evaluate(X, s_mid))[3]
+    steps = model.rest_length[:, None] * tangents
+    ends = np.cumsum(steps, axis=0)
+    share = np.append(0.0, np.cumsum(model.rest_length)[:-1]) / model.length
+    pos = x[0] + np.vstack([np.zeros(3), ends[:-1]]) - share[:, None] * ends[-1][None, :]
+    return pos, orthonormalize(d1[1:], edge_tangents(model, pos))
+
+
 def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = None, n_eigs: int = 6,
                           tol: float = 1e-10, max_iter: int = 60) -> DiscreteStability:
     """Discrete stability of the continuum state X (of ``rs``: a RodStatics) at parameters p."""
 
-    scene = rs.scene
-    rest = replace(scene.rest, overcurvature=float(p[0]),
-                   creases=tuple(replace(c, angle=float(p[1])) for c in scene.rest.creases))
-    if abs(p[2] - rs.rod.rest.kappa20a) > 0:
-        raise ValueError("discrete_stability_of: κ20a continuation states are not supported")
-    rod = scene.rod if vertices is None else replace(scene.rod, vertices=vertices)
-    sc = replace(scene, rod=rod, rest=rest, boundary=replace(scene.boundary, pin_rigid_modes=True),
-                 effects=EffectsSpec(enabled=("stretch", "bend", "twist")),
-                 initial=InitialSpec(shape="circle"))
-    model = build_model(sc)
-    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
-    _, x, _, _ = rs.state_arrays(X, model.s)
-    _, _, d1, _ = rs.state_arrays(X, s_mid)
-    q0 = np.zeros(model.n_dof)
-    model.positions(q0)[:] = x
-    d1 = orthonormalize(d1, edge_tangents(model, x))
-    system = RodSystem(model, q0, d1)
-    system.set_rest_kappa(Control.from_initial(model, q0).rest_kappa(0.0))
-    fixed = rigid_pins(model)
-    free = np.setdiff1d(np.arange(model.n_dof), fixed)
+    model = build_model(discrete_scene(rs.scene, p, vertices))
+    x, d1 = sampled_start(rs, X, model)
+    q = np.zeros(model.n_dof)
+    model.positions(q)[:] = x
+    system = RodSystem(model, q, d1)
+    system.set_rest_kappa(Control.from_initial(model, q).rest_kappa(0.0))
+    free = np.setdiff1d(np.arange(model.n_dof), rigid_pins(model))
 
-    def evaluate(qq):
+    local = feature_dofs(model)
+    if local.size:
+        held = np.setdiff1d(np.arange(model.n_dof), local)
+        q = newton_on_energy(system, model, q, held, 1e-9, 100).q.copy()
+        system.commit(q)
+
+    def hessian(qq: NDArray) -> tuple[NDArray, sp.csc_matrix]:
         ev = system.evaluate(qq, True)
         H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
                           shape=(model.n_dof, model.n_dof))
-        return ev.gradient.copy(), H
+        return ev.gradient[free].copy(), H[free][:, free].tocsc()
 
-    # Newton on ∇ε = 0 with the merit φ = ½|∇ε|² (saddles are its minima as much as minima of ε are):
-    # the full Newton step when it lowers φ by backtracking, else a Levenberg–Marquardt step on φ,
-    # (HᵀH + μI) dq = −Hᵀg, with μ adapted; frames committed every accepted iterate
-    q = q0.copy()
-    g, H = evaluate(q)
-    g0 = max(1.0, float(np.max(np.abs(g[free]))))
-    tol = tol * g0  # relative to the starting gradient
-    mu = 1e-6
-    it = 0
+    def index_of(H: sp.csc_matrix) -> tuple[NDArray, int]:
+        w = np.linalg.eigvalsh(0.5 * (H + H.T).toarray())
+        return w, int(np.sum(w < 0.0))
+
+    g, H = hessian(q)
+    start_index = index_of(H)[1]
+    converged, lam, it = False, 1.0, 0
     for it in range(1, max_iter + 1):
-        gf = g[free]
-        if np.max(np.abs(gf)) < tol:
+        lu = splu(H)
+        dq = lu.solve(-g)
+        norm = float(np.linalg.norm(dq))
+        if np.max(np.abs(dq)) < tol * max(1.0, float(np.max(np.abs(q)))):
+            converged = True
             break
-        Hf = H[free][:, free].tocsc()
-        g_norm = float(np.linalg.norm(gf))
-
-        def merit(dqf: NDArray) -> float:
-            dq = np.zeros_like(q)
-            dq[free] = dqf
-            return float(np.linalg.norm(system.evaluate(q + dq, False).gradient[free]))
-
-        accepted = None
-        try:
-            dn = splu(Hf).solve(-gf)
-            step = 1.0
-            while step > 1e-3:
-                if merit(step * dn) < (1.0 - 1e-4 * step) * g_norm:
-                    accepted = step * dn
-                    break
-                step *= 0.5
-        except RuntimeError:  # exactly singular H
-            pass
-        if accepted is None:
-            HtH = (Hf.T @ Hf).tocsc()
-            Htg = Hf.T @ gf
-            scale = float(np.max(np.abs(HtH.diagonal())))
-            for _ in range(30):
-                dl = splu((HtH + mu * scale * sp.identity(free.size, format="csc")).tocsc()).solve(-Htg)
-                if merit(dl) < g_norm:
-                    accepted = dl
-                    mu = max(mu / 10.0, 1e-12)
-                    break
-                mu *= 10.0
-        if accepted is None:
-            break
-        q = q.copy()
-        q[free] += accepted
+        lam = min(1.0, 2.0 * lam)
+        while True:
+            trial = q.copy()
+            trial[free] += lam * dq
+            bar = lu.solve(-system.evaluate(trial, False).gradient[free])
+            if np.linalg.norm(bar) <= (1.0 - 0.25 * lam) * norm or lam < 1e-4:
+                break
+            # Deuflhard's prediction of the damping from the observed nonlinearity, at least halved
+            estimate = 0.5 * norm * lam * lam / max(float(np.linalg.norm(bar - (1.0 - lam) * dq)), 1e-300)
+            lam = max(min(estimate, 0.5 * lam), 0.1 * lam)
+        q = trial
         system.commit(q)
-        g, H = evaluate(q)
-    Hff = H[free][:, free].toarray()
-    Hff = 0.5 * (Hff + Hff.T)
-    eig_all = np.linalg.eigvalsh(Hff)
+        g, H = hessian(q)
+        if lam < 1e-4:
+            break
+    eig_all, index = index_of(H)
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
-    g_end = float(np.max(np.abs(g[free])))
-    return DiscreteStability(eig_all[:n_eigs], g_end, it, eps, bool(eig_all[0] > 0.0), q,
-                             bool(g_end <= 1e-8 * g0), int(np.sum(eig_all < 0.0)))
+    return DiscreteStability(eig_all[:n_eigs], float(np.max(np.abs(g))), it, eps, bool(eig_all[0] > 0.0),
+                             q, converged, index, start_index)
