@@ -358,8 +358,11 @@ class Simulation:
         self.system.set_rest_kappa(self.control.rest_kappa(self.t))
         return self.system.evaluate(self.q, False).energy + self.kinetic_energy()
 
-    def run(self) -> RunStats:
+    def run(self, until: float | None = None) -> RunStats:
+        """Integrate from the current time to ``until`` (default ``time.duration``), the last step
+        shortened to land on it; a frame at the start, every ``output.stride``-th step and the end."""
         ts = self.scene.time
+        end = ts.duration if until is None else until
         stride = self.scene.output.stride
         h_max = ts.dt_max if ts.dt_max > 0.0 else math.inf
         if not ts.adaptive:
@@ -368,8 +371,8 @@ class Simulation:
         start = wallclock.perf_counter()
         self._emit_frame()
         try:
-            while self.t < ts.duration * (1.0 - 1e-12):
-                h = min(self.h, ts.duration - self.t)
+            while self.t < end * (1.0 - 1e-12):
+                h = min(self.h, end - self.t)
                 try:
                     err = self.advance(h)
                 except StepFailure as failure:
@@ -392,7 +395,7 @@ class Simulation:
                 grow = growth_factor(err, ts.error_tolerance, order) if ts.adaptive else 2.0
                 self.backoff.accepted()
                 self.h = self.backoff.limit(min(h_max, h * grow), h) if h == self.h else self.h
-                if self.stats.steps % stride == 0 or self.t >= ts.duration * (1.0 - 1e-12):
+                if self.stats.steps % stride == 0 or self.t >= end * (1.0 - 1e-12):
                     self._emit_frame()
                 self.progress.update(self.t, self.stats, h)
         finally:
