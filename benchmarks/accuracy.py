@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -30,7 +31,7 @@ import numpy as np
 
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path(os.environ.get("DERSIM_BENCH_RESULTS") or Path(__file__).resolve().parent / "results")
 EQUILIBRIUM_SCENE = "annulus_1crease_bistable"
 SNAP_SCENE = "annulus_1crease_switch"
 SNAP_RATE = 0.5

@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "statics_cost.json"
+OUT = Path(os.environ.get("DERSIM_BENCH_RESULTS") or ROOT / "benchmarks" / "results") / "statics_cost.json"
 BEFORE = "3c13bdffea37c50dea386d9031870a27b51bdd37"  # the last commit before statics/condensed.py
 TARGETS = {"point_ms": 30.0, "inverted_Oc_s": 5.0, "static_start_s": 5.0}
 

@@ -203,17 +203,46 @@ BENCHMARKS = {"accuracy": "accuracy.py", "step_cost": "step_cost.py", "peers": "
               "statics_cost": "statics_cost.py"}
 
 
+QUICK_RESULTS = Path("runs") / "bench_quick"
+"""Where ``dersim bench --quick`` writes by default: never over the committed benchmarks/results."""
+
+
+def bench_results(quick: bool, out: str | None, committed: Path) -> Path:
+    """The directory a benchmark writes into: ``out``, else the committed results (a full run) or
+    ``QUICK_RESULTS`` (a quick one); a quick run aimed at the committed results is refused."""
+    target = Path(out) if out else QUICK_RESULTS if quick else committed
+    if quick and target.resolve() == committed.resolve():
+        raise UserError(f"--out {str(target)!r}: a --quick run may not overwrite the committed results "
+                        f"in {committed} (give another directory)")
+    if target.exists() and not target.is_dir():
+        raise UserError(f"--out {str(target)!r}: exists and is not a directory")
+    return target
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
+    import os
     import runpy
 
     root = Path(__file__).resolve().parents[1] / "benchmarks"
+    target = bench_results(args.quick, args.out, root / "results")
     names = [args.study] if args.study else sorted(BENCHMARKS)
     for name in names:
         script = root / BENCHMARKS[name]
         if not script.is_file():
             raise UserError(f"bench: {script} not found (the benchmarks ship with a source checkout)")
-        module = runpy.run_path(str(script))
-        module["main"](["--quick"] if args.quick else [])
+    target.mkdir(parents=True, exist_ok=True)
+    previous = os.environ.get("DERSIM_BENCH_RESULTS")
+    os.environ["DERSIM_BENCH_RESULTS"] = str(target.resolve())  # read by every benchmark script
+    try:
+        for name in names:
+            module = runpy.run_path(str(root / BENCHMARKS[name]))
+            module["main"](["--quick"] if args.quick else [])
+    finally:
+        if previous is None:
+            del os.environ["DERSIM_BENCH_RESULTS"]
+        else:
+            os.environ["DERSIM_BENCH_RESULTS"] = previous
+    print(f"dersim bench: results in {target}", file=sys.stderr)
     return 0
 
 
@@ -269,7 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="accuracy-vs-time and speed studies (writes benchmarks/results)")
     p.add_argument("study", nargs="?", choices=sorted(BENCHMARKS), help="one study (default: all)")
-    p.add_argument("--quick", action="store_true", help="fewer sizes and repeats")
+    p.add_argument("--quick", action="store_true",
+                   help=f"fewer sizes and repeats; writes to {QUICK_RESULTS} unless --out (never over the "
+                        f"committed benchmarks/results)")
+    p.add_argument("--out", help="results directory (default benchmarks/results; with --quick "
+                                 f"{QUICK_RESULTS})")
     p.set_defaults(func=cmd_bench)
 
     from studies.sweep_cli import add_parser as add_sweep_parser

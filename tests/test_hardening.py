@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import subprocess
 import sys
 import tomllib
@@ -601,3 +602,62 @@ def test_nothing_in_the_repository_cites_the_design_outside_it():
              if any(s in p.read_text(encoding="utf-8", errors="replace") for s in FOREIGN_DOCS)]
     assert cites == [], cites
     assert (root / "docs" / "design.md").is_file()
+
+
+# ---------------------------------------------------------------- small things (issue 13 item 9)
+
+def test_the_packages_import_beside_unrelated_folders_of_the_same_names(tmp_path):
+    """A working directory holding unrelated logs/, statics/ and scenarios/ folders (namespace packages
+    on the path's first entry) must not shadow the installed packages (pyproject.toml's package-dir)."""
+    for name in ("logs", "statics", "scenarios", "studies"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "notes.txt").write_text("not a package\n")
+    code = ("import dersim, logs, scenarios, statics, studies\n"
+            "from logs import read_run\nfrom scenarios.loader import load_scene\n"
+            "from statics.cache import static_solution\n"
+            "print(logs.__file__, scenarios.__file__, statics.__file__, studies.__file__)")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    root = Path(__file__).resolve().parents[1]
+    assert all(Path(f).resolve().is_relative_to(root) for f in r.stdout.split()), r.stdout
+
+
+def test_bench_quick_never_writes_the_committed_results(tmp_path, monkeypatch, capsys):
+    """`dersim bench --quick` hands every benchmark script a results directory other than the committed
+    one (runs/bench_quick by default), and refuses --out aimed at the committed results."""
+    import runpy
+
+    from dersim import cli
+
+    committed = Path(cli.__file__).resolve().parents[1] / "benchmarks" / "results"
+    before = {p.name: p.stat().st_mtime_ns for p in committed.iterdir()}
+    seen = []
+
+    def fake_run_path(path):
+        return {"main": lambda argv: seen.append((Path(path).name, argv, os.environ["DERSIM_BENCH_RESULTS"]))}
+
+    monkeypatch.setattr(runpy, "run_path", fake_run_path)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["bench", "--quick"]) == 0
+    assert sorted(name for name, _, _ in seen) == sorted(cli.BENCHMARKS.values())
+    assert {d for _, _, d in seen} == {str((tmp_path / "runs" / "bench_quick").resolve())}
+    assert all(argv == ["--quick"] for _, argv, _ in seen)
+    assert "DERSIM_BENCH_RESULTS" not in os.environ
+    seen.clear()
+    assert cli.main(["bench", "step_cost", "--quick", "--out", str(tmp_path / "mine")]) == 0
+    assert seen == [("step_cost.py", ["--quick"], str((tmp_path / "mine").resolve()))]
+    capsys.readouterr()
+    assert cli.main(["bench", "--quick", "--out", str(committed)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "committed" in err and len(err.strip().splitlines()) == 1
+    assert {p.name: p.stat().st_mtime_ns for p in committed.iterdir()} == before
+
+
+def test_every_benchmark_script_writes_where_it_is_told():
+    """Each script the bench command runs takes its results directory from DERSIM_BENCH_RESULTS."""
+    from dersim import cli
+
+    root = Path(cli.__file__).resolve().parents[1] / "benchmarks"
+    for script in cli.BENCHMARKS.values():
+        text = (root / script).read_text()
+        assert 'os.environ.get("DERSIM_BENCH_RESULTS")' in text, script
