@@ -88,6 +88,7 @@ class StaticBranch:
     specials: list[dict] = field(default_factory=list)
     wall_seconds: float = 0.0
     stop_reason: str = ""
+    states: list[NDArray[np.float64]] = field(default_factory=list)  # the collocation X of every point
 
 
 def schedule_legs(scene: Scene) -> list[Leg]:
@@ -175,7 +176,7 @@ def static_branch(rs: RodStatics, res: BridgeResult, to: float, stop_after: int 
                         energy=np.array([pt.info.get("energy", np.nan) for pt in pts]),
                         stable=np.array([bool(pt.info.get("stable", False)) for pt in pts]),
                         specials=special_points([br]), wall_seconds=time.perf_counter() - t0,
-                        stop_reason=br.stop_reason)
+                        stop_reason=br.stop_reason, states=[pt.X for pt in pts])
 
 
 def imperfect_scene(scene: Scene, amplitude: float) -> Scene:
@@ -266,18 +267,31 @@ def _state(sim: Simulation) -> tuple[NDArray, NDArray]:
     return sim.q.copy(), sim.system.frames.reference.u.numpy().copy()
 
 
-def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
-               step_check, variants, say) -> tuple[dict, dict]:
+@dataclass
+class StaticPath:
+    """Where the statics say a leg's switch must happen: the branches followed from the start (one
+    more after each loss of stability the dynamics pass without leaving), the last one's first loss
+    of stability ``loss`` (a ``special_points`` entry) at κ20a = ``kappa_loss``, and the RodStatics
+    and bridged equilibrium of that last branch's start."""
+
+    branches: list[StaticBranch]
+    loss: dict
+    kappa_loss: float
+    statics: RodStatics
+    bridged: BridgeResult
+
+    @property
+    def first(self) -> StaticBranch:
+        return self.branches[-1]
+
+
+def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: BridgeResult, start: dict,
+                probe_rate: float, approach_fraction: float, say) -> StaticPath:
+    """Continue the bridged start (rs, res) in the leg's direction to its first loss of stability; where
+    a probe ramp at ``probe_rate`` passes it without leaving, continue the statics from where the
+    dynamics are (at most ``MAX_HANDOVERS`` times). ``scene`` carries the ramps' step cap. ValueError
+    when the branch shows no loss of stability or loses it beyond the leg's extreme."""
     sign = math.copysign(1.0, leg.extreme)
-    say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
-    rs, res, start = bridge_sim(scene, sim)
-    if not res.converged:
-        raise ValueError(f"leg {leg.index}: the start state did not converge to a continuum equilibrium")
-    say(f"leg {leg.index}: start {start['label_statics']} (ε = {res.energy_continuum:.6g}); statics to the "
-        "first loss of stability")
-    # steps no longer than the scene's dt: an adaptive step that grows on the quasi-static stretches of
-    # a slow ramp turns implicit Euler into a static solve and takes the delay out of the onset
-    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
     start_state = _state(sim)
     path: list[StaticBranch] = []
     for _ in range(MAX_HANDOVERS + 1):
@@ -295,8 +309,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         if abs(k_loss) > abs(leg.extreme):
             raise ValueError(f"the {first.label} branch first loses stability at κ20a = {k_loss:.5g}, beyond "
                              f"the schedule's extreme {leg.extreme:g}: this leg switches nothing")
-        kappa_max = 1.25 * k_loss
-        handed = _handover(scene, rates[0], k_loss, approach_fraction, start_state, say)
+        handed = _handover(scene, probe_rate, k_loss, approach_fraction, start_state, say)
         if handed is None:
             break
         # the rod went on quietly past this loss of stability (an exchange of stability with a branch
@@ -305,6 +318,29 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         say(f"leg {leg.index}: the dynamics pass the static {loss['type']} at κ20a = {k_loss:.5g} without "
             f"leaving; continuing the statics from their state ({rs.label(res.X)}, ε = "
             f"{res.energy_continuum:.6g}) at κ20a = {res.p[2]:.5g}")
+    return StaticPath(path, loss, k_loss, rs, res)
+
+
+def ramp_scene_of(scene: Scene) -> Scene:
+    """The scene with steps no longer than its dt: an adaptive step that grows on the quasi-static
+    stretches of a slow ramp turns implicit Euler into a static solve and takes the delay out of the
+    onset."""
+    return dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
+
+
+def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
+               step_check, variants, say) -> tuple[dict, dict]:
+    sign = math.copysign(1.0, leg.extreme)
+    say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
+    rs, res, start = bridge_sim(scene, sim)
+    if not res.converged:
+        raise ValueError(f"leg {leg.index}: the start state did not converge to a continuum equilibrium")
+    say(f"leg {leg.index}: start {start['label_statics']} (ε = {res.energy_continuum:.6g}); statics to the "
+        "first loss of stability")
+    scene = ramp_scene_of(scene)
+    sp_path = static_path(scene, leg, sim, rs, res, start, rates[0], approach_fraction, say)
+    path, loss, k_loss, first = sp_path.branches, sp_path.loss, sp_path.kappa_loss, sp_path.first
+    kappa_max = 1.25 * k_loss
     # the slow ramp ends past the loss of stability; the scene's own extreme (where its designer drives
     # the switch) is then reached fast, and the landing state is taken there
     finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
