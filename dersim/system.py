@@ -27,7 +27,9 @@ from dersim.linsolve import make_solver  # noqa: E402
 from dersim.model import Model  # noqa: E402
 
 #: Scene effects that are energy terms (damping enters the stepper, not the energy).
-ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity")
+ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane")
+#: The effects that need the contact constants and the contact solve (docs/contact.md).
+CONTACT_EFFECTS = ("contact", "plane")
 
 
 def rod_arrays(model: Model) -> RodArrays:
@@ -42,7 +44,20 @@ def rod_arrays(model: Model) -> RodArrays:
         stretch_stiffness=model.stretch_stiffness, bend_stiffness=model.bend_stiffness,
         twist_stiffness=model.twist_stiffness, rest_twist=np.zeros(model.n_stencils),
         vertex_mass=model.vertex_mass,
-        gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None)
+        gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None,
+        contact=contact_parameters(model) if any(n in eff for n in CONTACT_EFFECTS) else None)
+
+
+def contact_parameters(model: Model):
+    """The contact effects' constants from the scene: t = section.thickness, d̂ = the activation
+    ratio × t, pairs closer than 2(t + d̂) along the rod excluded."""
+    from dersim.effects.contact_params import ContactParameters
+
+    eff, t = model.scene.effects, model.scene.section.thickness
+    d_hat = eff.contact_activation * t
+    return ContactParameters(thickness=t, activation=d_hat, stiffness=eff.contact_stiffness,
+                             exclusion=2.0 * (t + d_hat), plane_normal=tuple(eff.plane_normal),
+                             plane_offset=eff.plane_offset)
 
 
 @dataclass
@@ -82,6 +97,12 @@ class RodSystem:
         self.diagonal_index = self.assembly.diagonal.astype(np.int64)
         self._solver = make_solver(self.indptr, self.indices, self.n_dof, model.n_vertices,
                                    model.closed, solver)
+        self.contact = None
+        if self.rod.contact is not None:
+            from dersim.contact_solve import ContactCoupling
+
+            self.contact = ContactCoupling(self.effects, self.n_dof, self.indptr, self.indices,
+                                           self.diagonal_index)
         self._energy = self.buffers.energy.numpy()
         self._grad = self.buffers.grad.numpy()
         self._hess = self.buffers.hess.numpy()
@@ -99,8 +120,16 @@ class RodSystem:
         return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
 
     def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Positive-definite solve on the fixed pattern (None when the matrix is not PD)."""
+        """Positive-definite solve on the fixed pattern (None when the matrix is not PD), plus the
+        active contact pairs' Hessian blocks of the last evaluation when contact is simulated."""
+        if self.contact is not None:
+            return self.contact.solve_pd(self._solver, data, rhs)
         return self._solver.solve_pd(data, rhs)
+
+    def step_bound(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> float:
+        """The largest fraction ≤ 1 of the step dq from q that keeps every contact gap open
+        (continuous collision detection; 1 without contact)."""
+        return 1.0 if self.contact is None else self.contact.step_bound(q, dq)
 
     def commit(self, q: NDArray[np.float64]) -> None:
         """Transport the frames to the accepted configuration q and make them the new step start."""

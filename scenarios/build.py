@@ -72,7 +72,7 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str) -> Scene:
     return Scene(name=meta.get("name", default_name), description=meta["description"], rod=rod,
                  section=_section(tables["section"], data.get("section", {})), rest=rest,
                  actuation=actuation, initial=_initial(tables["initial"], rod, source_dir),
-                 effects=_effects(tables["effects"]), boundary=_boundary(tables["boundary"], rod),
+                 effects=_effects(tables["effects"], tables["time"]), boundary=_boundary(tables["boundary"], rod),
                  time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
                  source_dir=source_dir)
 
@@ -278,10 +278,16 @@ def _initial(t: dict[str, Any], rod: RodSpec, source_dir: str) -> InitialSpec:
                        seed=t["seed"], twist=t["twist"], relax=t["relax"], twist_turns=t["twist_turns"])
 
 
-def _effects(t: dict[str, Any]) -> EffectsSpec:
+def _effects(t: dict[str, Any], time: dict[str, Any]) -> EffectsSpec:
     if "damping" in t["enabled"] and t["damping_mass"] == 0.0 and t["damping_stiffness"] == 0.0:
         raise SceneError("effects.damping_mass", 0.0, "damping is enabled: damping_mass or "
                          "damping_stiffness must be positive")
+    contact = [n for n in ("contact", "plane") if n in t["enabled"]]
+    if contact and time["integrator"] == "implicit_midpoint":
+        raise SceneError("time.integrator", "implicit_midpoint", f"{contact[0]} is enabled: the barrier "
+                         "acts at the step's end point; use implicit_euler or generalized_alpha")
+    if "plane" in t["enabled"] and not any(t["plane_normal"]):
+        raise SceneError("effects.plane_normal", list(t["plane_normal"]), "must be a nonzero vector")
     return EffectsSpec(**t)
 
 

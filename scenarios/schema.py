@@ -253,11 +253,20 @@ TABLES: dict[str, dict[str, Key]] = {
     },
     "effects": {
         "enabled": Key("choices", ("stretch", "bend", "twist"), "the simulated effects",
-                       choices=("stretch", "bend", "twist", "damping", "gravity")),
+                       choices=("stretch", "bend", "twist", "damping", "gravity", "contact", "plane")),
         "damping_mass": Key("float", 0.0, "Rayleigh mass coefficient α", "1/time", low=0.0),
         "damping_stiffness": Key("float", 0.0, "Rayleigh stiffness coefficient β", "time", low=0.0),
         "gravity": Key("floats", (0.0, 0.0, -9.81), "gravitational acceleration", "length/time²",
                        size=3),
+        "contact_activation": Key("float", 0.5, "contact, plane: the barrier's activation distance d̂ "
+                                  "as a multiple of the thickness t (docs/contact.md)", "thickness",
+                                  low=0.0, open_low=True, high=10.0),
+        "contact_stiffness": Key("float", 1.0, "contact, plane: the barrier's stiffness κ (a pair "
+                                 "adds κ ℓ ψ(gap/d̂))", "force", low=0.0, open_low=True),
+        "plane_normal": Key("floats", (0.0, 0.0, 1.0), "plane: normal of the rigid plane, towards the "
+                            "rod's side (normalised; not zero)", size=3),
+        "plane_offset": Key("float", 0.0, "plane: the plane is n·x = plane_offset (n the unit normal)",
+                            "length"),
     },
     "boundary": {
         "pin_rigid_modes": Key("bool", False, "closed rods: pin the six rigid modes"),

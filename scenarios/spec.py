@@ -164,12 +164,19 @@ class EffectsSpec:
 
     ``damping_mass`` (α, 1/time) and ``damping_stiffness`` (β, time) are the Rayleigh coefficients used
     when "damping" is listed; ``gravity`` is the acceleration vector used when "gravity" is listed.
+    ``contact_activation`` (d̂/t), ``contact_stiffness`` (κ, force) shape the barrier of "contact"
+    (self-contact) and "plane" (the plane n·x = ``plane_offset``, n = ``plane_normal`` normalised);
+    docs/contact.md.
     """
 
     enabled: tuple[str, ...] = ("stretch", "bend", "twist")
     damping_mass: float = 0.0
     damping_stiffness: float = 0.0
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    contact_activation: float = 0.5
+    contact_stiffness: float = 1.0
+    plane_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    plane_offset: float = 0.0
 
     def __contains__(self, name: object) -> bool:
         return name in self.enabled

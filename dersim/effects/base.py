@@ -56,6 +56,8 @@ class RodArrays:
         rest_twist: (S,) float64, rest twist m̄ per stencil (integrated, radians).
         vertex_mass: (N,) float64, lumped vertex masses (for gravity).
         gravity: (3,) float64 acceleration g, or None.
+        contact: the contact effects' constants (``dersim.effects.contact_params.ContactParameters``),
+            or None when neither ``contact`` nor ``plane`` is simulated.
     """
 
     n_vertices: int
@@ -71,6 +73,7 @@ class RodArrays:
     rest_twist: np.ndarray
     vertex_mass: np.ndarray
     gravity: np.ndarray | None = None
+    contact: object | None = None
 
     @property
     def n_edges(self) -> int:
@@ -406,6 +409,8 @@ BUILTIN_EFFECTS = {
     "bend": "dersim.effects.bend",
     "twist": "dersim.effects.twist",
     "gravity": "dersim.effects.gravity",
+    "contact": "dersim.effects.contact",
+    "plane": "dersim.effects.contact_plane",
 }
 
 

@@ -1,0 +1,73 @@
+"""What contact adds to the rod system's solve and line search (built only when a scene lists
+``contact`` or ``plane``).
+
+The solve: rod–rod pairs couple DoFs far apart along the rod, which the banded factorisation of the
+fixed pattern cannot hold. While no pair is active the banded solver is used unchanged; with active
+pairs the Newton matrix is the fixed-pattern matrix plus the pairs' PSD 12 × 12 blocks, factorised by
+SuperLU with a symmetric fill-reducing ordering and diagonal pivots only, so that U's diagonal is the
+D of A = L D Lᵀ and positive definiteness is read from its signs (Sylvester's law of inertia), as the
+banded Cholesky reports it. Prescribed DoFs arrive as identity rows and columns of the fixed-pattern
+matrix (``ImplicitStepper._descent_direction``); the pair blocks are left out of those rows and columns,
+so they stay eliminated.
+
+The line search: :meth:`ContactCoupling.step_bound` is the smallest CCD bound of the contact effects.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+
+class ContactCoupling:
+    """The contact effects among ``effects`` and the solve with their pair Hessians."""
+
+    def __init__(self, effects: list, n_dof: int, indptr: NDArray[np.int32], indices: NDArray[np.int32],
+                 diagonal_index: NDArray[np.int64]) -> None:
+        self.pair_terms = [e for e in effects if hasattr(e, "pair_hessian")]
+        self.bounded = [e for e in effects if hasattr(e, "step_bound")]
+        self.n = n_dof
+        self.indptr, self.indices, self.diagonal_index = indptr, indices, diagonal_index
+        self._row_nnz = np.diff(indptr)
+        self.sparse_solves = 0
+
+    def step_bound(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> float:
+        """The largest fraction ≤ 1 of the step dq from q that no contact effect's CCD forbids."""
+        return min([1.0] + [e.step_bound(q, dq) for e in self.bounded])
+
+    def _pairs(self):
+        parts = [h for h in (e.pair_hessian() for e in self.pair_terms) if h is not None]
+        if not parts:
+            return None
+        return tuple(np.concatenate(k) for k in zip(*parts))
+
+    def _identity_rows(self, data: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Rows of the fixed-pattern matrix that are eliminated (diagonal 1, nothing else)."""
+        off = np.add.reduceat(np.abs(data), self.indptr[:-1]) if len(data) else np.zeros(self.n)
+        diag = data[self.diagonal_index]
+        off = np.where(self._row_nnz > 0, off, 0.0) - np.abs(diag)
+        return (diag == 1.0) & (off == 0.0)
+
+    def solve_pd(self, banded, data: NDArray[np.float64], rhs: NDArray[np.float64]
+                 ) -> NDArray[np.float64] | None:
+        """Solve (A + Σ pair blocks) x = rhs, A the fixed-pattern matrix ``data``; None when the sum is
+        not positive definite. ``banded``: the system's solver, used when no pair is active."""
+        pairs = self._pairs()
+        if pairs is None:
+            return banded.solve_pd(data, rhs)
+        rows, cols, vals = pairs
+        fixed = self._identity_rows(data)
+        keep = ~(fixed[rows] | fixed[cols])
+        A = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n)) \
+            + sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(self.n, self.n))
+        self.sparse_solves += 1
+        try:
+            lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+        except RuntimeError:  # exactly singular
+            return None
+        if not np.all(lu.U.diagonal() > 0.0):
+            return None
+        return lu.solve(rhs)
