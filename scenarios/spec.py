@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from scenarios.units import UnitsSpec
+
 MeshKind = Literal["uniform", "graded"]
 ProfileKind = Literal["delta", "delta1", "delta2", "delta3"]
 SamplingKind = Literal["integrated", "pointwise"]
@@ -234,7 +236,10 @@ class OutputSpec:
 
 @dataclass(frozen=True)
 class Scene:
-    """A complete, validated scene. Build it with ``scenarios.load_scene`` or a library factory."""
+    """A complete, validated scene. Build it with ``scenarios.load_scene`` or a library factory.
+
+    Its numbers are nondimensional (module docstring); ``units`` says what the scene was given in.
+    """
 
     name: str
     description: str
@@ -248,6 +253,7 @@ class Scene:
     time: TimeSpec = field(default_factory=TimeSpec)
     output: OutputSpec = field(default_factory=OutputSpec)
     source_dir: str = ""
+    units: UnitsSpec = field(default_factory=UnitsSpec)
 
     @property
     def kappa10(self) -> float:
