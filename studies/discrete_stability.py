@@ -54,9 +54,9 @@ class DiscreteStability:
     """Lowest eigenvalues (ascending) of the free-DoF Hessian at the discrete equilibrium, the largest
     |∂ε/∂q| over the free DoFs reached, the Newton iterations, the elastic energy ε (bend + twist), the
     label, the DoF vector, whether Newton converged (label and index mean nothing otherwise), the index
-    (negative eigenvalues of the free-DoF Hessian, the six rigid modes pinned), and the index of the
-    start after the local relaxation of stage 1 (a difference from ``index`` says Newton changed
-    basin)."""
+    (negative eigenvalues of the free-DoF Hessian, the six rigid modes pinned), and the same count at
+    the start after the local relaxation of stage 1 (a diagnostic: near a critical point, where an
+    eigenvalue is small, the two may differ)."""
 
     eigenvalues: NDArray
     gradient_norm: float

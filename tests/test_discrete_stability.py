@@ -1,0 +1,68 @@
+"""The discrete bridge (studies/discrete_stability.py) on both sides of folds and branch points: the DER
+Newton converges on unstable (saddle) states as well as on stable ones, and the number of negative
+eigenvalues of its free-DoF Hessian equals the continuum conjugate-point index (statics/stability.py).
+
+Near a special point the two discretizations put it at slightly different parameters (the discrete fold
+and branch points move with the vertex count), so points within ``NEAR`` of a continuum special point
+are not compared."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scenarios.loader import load_scene
+from statics.cache import static_solution
+
+pytest.importorskip("warp")
+
+NEAR = 3e-3
+"""O_c distance from a continuum fold or branch point below which the indices are not compared."""
+
+
+def _compare(rs, cont, br, vertices, lo=-np.inf):
+    from studies.discrete_stability import discrete_stability_of
+
+    specials = [s.point.lam for s in br.specials]
+    seen = {}
+    for pt in br.points:
+        if pt.lam < lo or min((abs(pt.lam - s) for s in specials), default=1.0) < NEAR:
+            continue
+        res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=vertices)
+        where = (round(pt.lam, 6), pt.info["index"], res.index, res.eigenvalues[:3])
+        assert res.converged, where
+        assert res.index == pt.info["index"], where
+        assert res.stable == pt.info["stable"], where
+        assert res.energy == pytest.approx(pt.info["energy"], rel=0.02), where
+        seen[res.index] = seen.get(res.index, 0) + 1
+    return seen
+
+
+def test_one_crease_inverted_branch_across_its_fold_and_branch_point():
+    """n_c = 1, γ = 90° (annulus_1crease_switch), the inverted state continued up in O_c from 0.7: stable
+    (index 0) to the fold at 1.0119793, index 1 on the returning branch, 2 past the branch point at
+    1.0075703; the discrete index follows on every compared point, saddles included."""
+    rs, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted")
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.1),
+                  to=1.1)
+    assert sorted(s.kind for s in br.specials) == ["branch", "fold"]
+    seen = _compare(rs, cont, br, vertices=400)
+    assert seen.get(0, 0) >= 4 and seen.get(2, 0) >= 4, seen
+    assert 1 in {pt.info["index"] for pt in br.points}
+
+
+@pytest.mark.slow
+def test_six_crease_folded_branch_index_jumps_by_two():
+    """n_c = 6, γ = 90°, the folded branch from O_c = 0.45: index 0, then 2 past the double branch point
+    at O_c = 1.152714576 (two conjugate points entering together); the discrete Hessian (900 vertices)
+    gains its two negative eigenvalues there too."""
+    scene = load_scene("annulus_2crease", ["rest.count=6", "rod.length=6", "rest.overcurvature=0.45"])
+    rs, X, p = static_solution(scene, "folded")
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "folded", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.2),
+                  to=1.2)
+    double = [s for s in br.specials if s.kind == "branch" and s.point.info.get("multiplicity") == 2]
+    assert double and double[0].point.lam == pytest.approx(1.152714576, abs=1e-8)
+    seen = _compare(rs, cont, br, vertices=900, lo=1.0)
+    assert seen.get(0, 0) >= 1 and seen.get(2, 0) >= 1, seen
