@@ -128,6 +128,9 @@ def cmd_statics(args: argparse.Namespace) -> int:
             raise UserError(str(exc)) from None
         writes += REGION_FILES
     target = _output_dir("--out", out, writes, force=args.force)
+    from studies.progress import StaticsProgress
+
+    bar = StaticsProgress(enabled=not args.quiet)
     try:
         if args.from_run is not None:
             try:
@@ -135,8 +138,10 @@ def cmd_statics(args: argparse.Namespace) -> int:
             except BridgeError as exc:
                 raise UserError(str(exc)) from None
         else:
-            result = run_statics(scene, args.param, args.to, out, curve=args.curve, to2=args.to2)
+            result = run_statics(scene, args.param, args.to, out, curve=args.curve, to2=args.to2,
+                                 progress=bar if not args.quiet else None)
     finally:
+        bar.close()
         target.cleanup()
     print(dumps(result))
     return 0
@@ -148,12 +153,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     scene = _load(args.scene, args.set or [])
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_check"
     target = _output_dir("--out", out, CHECK_FILES, force=args.force)
+    from studies.progress import StepProgress
+
+    bar = StepProgress(None, f"check {scene.name}", unit="step", enabled=not args.quiet)
     try:
-        report = check_scene(scene, out, rates=args.rates,
-                             progress=None if args.quiet else (lambda m: print(m, file=sys.stderr)))
+        report = check_scene(scene, out, rates=args.rates, progress=None if args.quiet else bar.step)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     finally:
+        bar.close()
         target.cleanup()
     for leg in report["legs"]:
         if "error" in leg:
@@ -233,11 +241,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
     target.mkdir(parents=True, exist_ok=True)
     previous = os.environ.get("DERSIM_BENCH_RESULTS")
     os.environ["DERSIM_BENCH_RESULTS"] = str(target.resolve())  # read by every benchmark script
+    from studies.progress import StepProgress
+
+    bar = StepProgress(len(names), "bench", unit="study")
     try:
         for name in names:
+            bar.message(f"dersim bench: {name} → {target}")
             module = runpy.run_path(str(root / BENCHMARKS[name]))
             module["main"](["--quick"] if args.quick else [])
+            bar.step()
     finally:
+        bar.close()
         if previous is None:
             del os.environ["DERSIM_BENCH_RESULTS"]
         else:
@@ -278,6 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from a recorded dynamic state (a run directory or its trajectory.mcap)")
     p.add_argument("--frame", type=frame_index, default=-1,
                    help="frame of --from-run, negative counts from the end (default -1: the last)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--curve", help="second parameter (as --param): follow every fold found in --param as "
                                    "it goes to --to2; writes fold_curves.csv and region.png")
     p.add_argument("--to2", type=finite_float,
@@ -323,6 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # before the engine is imported: --help and usage errors are instant
+    from dersim.device import init_warp
+
+    init_warp()
     import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
     from dersim.initial import InitialStateError
     from dersim.simulation import SimulationError

@@ -9,6 +9,8 @@ uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +18,7 @@ import warp as wp
 
 from dersim.events import SnapDetector
 from dersim.labels import released_label, state_label
+from dersim.progress import ProgressBar
 from dersim.simulation import Simulation, SimulationError
 from scenarios.loader import scene_to_dict
 from scenarios.spec import Scene
@@ -49,22 +52,64 @@ def run_meta(sim: Simulation):
                    actuated_segments=[(a.begin, a.end) for a in scene.actuation])
 
 
+class RunProgress:
+    """The run's progress bar (``dersim.progress``): simulated time out of the duration, with κ20a,
+    the current state's label (refreshed at most every 0.5 s of wall time), steps, rejected steps and
+    the step size. It takes the place of the engine's plain ``Simulation.progress``."""
+
+    LABEL_EVERY_S = 0.5
+
+    def __init__(self, sim: Simulation, enabled: bool) -> None:
+        self.sim = sim
+        self.bar = ProgressBar(sim.scene.time.duration, sim.scene.name, unit="t", enabled=enabled)
+        self._label_at = -float("inf")
+
+    def frame(self, kappa20a: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> None:
+        """At an output frame: the actuation and (throttled) the state label."""
+        if not self.bar.on_terminal:
+            return
+        if kappa20a.size:
+            self.bar.postfix["κ20a"] = float(kappa20a[0])
+        now = time.perf_counter()
+        if now - self._label_at >= self.LABEL_EVERY_S:
+            self._label_at = now
+            self.bar.postfix["state"] = state_label(self.sim.model, self.sim.q, d1, d2)
+
+    def update(self, t: float, stats, h: float, force: bool = False) -> None:
+        self.bar.update_to(t, steps=stats.steps, rejected=stats.rejected, dt=float(h))
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 class FrameObserver:
-    """Called at every output frame: energies, label, snap detection, recording."""
+    """Called at every output frame: energies, label, snap detection, recording. ``seconds`` is the
+    wall time spent here (the summary's ``wall_parts.logging``)."""
 
     def __init__(self, recorder, skip_first: bool = False, files: tuple[Path, ...] = (),
-                 max_bytes: int = 0) -> None:
+                 max_bytes: int = 0, progress: RunProgress | None = None) -> None:
         self.recorder = recorder
         self.detector = SnapDetector()
         self.skip_first = skip_first
         self.files, self.max_bytes = files, max_bytes
+        self.progress = progress
+        self.seconds = 0.0
 
     def __call__(self, sim: Simulation) -> None:
+        start = time.perf_counter()
+        try:
+            self._observe(sim)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _observe(self, sim: Simulation) -> None:
         from logs.recorder import Frame
 
         energies = sim.energies()
         d1, d2 = sim.material_frames()
         kappa20a = sim.control.kappa20a(sim.t)
+        if self.progress is not None:
+            self.progress.frame(np.asarray(kappa20a), d1, d2)
         event = self.detector.update(sim.t, energies["kinetic"], energies["elastic"], kappa20a,
                                      lambda: released_label(sim))
         if event is not None:
@@ -103,15 +148,47 @@ def restore(sim: Simulation, frame) -> None:
         setattr(sim.backoff, name, int(value))
 
 
+@contextlib.contextmanager
+def timed_static_start(parts: dict[str, float]):
+    """Book the wall time of the registered static-start provider (``[initial] shape = "static"``)
+    into ``parts["statics"]`` while the block runs."""
+    from dersim import initial
+
+    provider = initial._static_shape
+    if provider is None:
+        yield
+        return
+
+    def timed(model, scene):
+        start = time.perf_counter()
+        try:
+            return provider(model, scene)
+        finally:
+            parts["statics"] += time.perf_counter() - start
+
+    initial.register_static_shape(timed)
+    try:
+        yield
+    finally:
+        initial.register_static_shape(provider)
+
+
 def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool = False) -> dict:
-    """Run ``scene``, writing its logs and ``summary.json`` into ``out_dir``; return the summary."""
+    """Run ``scene``, writing its logs and ``summary.json`` into ``out_dir``; return the summary.
+    ``progress``: the progress bar on stderr (``dersim.progress``: redrawn on a terminal only)."""
     from logs.jsonio import write_json
     from logs.recorder import make_recorder
 
+    start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     kinds = list(scene.output.logs) or ["null"]
-    sim = Simulation(scene, progress=progress)
+    parts = {"statics": 0.0}
+    with timed_static_start(parts):
+        sim = Simulation(scene, progress=False)
+    parts["setup"] = time.perf_counter() - start - parts["statics"]
+    sim.progress = RunProgress(sim, progress)
+    opening = time.perf_counter()
     if resume:
         recorder, events = _resume(scene, kinds, out_dir, sim)
     else:
@@ -120,9 +197,12 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool =
     from logs.recorder import FILE_NAMES
 
     observer = FrameObserver(recorder, skip_first=resume, max_bytes=scene.output.max_bytes,
-                             files=tuple(out_dir / FILE_NAMES[k] for k in kinds if k in FILE_NAMES))
+                             files=tuple(out_dir / FILE_NAMES[k] for k in kinds if k in FILE_NAMES),
+                             progress=sim.progress)
+    observer.seconds = time.perf_counter() - opening  # opening the logs (a resume replays them)
     sim.on_frame = observer
     sim.stats.events = list(events)
+    opened = observer.seconds
     error = stopped = None
     try:
         sim.run()
@@ -131,8 +211,13 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool =
     except OutputLimitReached as exc:
         stopped = str(exc)
     finally:
+        stepping = max(0.0, sim.stats.wall_seconds - (observer.seconds - opened))  # less its frames
+        closing = time.perf_counter()
         recorder.close()
+        observer.seconds += time.perf_counter() - closing
     summary = summarize(sim, error, stopped)
+    summary["wall_parts"] = {"total": time.perf_counter() - start, "statics": parts["statics"],
+                             "setup": parts["setup"], "stepping": stepping, "logging": observer.seconds}
     write_json(out_dir / "summary.json", summary)
     if error is not None:
         raise SimulationError(f"{error}; partial logs and summary.json are in {out_dir}")
@@ -180,7 +265,12 @@ def scene_differences(recorded: object, given: object, key: str = "") -> list[st
 
 def summarize(sim: Simulation, error: str | None, stopped: str | None = None) -> dict:
     """The summary.json payload (keys are stable; add, don't rename). ``status``: "completed",
-    "failed" (``error`` says why) or "stopped" (by ``output.max_bytes``; ``error`` says where)."""
+    "failed" (``error`` says why) or "stopped" (by ``output.max_bytes``; ``error`` says where).
+    ``run_scene`` adds ``wall_parts`` (seconds): ``total`` (the whole call), ``statics`` (the static
+    start, when computed rather than read from its cache), ``setup`` (model, Warp kernels loaded or
+    compiled at their first launch, initial state), ``stepping`` (the time loop without the frames) and
+    ``logging`` (opening the logs, the output frames: energies, labels, snap detection, recording, and
+    closing the logs); the rest of ``total`` is writing the summary."""
     energies = sim.energies()
     d1, d2 = sim.material_frames()
     stats = sim.stats

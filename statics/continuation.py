@@ -286,7 +286,10 @@ class Continuer:
             if stop_after is not None and len(br.specials) >= stop_after:
                 br.stop_reason = "special"
                 break
-            if self.progress and len(br.points) % 10 == 0:
+            on_point = getattr(self.progress, "point", None)  # a progress bar (studies.progress)
+            if on_point is not None:
+                on_point(name, param, cur.lam, len(br.points), len(br.specials))
+            elif self.progress and len(br.points) % 10 == 0:
                 self.progress(f"{name}: {len(br.points)} points, {param} = {cur.lam:.6g}, ds = {ds:.3g}")
             if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
                 br.stop_reason = "bounds"

@@ -44,6 +44,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="> 1: run the crease counts on a Dask LocalCluster")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_atlas)
     return p
 
@@ -78,34 +79,39 @@ def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _task(n_c: int, cfg: AtlasConfig) -> dict:
+def _task(n_c: int, cfg: AtlasConfig, progress=_progress) -> dict:
     """One crease count (a top-level function, so Dask can ship it); errors come back as values."""
     from studies.atlas import atlas_for
 
     try:
-        return atlas_for(n_c, cfg, _progress)
+        return atlas_for(n_c, cfg, progress)
     except Exception as err:  # noqa: BLE001 — reported per task, the other crease counts go on
         return {"n_c": n_c, "error": f"{type(err).__name__}: {err}"}
 
 
-def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = None) -> dict:
-    """Compute every crease count, write atlas.json, atlas.png and states.png under ``out``."""
+def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = None,
+        progress: bool = True) -> dict:
+    """Compute every crease count, write atlas.json, atlas.png and states.png under ``out``;
+    ``progress``: a bar over the crease counts (studies.progress) on stderr."""
     from studies.atlas import config_record
     from studies.executor import Executor
+    from studies.progress import StepProgress
 
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results: dict[int, dict] = {}
+    bar = StepProgress(len(cfg.creases), "atlas", unit="n_c", enabled=progress)
     if workers > 1 or scheduler:
         with Executor(scheduler=scheduler, workers=workers) as ex:
             for o in ex.run(_task, {f"nc{n}": (n, cfg) for n in cfg.creases}):
                 n = int(o.key[2:])
                 results[n] = o.value if o.error is None else {"n_c": n, "error": o.error}
-                _progress(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+                bar.step(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
     else:
         for n in cfg.creases:
-            results[n] = _task(n, cfg)
-            _progress(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+            results[n] = _task(n, cfg, bar)
+            bar.step(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+    bar.close()
     doc = {"config": config_record(cfg), "executor": "dask" if (workers > 1 or scheduler) else "serial",
            "wall_s": time.perf_counter() - t0,
            "creases": {str(n): {k: v for k, v in results[n].items() if k != "thumbnails"}
@@ -208,7 +214,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"dersim atlas: {err}", file=sys.stderr)
         return 2
-    doc = run(cfg, Path(args.out), args.workers, args.scheduler)
+    doc = run(cfg, Path(args.out), args.workers, args.scheduler, progress=not args.quiet)
     failed = [n for n, r in doc["creases"].items() if "error" in r]
     for n in failed:
         print(f"dersim atlas: n_c = {n}: {doc['creases'][n]['error']}", file=sys.stderr)

@@ -1,10 +1,48 @@
-"""The sweep's progress on stderr: counts, failures, rate and ETA; redrawn on a terminal, a line per
-10 % (and per failure) otherwise."""
+"""Progress of the studies' commands (statics, check, sweep, atlas, bench) in the one style of
+``dersim.progress``: a tqdm bar on a terminal, a line per tenth (and per message) otherwise.
+
+- ``SweepProgress``: tasks done out of the sweep's total, with the reused and failed counts.
+- ``StaticsProgress``: points computed on the current branch, the branch in words, the parameter in
+  the user's units (crease angle in degrees) and the special points found so far.
+- ``StepProgress``: the steps of a longer study (check's runs, atlas's crease counts, bench's studies),
+  each message printed above the bar.
+"""
 
 from __future__ import annotations
 
-import sys
-import time
+import math
+import re
+
+from dersim.progress import ProgressBar
+
+PARAMETER_UNITS = {"crease_angle": ("γ", "°"), "gamma": ("γ", "°"), "overcurvature": ("O_c", ""),
+                   "kappa20a": ("κ20a", ""), "delta": ("δ", "")}
+"""How the statics' continuation parameters are shown: symbol and unit (angles are shown in degrees)."""
+
+
+def parameter_in_user_units(param: str, value: float) -> str:
+    """``"γ = 120.5°"``, ``"O_c = 0.7"``: a continuation parameter as the user gave it (the crease angle
+    is continued in radians and shown in degrees)."""
+    symbol, unit = PARAMETER_UNITS.get(param, (param, ""))
+    if unit == "°":
+        value = math.degrees(value)
+    return f"{symbol} = {value:.6g}{unit}"
+
+
+def branch_in_words(name: str) -> str:
+    """A branch name of the statics (``"inverted:gamma"``, ``"circle:bp0+"``) in words: ``"inverted
+    (through the crease angle)"``, ``"circle, switched at its branch point 1 (+ side)"``."""
+    base, *steps = name.split(":")
+    words = [base]
+    for step in steps:
+        m = re.fullmatch(r"bp(\d+)([+-])", step)
+        if m:
+            words.append(f"switched at its branch point {int(m.group(1)) + 1} ({m.group(2)} side)")
+        elif step in PARAMETER_UNITS:
+            words.append(f"through {PARAMETER_UNITS[step][0]}")
+        else:
+            words.append(step)
+    return ", ".join(words)
 
 
 class SweepProgress:
@@ -12,31 +50,65 @@ class SweepProgress:
 
     def __init__(self, enabled: bool = True) -> None:
         self.enabled = enabled
-        self._tty = sys.stderr.isatty()
-        self._t0: float | None = None
-        self._start_done = 0
-        self._next_decile = 0.1
+        self.bar: ProgressBar | None = None
         self._failed = 0
 
     def __call__(self, counts: dict[str, int]) -> None:
         if not self.enabled:
             return
-        now = time.perf_counter()
-        if self._t0 is None:
-            self._t0, self._start_done = now, counts["done"]
-        total, done = counts["total"], counts["done"]
-        ran = done - self._start_done
-        rate = ran / (now - self._t0) if ran and now > self._t0 else 0.0
-        eta = f"{(total - done) / rate:.0f} s" if rate > 0 else "?"
-        frac = done / total if total else 1.0
-        text = (f"{done}/{total} tasks ({counts['reused']} reused, {counts['failed']} failed)  "
-                f"{60 * rate:.1f} tasks/min  ETA {eta}")
-        if self._tty:
-            sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {text}")
-            if done >= total:
-                sys.stderr.write("\n")
-        elif frac >= self._next_decile or done >= total or counts["failed"] > self._failed:
-            self._next_decile = int(frac * 10 + 1e-9) / 10 + 0.1
-            sys.stderr.write(text + "\n")
-        self._failed = counts["failed"]
-        sys.stderr.flush()
+        if self.bar is None:
+            self.bar = ProgressBar(counts["total"], "sweep", unit="task")
+        if counts["failed"] > self._failed:
+            self.bar.message(f"sweep: {counts['failed']} task(s) failed so far")
+            self._failed = counts["failed"]
+        self.bar.update_to(counts["done"], reused=counts["reused"], failed=counts["failed"])
+        if counts["done"] >= counts["total"]:
+            self.bar.close()
+
+
+class StaticsProgress:
+    """The continuation's progress: called with messages (printed above the bar) and, by the
+    continuer at every new point, ``point(branch, param, value, points, specials)``."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.bar = ProgressBar(None, "statics", unit="points", enabled=enabled)
+        self._branch: str | None = None
+        self._done = self._last_points = 0
+
+    def __call__(self, message: str) -> None:
+        self.bar.message(message)
+
+    def point(self, branch: str, param: str, value: float, points: int, specials: int) -> None:
+        if branch != self._branch:
+            if self._branch is not None:
+                self._done += self._last_points
+            self._branch = branch
+        self._last_points = points
+        self.bar.update_to(self._done + points, branch=branch_in_words(branch),
+                           at=parameter_in_user_units(param, value), special=specials)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class StepProgress:
+    """A study of ``total`` steps: ``step(message)`` after each, ``message(text)`` for a line."""
+
+    def __init__(self, total: int | None, desc: str, unit: str = "step", enabled: bool = True) -> None:
+        self.bar = ProgressBar(total, desc, unit=unit, enabled=enabled)
+        self.done = 0
+
+    def __call__(self, text: str) -> None:
+        self.message(text)
+
+    def message(self, text: str) -> None:
+        self.bar.message(text)
+
+    def step(self, text: str | None = None) -> None:
+        self.done += 1
+        if text:
+            self.bar.message(text)
+        self.bar.update_to(self.done)
+
+    def close(self) -> None:
+        self.bar.close()

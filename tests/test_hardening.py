@@ -661,3 +661,117 @@ def test_every_benchmark_script_writes_where_it_is_told():
     for script in cli.BENCHMARKS.values():
         text = (root / script).read_text()
         assert 'os.environ.get("DERSIM_BENCH_RESULTS")' in text, script
+
+
+# ---------------------------------------------------------------- progress a person can read (issue 13 item 4)
+
+def _stderr_on_a_pty(args: list[str], cwd: Path) -> tuple[int, str]:
+    """Run ``dersim ARGS`` with stderr on a fresh pseudo-terminal; (exit status, what it printed there)."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "dersim.cli", *args], cwd=cwd, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    out = b""
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 1.0)
+            if ready:
+                try:
+                    chunk = os.read(master, 65536)
+                except OSError:  # the child closed its end
+                    break
+                if not chunk:
+                    break
+                out += chunk
+            elif proc.poll() is not None:
+                break
+    finally:
+        os.close(master)
+    return proc.wait(timeout=120), out.decode(errors="replace")
+
+
+RUN_ARGS = ["run", "cantilever_vibration", "--set", "time.duration=0.3", "--set", "output.logs=[]"]
+
+
+def test_the_run_progress_bar_is_drawn_on_a_terminal(tmp_path):
+    """On a pseudo-terminal `dersim run` redraws one bar (carriage returns) with the simulated time out
+    of the duration, the percentage, the state's label and the steps; no CUDA warning on a machine
+    without a GPU."""
+    code, err = _stderr_on_a_pty([*RUN_ARGS, "--out", str(tmp_path / "run")], tmp_path)
+    assert code == 0, err
+    assert "\r" in err and "100%|" in err and "0.3/0.3 t" in err, err[-2000:]
+    assert "state straight" in err and "steps 30" in err, err[-2000:]
+    assert "CUDA" not in err
+
+
+def test_the_progress_stays_out_of_a_log(tmp_path):
+    """With stderr a pipe (a log) the same run writes no bar: no carriage return, no cursor codes,
+    a plain line per tenth of the duration and nothing else."""
+    r = subprocess.run([sys.executable, "-m", "dersim.cli", *RUN_ARGS, "--out", str(tmp_path / "run")],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr and "\x1b" not in r.stderr and "|" not in r.stderr
+    lines = r.stderr.splitlines()
+    assert 5 <= len(lines) <= 11 and all(line.startswith("cantilever_vibration: ") for line in lines), lines
+    assert lines[-1].startswith("cantilever_vibration: 100%") and "CUDA" not in r.stderr
+    quiet = subprocess.run([sys.executable, "-m", "dersim.cli", *RUN_ARGS, "--out", str(tmp_path / "q"),
+                            "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_summary_reports_the_wall_time_and_its_parts(tmp_path):
+    from dersim.run import run_scene
+
+    scene = load_scene("cantilever_vibration", ["time.duration=0.1"])
+    summary = run_scene(scene, tmp_path / "run", progress=False)
+    parts = json.loads((tmp_path / "run" / "summary.json").read_text())["wall_parts"]
+    assert parts == summary["wall_parts"]
+    assert set(parts) == {"total", "statics", "setup", "stepping", "logging"}
+    assert all(v >= 0.0 for v in parts.values()) and parts["statics"] == 0.0  # a straight start
+    assert parts["setup"] + parts["stepping"] + parts["logging"] <= parts["total"]
+    assert parts["stepping"] <= summary["wall_seconds"]
+
+
+def test_a_bar_not_on_a_terminal_writes_a_line_per_tenth():
+    import io
+
+    from dersim.progress import ProgressBar
+
+    log = io.StringIO()
+    bar = ProgressBar(2.0, "demo", unit="t", stream=log)
+    assert not bar.on_terminal
+    for k in range(201):
+        bar.update_to(0.01 * k, steps=k)
+    bar.message("a message")
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert lines[-1] == "a message" and len(lines) == 11
+    assert lines[0] == "demo: 10%  0.2/2 t  steps 20" and lines[-2].startswith("demo: 100%  2/2 t")
+
+
+def test_statics_progress_speaks_the_users_units():
+    from studies.progress import branch_in_words, parameter_in_user_units
+
+    assert parameter_in_user_units("crease_angle", math.pi / 2) == "γ = 90°"
+    assert parameter_in_user_units("overcurvature", 0.7) == "O_c = 0.7"
+    assert branch_in_words("circle:bp0+") == "circle, switched at its branch point 1 (+ side)"
+    assert branch_in_words("inverted:crease_angle") == "inverted, through γ"
+
+
+def test_the_first_static_start_says_it_will_be_cached(tmp_path):
+    """A static start not in the cache is announced in one line naming the state and the cache; the
+    second run reads it silently."""
+    env = {**os.environ, "DERSIM_STATICS_CACHE": str(tmp_path / "cache")}
+    args = [sys.executable, "-m", "dersim.cli", "run", "annulus_1crease_switch", "--set", "time.duration=0.02",
+            "--set", "output.logs=[]", "--quiet"]
+    first = subprocess.run([*args, "--out", str(tmp_path / "a")], env=env, capture_output=True, text=True,
+                           timeout=600)
+    assert first.returncode == 0, first.stderr
+    notice = [line for line in first.stderr.splitlines() if "computing the static start" in line]
+    assert len(notice) == 1 and "'inverted'" in notice[0] and str(tmp_path / "cache") in notice[0]
+    again = subprocess.run([*args, "--out", str(tmp_path / "b")], env=env, capture_output=True, text=True,
+                           timeout=600)
+    assert again.returncode == 0 and "computing the static start" not in again.stderr
