@@ -15,6 +15,7 @@ from typing import Any
 
 from scenarios.errors import SceneError
 from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
+from scenarios.sections import stiffness_ratios
 from scenarios.spec import (ActuationSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec, InitialSpec,
                             OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec, TimeSpec)
 
@@ -25,11 +26,10 @@ BOXCAR_C_FRACTION = 0.1
 """An actuation segment's C may be at most this fraction of its length (the boxcar regime)."""
 
 
-def section_stiffness(width_to_thickness: float, poisson: float, torsion_lambda: float
-                      ) -> tuple[float, float]:
-    """(a, b) = ((1+ν)/(6λ)(w/t)², (1+ν)/(6λ)): EI1/GJ and EI2/GJ of a rectangular w × t section."""
-    b = (1.0 + poisson) / (6.0 * torsion_lambda)
-    return b * width_to_thickness ** 2, b
+SHAPE_KEYS = {"rectangle": ("width", "width_to_thickness", "thickness", "torsion_lambda"),
+              "ellipse": ("width", "width_to_thickness", "thickness"),
+              "circle": ("radius",)}
+"""The geometry keys of [section] that each shape takes."""
 
 
 def crease_halfwidth(crease: CreaseSpec) -> float:
@@ -99,6 +99,8 @@ def _rod(t: dict[str, Any], rest: dict[str, Any]) -> RodSpec:
 
 
 def _section(t: dict[str, Any], raw: dict[str, Any]) -> SectionSpec:
+    shape = t["shape"]
+    width, w_t = _section_geometry(t, raw)
     given = [k for k in ("a", "b") if k in t]
     if len(given) == 1:
         missing = "b" if given == ["a"] else "a"
@@ -111,10 +113,34 @@ def _section(t: dict[str, Any], raw: dict[str, Any]) -> SectionSpec:
                                  "given directly; remove one or the other")
         a, b = t["a"], t["b"]
     else:
-        a, b = section_stiffness(t["width_to_thickness"], t["poisson"], t["torsion_lambda"])
-    return SectionSpec(a=a, b=b, **{k: t[k] for k in ("width_to_thickness", "poisson",
-                                                        "torsion_lambda", "width",
-                                                        "stretch_stiffness", "density")})
+        a, b = stiffness_ratios(shape, w_t, t["poisson"], t["torsion_lambda"])
+    return SectionSpec(a=a, b=b, width_to_thickness=w_t, width=width, shape=shape,
+                       rotational_inertia_given=t.get("rotational_inertia", 0.0),
+                       **{k: t[k] for k in ("poisson", "torsion_lambda", "stretch_stiffness", "density")})
+
+
+def _section_geometry(t: dict[str, Any], raw: dict[str, Any]) -> tuple[float, float]:
+    """(width, width / thickness) of the section, each shape taking only its own geometry keys."""
+    shape = t["shape"]
+    for k in ("width", "width_to_thickness", "thickness", "torsion_lambda", "radius"):
+        if k in raw and k not in SHAPE_KEYS[shape]:
+            raise SceneError(f"section.{k}", raw[k], f"is not used by section.shape = {shape!r}; its "
+                             f"geometry keys are {list(SHAPE_KEYS[shape])}")
+    if shape == "circle":
+        if "radius" not in t:
+            raise SceneError("section.radius", None, "is required with section.shape = 'circle': a "
+                             "length in (0, inf)")
+        return 2.0 * t["radius"], 1.0
+    if "thickness" not in t:
+        return t["width"], t["width_to_thickness"]
+    if "width_to_thickness" in raw:
+        raise SceneError("section.thickness", t["thickness"], "conflicts with "
+                         "section.width_to_thickness; give one of them")
+    w_t = t["width"] / t["thickness"]
+    if not 1.0 <= w_t <= 1e4:
+        raise SceneError("section.thickness", t["thickness"], f"must make width / thickness lie in "
+                         f"[1, 1e4] (section.width = {t['width']:g})")
+    return t["width"], w_t
 
 
 def _creases(t: dict[str, Any], rod: RodSpec) -> tuple[CreaseSpec, ...]:

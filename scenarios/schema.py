@@ -177,13 +177,27 @@ TABLES: dict[str, dict[str, Key]] = {
                  "a and b together or neither; default (1+ν)/(6λ)(w/t)²", low=0.0, open_low=True),
         "b": Key("float", DERIVED, "out-of-plane (crease, actuation) bending stiffness EI2/GJ, pairs "
                  "with κ2; default (1+ν)/(6λ)", low=0.0, open_low=True),
-        "width_to_thickness": Key("float", 20.0, "aspect ratio w/t of the rectangular section",
-                                  low=1.0, high=1e4),
+        "shape": Key("choice", "rectangle", "cross-section: rectangle w × t (a strip), ellipse with axes w "
+                      "(along d2) and t (along d1), circle of radius r",
+                      choices=("rectangle", "ellipse", "circle")),
+        "width_to_thickness": Key("float", 20.0, "aspect ratio w/t of the rectangle or ellipse (not with "
+                                  "thickness)", low=1.0, high=1e4),
+        "thickness": Key("float", DERIVED, "rectangle, ellipse: thickness t along d1 (not with "
+                          "width_to_thickness); default width / width_to_thickness", "length",
+                          low=0.0, open_low=True),
+        "radius": Key("float", DERIVED, "circle: radius r (required with shape = circle; its width and "
+                       "thickness are 2r)", "length", low=0.0, open_low=True),
+        "rotational_inertia": Key("float", DERIVED, "mass moment of inertia about the centreline per "
+                                   "unit length; default density·(w² + t²)/12 (rectangle), "
+                                   "density·(w² + t²)/16 (ellipse), density·r²/2 (circle)",
+                                   "mass·length", low=0.0, open_low=True),
         "poisson": Key("float", 0.33, "Poisson's ratio ν (not with a, b given)", low=-1.0,
                        open_low=True, high=0.5),
-        "torsion_lambda": Key("float", 0.3228, "torsion factor λ, GJ = λ G w t³ (not with a, b given)",
+        "torsion_lambda": Key("float", 0.3228, "rectangle: torsion factor λ, GJ = λ G w t³ (not with a, b "
+                              "given)",
                               low=0.0, open_low=True, high=1.0 / 3.0),
-        "width": Key("float", 0.05, "strip width (rendering, rotational inertia)", "length",
+        "width": Key("float", 0.05, "rectangle, ellipse: width w along d2 (rendering, rotational "
+                      "inertia, contact)", "length",
                      low=0.0, open_low=True),
         "stretch_stiffness": Key("float", 1.0e6, "axial stiffness EA/GJ; near-inextensible (the "
                                  "statics are inextensible: 10⁴ shifts ε by 0.2 %, 10⁶ by 10⁻⁵)",

@@ -47,10 +47,12 @@ class SectionSpec:
     """Cross-section stiffness and inertia (nondimensional, GJ = 1).
 
     a (in-plane, geodesic, stiff) pairs with κ1; b (out-of-plane, crease and actuation direction, soft)
-    pairs with κ2. Either given directly or from a = (1+ν)/(6λ)(w/t)², b = (1+ν)/(6λ).
-    ``width`` is the strip's width in units of length (rendering and rotational inertia), ``thickness``
-    = width / (w/t). ``stretch_stiffness`` is EA/GJ (large: near-inextensible). ``density`` scales the
-    mass per unit length (1 by default).
+    pairs with κ2. Either given directly or from the ``shape`` (``scenarios.sections``): for the
+    rectangle a = (1+ν)/(6λ)(w/t)², b = (1+ν)/(6λ). ``width`` is the extent along d2 in units of length
+    (rendering, rotational inertia, contact), ``thickness`` = width / (w/t) the extent along d1 (a
+    circle of radius r has both 2r). ``stretch_stiffness`` is EA/GJ (large: near-inextensible).
+    ``density`` scales the mass per unit length (1 by default). ``rotational_inertia_given`` > 0
+    replaces the shape's rotational inertia.
     """
 
     a: float
@@ -61,6 +63,8 @@ class SectionSpec:
     width: float = 0.05
     stretch_stiffness: float = 1.0e6
     density: float = 1.0
+    shape: str = "rectangle"
+    rotational_inertia_given: float = 0.0
 
     @property
     def thickness(self) -> float:
@@ -68,8 +72,12 @@ class SectionSpec:
 
     @property
     def rotational_inertia(self) -> float:
-        """Mass moment of inertia per unit length about the centreline, density·(w² + t²)/12."""
-        return self.density * (self.width ** 2 + self.thickness ** 2) / 12.0
+        """Mass moment of inertia per unit length about the centreline: the given one, else
+        density·(w² + t²)/12 (rectangle) or density·(w² + t²)/16 (ellipse, circle)."""
+        if self.rotational_inertia_given > 0.0:
+            return self.rotational_inertia_given
+        return self.density * (self.width ** 2 + self.thickness ** 2) / (12.0 if self.shape == "rectangle"
+                                                                         else 16.0)
 
 
 @dataclass(frozen=True)
