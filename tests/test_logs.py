@@ -150,10 +150,30 @@ def test_sigkill_leaves_a_readable_mcap(tmp_path):
     assert last_state(path).index == len(run.frames) - 1
 
 
+def rrd_rows(path: Path, entity: str, column: str, index: str) -> list[tuple[int, object]]:
+    """(time in ns, value) of every row of ``entity`` holding ``column`` in an .rrd, in time order
+    (rerun's chunk reader)."""
+    from rerun.chunk import RrdReader
+
+    out = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path != entity:
+            continue
+        batch = chunk.to_record_batch()
+        if column in batch.schema.names and index in batch.schema.names:
+            times = batch.column(index).cast("int64").to_pylist()
+            out += [(t, v) for t, v in zip(times, batch.column(column).to_pylist()) if v is not None]
+    return sorted(out, key=lambda row: row[0])
+
+
 @needs_rerun_cli
 @pytest.mark.parametrize("closed", [True, False])
 def test_rerun_cli_verifies_rrd_and_converts_mcap(tmp_path, closed):
-    record(tmp_path, closed=closed)
+    """`rerun mcap convert` of the MCAP holds what the run's own .rrd shows: at every frame's time
+    (t·10⁹ ns in both) the Foxglove point cloud equals the .rrd's centreline (float32, bit for bit;
+    a closed rod's strip repeats its first vertex), the decoded dersim.State equals the recorded q
+    and v exactly, and every scalar channel equals the .rrd's plot."""
+    meta, frames = record(tmp_path, closed=closed)
     rrd, mcap = tmp_path / "trajectory.rrd", tmp_path / "trajectory.mcap"
     r = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -161,9 +181,27 @@ def test_rerun_cli_verifies_rrd_and_converts_mcap(tmp_path, closed):
     r = subprocess.run([RERUN, "mcap", "convert", str(mcap), "--application-id", "dersim", "-o", str(conv)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert conv.stat().st_size > 0
     r = subprocess.run([RERUN, "rrd", "verify", str(conv)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    times = [round(f.t * 1e9) for f in frames]
+    direct = rrd_rows(rrd, "/rod/centreline", "LineStrips3D:strips", "sim_time")
+    cloud = rrd_rows(conv, "/foxglove/centreline", "Points3D:positions", "message_log_time")
+    state = rrd_rows(conv, "/dersim/state", "dersim.State:message", "message_log_time")
+    assert [t for t, _ in direct] == [t for t, _ in cloud] == [t for t, _ in state] == times
+    n = meta.n_vertices
+    for f, (_, strip), (_, points), (_, msg) in zip(frames, direct, cloud, state):
+        strip, points = np.asarray(strip[0], dtype=np.float32), np.asarray(points, dtype=np.float32)
+        assert strip.shape == ((n + 1, 3) if closed else (n, 3)) and points.shape == (n, 3)
+        assert points.tobytes() == strip[:n].tobytes()
+        x = np.stack([f.q[4 * i:4 * i + 3] for i in range(n)])  # vertex i at q[4i:4i+3]
+        assert points.tobytes() == x.astype(np.float32).tobytes()
+        assert np.array(msg[0]["q"]).tobytes() == f.q.tobytes() and np.array(msg[0]["v"]).tobytes() == f.v.tobytes()
+    assert frames[0].scalars
+    for name in frames[0].scalars:
+        view = rrd_rows(rrd, f"/scalars/{name}", "Scalars:scalars", "sim_time")
+        raw = rrd_rows(conv, f"/dersim/scalars/{name}", "dersim.Scalar:message", "message_log_time")
+        assert len(view) == len(raw) == len(frames)
+        assert [v[0] for _, v in view] == [m[0]["value"] for _, m in raw] == [f.scalars[name] for f in frames]
 
 
 @needs_rerun_cli
