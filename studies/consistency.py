@@ -201,7 +201,7 @@ def _holder(scene: Scene, kappa: float, q: NDArray, d1: NDArray) -> Simulation:
     return sim
 
 
-def _handover(scene: Scene, rate: float, k_loss: float, approach_fraction: float,
+def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: float,
               start: tuple[NDArray, NDArray], say) -> Simulation | None:
     """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
     branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
@@ -309,7 +309,7 @@ def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: Br
         if abs(k_loss) > abs(leg.extreme):
             raise ValueError(f"the {first.label} branch first loses stability at κ20a = {k_loss:.5g}, beyond "
                              f"the schedule's extreme {leg.extreme:g}: this leg switches nothing")
-        handed = _handover(scene, probe_rate, k_loss, approach_fraction, start_state, say)
+        handed = probe_past(scene, probe_rate, k_loss, approach_fraction, start_state, say)
         if handed is None:
             break
         # the rod went on quietly past this loss of stability (an exchange of stability with a branch
@@ -353,14 +353,12 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     for variant in variants:
         for rate in rates:
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
-            for attempt in (1, 2):  # a ramp whose very first steps fail is run once more, afresh
-                try:
-                    runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
-                                                  approach=approach, start=start_state))
-                    break
-                except SimulationError as exc:  # one ramp that cannot go on does not end the check
-                    say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed (attempt {attempt}): {exc}")
-                    failed.append({"variant": variant, "rate": rate, "attempt": attempt, "error": str(exc)})
+            try:
+                runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
+                                              approach=approach, start=start_state))
+            except SimulationError as exc:  # one ramp that cannot go on does not end the check
+                say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
+                failed.append({"variant": variant, "rate": rate, "error": str(exc)})
     if not runs["symmetric"]:
         raise ValueError(f"leg {leg.index}: every symmetric ramp failed ({failed[0]['error']})")
     step = None

@@ -82,3 +82,28 @@ def test_a_reset_state_steps_as_the_run_it_came_from(twisted: Simulation) -> Non
         sim.advance(1e-3)
         steps.append(sim.q.copy())
     np.testing.assert_allclose(steps[1], steps[0], atol=1e-10)
+
+
+@pytest.mark.slow
+def test_the_deployed_three_crease_loop_hands_on_its_state():
+    """The path that failed (about 20 s): the settled loop3 state ramped at rate 1 to κ20a = −6 (the
+    check's first leg; the detector's released label is itself a run from the handed-on state, which
+    stalled at t ≈ 0.005), and its final state re-posed in a fresh simulation with the same twist."""
+    import dataclasses
+
+    from dersim.ramps import Approach, run_ramp
+    from studies.consistency import settle
+
+    scene = load_scene("annulus_3crease_loop")
+    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
+    loop3 = settle(scene, 10.0)
+    k_loss = -2.31845  # the static loss of stability the check's first leg ramps past
+    ramp = run_ramp(scene, 1.0, 1.25 * k_loss, 8.0, settle=1.0, approach=Approach(0.9 * k_loss, finish=-6.0),
+                    start=(loop3.q, loop3.system.frames.reference.u.numpy()))
+    assert ramp.onset_kappa20a is not None and ramp.to_label == "flower"
+    held = Simulation(dataclasses.replace(scene, initial=dataclasses.replace(scene.initial, perturbation=0.0)))
+    held.reset_state(ramp.q, None, ramp.d1)
+    theta = held.model.thetas(ramp.q)
+    e, f = held.model.stencil_edges[:, 0], held.model.stencil_edges[:, 1]
+    assert np.max(np.abs(_twists(held))) < 0.1  # a resolved rod: every stencil twists far less than π
+    assert np.max(np.abs(theta[f] - theta[e])) > math.pi  # and the run did continue θ past π
