@@ -1,4 +1,5 @@
-"""The recorded snap shipped in examples/ (issue 4 item 6): it reads back, holds the snap, replays."""
+"""The recorded snap shipped in examples/ (issue 4 item 6): it reads back, holds the snap, replays, and
+today's engine re-simulates its first time units from the scene it records."""
 from __future__ import annotations
 
 import shutil
@@ -43,3 +44,42 @@ def test_shipped_snap_replays_to_rrd(tmp_path):
         pytest.skip("the `rerun` CLI (installed with rerun-sdk) was not found")
     r = subprocess.run([cli, "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+RECORDED_WITH = ["output.stride=2", "time.dt_max=0.1", 'output.logs=["mcap"]']
+"""The overrides of examples/README.md's command."""
+BEFORE_RELAX = ["initial.relax=false"]
+"""The recording predates ``initial.relax`` (its static start was not relaxed on the mesh)."""
+
+
+def test_the_engine_reproduces_the_shipped_recording():
+    """The library scene with the README's overrides resolves to the scene the MCAP records (keys added
+    since, absent from the record, aside), and re-simulating it reproduces the recorded frames of the
+    first 3 time units (the ramp towards the snap, 18 frames): the same frame times (to 1e-12) and
+    the same q to 1e-9 (observed 2e-12: only the order of floating-point sums may differ). Fails when
+    the engine's dynamics change; then re-record the example with the README's command."""
+    import dataclasses
+
+    import studies.starts  # noqa: F401  (the static start)
+    from dersim.run import scene_differences
+    from dersim.simulation import Simulation
+    from scenarios.loader import load_scene, scene_to_dict
+
+    run = read_run(SNAP)
+    scene = load_scene(run.meta.scene_name, RECORDED_WITH + BEFORE_RELAX)
+    recorded = {k: v for k, v in run.meta.scene.items() if k != "source_dir"}
+    given = {k: v for k, v in scene_to_dict(scene).items() if k != "source_dir"}
+    differences = scene_differences(recorded, given)
+    assert all(": (absent) → " in d for d in differences), differences
+    assert "initial.relax: (absent) → False" in differences
+    horizon = 3.0
+    scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, duration=horizon),
+                                output=dataclasses.replace(scene.output, logs=()))
+    frames = []
+    sim = Simulation(scene, on_frame=lambda s: frames.append((s.t, s.q.copy())))
+    sim.run()
+    expected = [f for f in run.frames if f.t <= horizon * (1 - 1e-12)]
+    assert len(expected) >= 15
+    for f, (t, q) in zip(expected, frames):
+        assert t == pytest.approx(f.t, abs=1e-12), "the step sequence changed: re-record the example"
+        assert np.max(np.abs(q - f.q)) < 1e-9, f"t = {f.t}: re-record the example (examples/README.md)"
