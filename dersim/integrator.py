@@ -344,6 +344,28 @@ class ImplicitStepper:
         p = self.alpha_parameters
         return (1.0 - p.alpha_m) / (p.beta * h * h), 1.0, p.gamma / (p.beta * h)
 
+    def starting_acceleration(self, a: NDArray[np.float64], hessian: NDArray[np.float64], h: float,
+                              hessian_n: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Generalized-α's a_n for a state that carries no algorithmic acceleration (the start, a
+        reset, a restart): the consistent acceleration ``a`` = M⁻¹(−∇E − D v) (1/time² · DoF units)
+        filtered by the first step's Newton matrix, F a = J⁻¹ c M a (``filtered``; ``hessian``: K(q_n)).
+
+        Why not ``a`` itself: a mode of frequency ω with h·ω ≫ 1 that starts away from its equilibrium
+        (a crease's rest curvature switched on at the circle) has a = −ω² q, and the Newmark update
+        turns it into a velocity ∝ (h·ω)² ω q: one step multiplies that mode's energy by
+        ~(1 − γ − γ(½ − β)/β)² (h·ω)² (×626 at ρ∞ = 0.5, h·ω = 400; ×67 at ρ∞ = 0.8). The filter
+        keeps the resolved modes' acceleration (relative change β(h·ω)²/(1 − α_m), so the local error
+        stays O(h³) in v and O(h⁴) in q) and sets the unresolved ones to ≈ c/ω² of theirs, which the
+        scheme's own algorithmic acceleration would have after a few steps: their energy then never
+        exceeds its start (it may oscillate below it, by at most 1.4 % of a mode's energy at ρ∞ = 0.5
+        and 5 % at 0.8, in modes with h·ω ≈ 1). ρ∞ = 1 keeps ``a``: there 1 − γ − γ(½ − β)/β = 0,
+        no overshoot, and the consistent start conserves a linear mode's energy exactly. Falls back
+        to ``a`` where J is not positive definite."""
+        if self.alpha_parameters.rho_inf == 1.0:
+            return a
+        smooth = self.filtered(a, hessian, h, hessian_n)
+        return a if smooth is None else smooth
+
     def filtered(self, x: NDArray[np.float64], hessian: NDArray[np.float64], h: float,
                  hessian_n: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
         """J⁻¹ c M x with J = c M + w K + k D the Newton matrix of a converged step of size h

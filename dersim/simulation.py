@@ -261,16 +261,21 @@ class Simulation:
         a[self.model.fixed_dofs] = 0.0
         return a, gradient
 
-    def _start_acceleration(self, hessian_n: NDArray[np.float64] | None) -> NDArray[np.float64]:
-        """The acceleration belonging to the current (q, v, t): carried over from the last step, or
-        the consistent one when the state was set from outside (initial, reset, restart)."""
+    def _start_acceleration(self, hessian_n: NDArray[np.float64] | None, h: float) -> NDArray[np.float64]:
+        """The acceleration belonging to the current (q, v, t): carried over from the last step, or,
+        when the state was set from outside (initial, reset, restart), the consistent one; under
+        generalized-α that one is filtered for a first step of size h
+        (``ImplicitStepper.starting_acceleration``: unresolved stiff modes would gain energy)."""
         if self._accel is not None:
             q, v, t, a = self._accel
             if t == self.t and np.array_equal(q, self.q) and np.array_equal(v, self.v):
                 return a
         a, _ = self.acceleration(self.q, self.v, self.t, hessian_n)
-        self._accel = (self.q.copy(), self.v.copy(), self.t, a)
-        return a
+        if self.scene.time.integrator != "generalized_alpha":
+            self._accel = (self.q.copy(), self.v.copy(), self.t, a)
+            return a
+        stiffness = hessian_n if hessian_n is not None else self.system.evaluate(self.q, True).hessian_data
+        return self.stepper.starting_acceleration(a, stiffness, h, hessian_n)
 
     def local_error(self, h: float, v_n: NDArray[np.float64], v_next: NDArray[np.float64],
                     a_n: NDArray[np.float64] | None, a_next: NDArray[np.float64] | None,
@@ -296,7 +301,7 @@ class Simulation:
         if self.stepper.beta > 0.0:
             self.system.set_rest_kappa(self.control.rest_kappa(self.t))
             hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
-        a_n = self._start_acceleration(hessian_n) if scheme != "implicit_euler" else None
+        a_n = self._start_acceleration(hessian_n, h) if scheme != "implicit_euler" else None
         t_eval = self.t + (0.5 * h if scheme == "implicit_midpoint" else h)
         self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
         fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None

@@ -516,30 +516,112 @@ ALPHA_CASES = {
     "EA = 1e6": dict(vertices=100),
     "EA = 1e8": dict(vertices=100, tables={"section": {"stretch_stiffness": 1e8}}),
     "dt = 1, adaptive": dict(vertices=100, tables={"time": {"dt": 1.0, "duration": 10.0}}),
+    "sharpest crease": dict(C=PAPER_SHARPEST_C, vertices=100,
+                            tables={"rod": {"mesh": "graded", "grading_min_spacing": PAPER_SHARPEST_C}}),
+    "a/b = 1e4": dict(vertices=100, tables={"section": {"a": 1e4, "b": 1.0}}),
 }
+GAUSS3 = np.polynomial.legendre.leggauss(3)
+
+
+def alpha_transient(rho: float) -> float:
+    """κ(ρ∞): the largest rise of one undamped mode's energy ½v² + ½ω²q² above its running minimum,
+    over its initial energy, under generalized-α (α_f = 0) started with the filtered acceleration
+    c/(c + ω²)·(−ω² q₀) (the consistent one at ρ∞ = 1;
+    dersim.integrator.ImplicitStepper.starting_acceleration), over h·ω from
+    10⁻² to 10³ and the starts (q₀, h v₀) = (1, 0), (0, h·ω), (1, h·ω) (time in units of h). The
+    recurrence is written out here from Chung & Hulbert, not taken from the engine. A sum of modes whose energies start at E_i rises
+    by at most κ Σ E_i, so κ·H₀ bounds what the scheme's own transients may add to H + damped work."""
+    am = (rho - 1.0) / (rho + 1.0)
+    g, b = 0.5 - am, 0.25 * (1.0 - am) ** 2
+    c = (1.0 - am) / b
+    worst = 0.0
+    for wh in np.logspace(-2, 3, 201):
+        w2 = wh * wh
+        for q, v in ((1.0, 0.0), (0.0, wh), (1.0, wh)):
+            a = -w2 * q * (c / (c + w2) if rho < 1.0 else 1.0)
+            energy = [0.5 * (v * v + w2 * q * q)]
+            for _ in range(200):
+                pred = q + v + (0.5 - b) * a
+                a_new = -(am * a + w2 * pred) / ((1.0 - am) + w2 * b)
+                q, v, a = pred + b * a_new, v + (1.0 - g) * a + g * a_new, a_new
+                energy.append(0.5 * (v * v + w2 * q * q))
+            e = np.array(energy)
+            worst = max(worst, float(np.max(e - np.minimum.accumulate(e)) / e[0]))
+    return worst
+
+
+class BalanceLedger:
+    """The energy balance H + W_D = H₀ + W_in − N of a mass-damped run, booked at every accepted step:
+    H mechanical energy, W_in the driven rest curvature's work (as ``EnergyLedger``), W_D the damped
+    work ∫ α vᵀ M v dt along each step's cubic Hermite dense output (3-point Gauss, exact for it), and
+    N ≥ 0 the integrator's numerical dissipation. ``excess`` is the largest H + W_D − H₀ − W_in
+    (creation of energy, however much the damping removed), ``rise`` the largest rise of that sum
+    above its running minimum (energy created after an earlier dissipation)."""
+
+    def __init__(self, sim: Simulation) -> None:
+        assert sim.stepper.beta == 0.0, "the ledger books mass-proportional damping only"
+        self.sim, self._advance = sim, sim.advance
+        self.start = mechanical_energy(sim)
+        self.work = self.damped = 0.0
+        self.excess = self.rise = -math.inf
+        self._low = 0.0
+        sim.advance = self.advance
+
+    def advance(self, h: float) -> float:
+        sim = self.sim
+        q, t = sim.q.copy(), sim.t
+        dw = potential_at(sim, q, t + h) - potential_at(sim, q, t) if sim.scene.actuation else 0.0
+        err = self._advance(h)
+        step, mass = sim.steps[-1], sim.model.mass_diagonal
+        x, w = GAUSS3
+        power = [float(v @ (mass * v)) for v in (step.v(step.t0 + 0.5 * step.h * (1.0 + xi)) for xi in x)]
+        self.damped += sim.stepper.alpha * 0.5 * step.h * float(w @ np.array(power))
+        self.work += dw
+        balance = mechanical_energy(sim) + self.damped - self.start - self.work
+        self.excess = max(self.excess, balance)
+        self._low = min(self._low, balance)
+        self.rise = max(self.rise, balance - self._low)
+        return err
+
+    @property
+    def numerical_dissipation(self) -> float:
+        return self.start + self.work - mechanical_energy(self.sim) - self.damped
+
+
+def assert_balance(ledger: BalanceLedger, rho: float) -> None:
+    """No energy created at any step with the damped work booked (to 10⁻⁹ H₀, round-off), and no
+    later rise above the scheme's own linear transient κ(ρ∞)·H₀."""
+    scale = abs(ledger.start) + abs(ledger.work)
+    assert ledger.excess <= 1e-9 * scale, (ledger.excess, scale)
+    assert ledger.rise <= alpha_transient(rho) * scale, (ledger.rise, alpha_transient(rho), scale)
 
 
 @pytest.mark.parametrize("case", list(ALPHA_CASES))
 def test_generalized_alpha_forms_the_crease(case):
     """Generalized-α (ρ∞ = 0.5) on the crease-forming cases from the perturbed circle, the violent
-    grid-scale burst included: finished, energy never above its start at any accepted step, settled.
-    (With the internal force interpolated between the step's ends, the Chung–Hulbert/HHT form, the
-    EA = 10⁶ case rose 1.2×10³ above its start; dersim/integrator.py.) Not here because they still
-    fail (docs/hard_cases.md, open): the sharpest crease (+644 above the start at ρ∞ = 0.5) and
-    a/b = 10⁴ (+8.5)."""
+    grid-scale burst included: finished, settled, and the energy balance with the damped work booked
+    (``BalanceLedger``, ``assert_balance``). The sharpest crease and a/b = 10⁴ rose +644 and +8.5
+    above H₀ in their first step while generalized-α started from the consistent acceleration: a
+    crease cell's mode with h·ω ≈ 400 gains ~(h·ω)²/256 of its energy in that step at ρ∞ = 0.5
+    (dersim/integrator.py, ``starting_acceleration``)."""
     kw = dict(ALPHA_CASES[case])
     tables = dict(kw.get("tables", {}))
     tables["time"] = {**tables.get("time", {}), **ALPHA}
     kw["tables"] = tables
     sim = one_crease(**kw)
+    ledger = BalanceLedger(sim)
     out = run_case(f"generalized-α, {case}", sim)
+    REPORT[f"generalized-α, {case}"].update(damped_work=ledger.damped, balance_excess=ledger.excess,
+                                             balance_rise=ledger.rise,
+                                             numerical_dissipation=ledger.numerical_dissipation)
     assert_stable(sim, out)
+    assert_balance(ledger, ALPHA["rho_inf"])
     assert settled(sim, out, 1e-5)
 
 
 def test_generalized_alpha_ramp_faster_than_the_snap(settled_one_crease):
-    """The ramp to κ20a = −8 in 0.02 under generalized-α: a real snap, energy within its input work at
-    every step, ending in the state implicit Euler reaches (ε 9.97 on this mesh; the same state the
+    """The ramp to κ20a = −8 in 0.02 under generalized-α: a real snap, the energy balance with the
+    damped work and the input work booked at every step (``assert_balance``), ending in the state implicit Euler reaches (ε 9.97 on this mesh; the same state the
     implicit-Euler case asserts is 'another state')."""
     sched = ScheduleSpec(times=(0.0, 0.02), values=(0.0, -8.0))
     sim = Simulation(creased_annulus(1, 0.7, 90.0, vertices=100, effects=DAMPED,
@@ -550,8 +632,10 @@ def test_generalized_alpha_ramp_faster_than_the_snap(settled_one_crease):
     elastic_start = sim.energies()["elastic"]
     peak = []
     sim.on_frame = lambda s: peak.append(s.kinetic_energy())
+    ledger = BalanceLedger(sim)
     out = run_case("generalized-α, ramp in 0.02 (snap)", sim)
     assert_stable(sim, out)
+    assert_balance(ledger, ALPHA["rho_inf"])
     assert max(peak) > 1.0 and out.work > 1.0
     assert abs(out.elastic_end - elastic_start) > 1.0
     assert settled(sim, out, 1e-5)
