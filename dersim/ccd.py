@@ -1,10 +1,10 @@
 """Continuous collision detection: how far along a displacement the contact gaps stay open.
 
-Edge–edge: additive CCD (Li, Kaufman, Jiang 2021, "Codimensional incremental potential contact",
+Edge–edge and point–edge (a collapsed edge): additive CCD (Li, Kaufman, Jiang 2021, "Codimensional incremental potential contact",
 Algorithm 1) for capsules of diameter ξ: with the pair's displacements made relative (their mean
 removed) and l_p = max(|p0|, |p1|) + max(|p2|, |p3|) bounding how fast the distance can change, it
-advances by steps 0.9·gap/l_p (the first (1 − s)·gap/l_p), each of which cannot close the gap, until
-the gap falls below s·gap₀; the time before that step is returned. It is conservative: along the whole
+advances by steps 0.9·gap/l_p (the first (1 − s)·gap/l_p, which leaves at least s·gap₀), each of
+which cannot close the gap, until the gap falls below s·gap₀; the time before that step is returned. It is conservative: along the whole
 returned fraction of the motion the gap stays above s·gap₀ > 0, so no step it allows can cross.
 Vertex–plane: the gap is linear in the step, so the bound (1 − s)·gap/(−n·Δx) is exact.
 """
@@ -34,20 +34,17 @@ def vertex(q: wp.array(dtype=wp.float64), i: int) -> wp.vec3d:
 def edge_edge_ccd_kernel(
     q: wp.array(dtype=wp.float64),
     dq: wp.array(dtype=wp.float64),
-    pairs: wp.array2d(dtype=wp.int32),
-    edge_vertices: wp.array2d(dtype=wp.int32),
+    quads: wp.array2d(dtype=wp.int32),
     thickness: wp.float64,
     fraction: wp.float64,
     t_max: wp.float64,
     toi: wp.array(dtype=wp.float64),
 ):
     k = wp.tid()
-    ia = pairs[k, 0]
-    ib = pairs[k, 1]
-    v0 = edge_vertices[ia, 0]
-    v1 = edge_vertices[ia, 1]
-    v2 = edge_vertices[ib, 0]
-    v3 = edge_vertices[ib, 1]
+    v0 = quads[k, 0]
+    v1 = quads[k, 1]
+    v2 = quads[k, 2]
+    v3 = quads[k, 3]
     x0 = vertex(q, v0)
     x1 = vertex(q, v1)
     x2 = vertex(q, v2)
@@ -78,7 +75,7 @@ def edge_edge_ccd_kernel(
         x2 = x2 + step * p2
         x3 = x3 + step * p3
         gap = segment_distance(x0, x1, x2, x3) - thickness
-        if gap < target:
+        if t > wp.float64(0.0) and gap < target:  # the first advance is safe by construction
             toi[k] = t
             return
         t = t + step
@@ -89,19 +86,19 @@ def edge_edge_ccd_kernel(
     toi[k] = t
 
 
-def edge_edge_bound(q: NDArray[np.float64], dq: NDArray[np.float64], pairs: NDArray[np.int64],
-                    edge_vertices: wp.array, thickness: float, device, t_max: float = 1.0) -> float:
+def quad_bound(q: NDArray[np.float64], dq: NDArray[np.float64], quads: NDArray[np.int32],
+               thickness: float, device, t_max: float = 1.0) -> float:
     """The largest fraction α ≤ t_max of the displacement dq from q (n_dof,) that keeps every pair's
-    capsule gap above ``GAP_FRACTION`` of its value at q (pairs: (P, 2) edge indices)."""
-    if len(pairs) == 0:
+    capsule gap above ``GAP_FRACTION`` of its value at q (quads: (P, 4) vertices [x0, x1, x2, x3] of
+    segment pairs; a point–edge pair has x0 = x1)."""
+    if len(quads) == 0:
         return t_max
-    toi = wp.zeros(len(pairs), dtype=wp.float64, device=device)
-    wp.launch(edge_edge_ccd_kernel, dim=len(pairs),
+    toi = wp.zeros(len(quads), dtype=wp.float64, device=device)
+    wp.launch(edge_edge_ccd_kernel, dim=len(quads),
               inputs=[wp.array(q, dtype=wp.float64, device=device),
                       wp.array(dq, dtype=wp.float64, device=device),
-                      wp.array(pairs.astype(np.int32), dtype=wp.int32, device=device),
-                      edge_vertices, wp.float64(thickness), wp.float64(GAP_FRACTION),
-                      wp.float64(t_max)],
+                      wp.array(quads, dtype=wp.int32, device=device),
+                      wp.float64(thickness), wp.float64(GAP_FRACTION), wp.float64(t_max)],
               outputs=[toi], device=device)
     return float(np.min(toi.numpy()))
 

@@ -33,6 +33,16 @@ class ContactCoupling:
         self._row_nnz = np.diff(indptr)
         self.sparse_solves = 0
 
+    def check_open(self, evaluate, q: NDArray[np.float64]) -> None:
+        """Raise ValueError when a contact gap is not positive at q (``evaluate``: the system's)."""
+        evaluate(q, False)
+        for e in self.bounded:
+            gap = e.min_gap(q)
+            if not gap > 0.0:
+                raise ValueError(f"effects.enabled = {e.name}: the initial state overlaps (smallest gap "
+                                 f"{gap:.3g}; capsules of diameter t = {e.params.thickness:g} must not "
+                                 "touch, nor the plane)")
+
     def step_bound(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> float:
         """The largest fraction ≤ 1 of the step dq from q that no contact effect's CCD forbids."""
         return min([1.0] + [e.step_bound(q, dq) for e in self.bounded])
@@ -68,6 +78,6 @@ class ContactCoupling:
                            options={"SymmetricMode": True})
         except RuntimeError:  # exactly singular
             return None
-        if not np.all(lu.U.diagonal() > 0.0):
-            return None
+        if not (np.array_equal(lu.perm_r, lu.perm_c) and np.all(lu.U.diagonal() > 0.0)):
+            return None  # a row pivot (no inertia to read) or a non-positive pivot
         return lu.solve(rhs)

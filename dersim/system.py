@@ -103,9 +103,7 @@ class RodSystem:
 
             self.contact = ContactCoupling(self.effects, self.n_dof, self.indptr, self.indices,
                                            self.diagonal_index)
-        self._energy = self.buffers.energy.numpy()
-        self._grad = self.buffers.grad.numpy()
-        self._hess = self.buffers.hess.numpy()
+            self.contact.check_open(self.evaluate, q0)
 
     # -- the System protocol -----------------------------------------------------------------------
     def set_rest_kappa(self, rest_kappa: NDArray[np.float64]) -> None:

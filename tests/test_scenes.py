@@ -169,7 +169,7 @@ def test_unknown_keys_are_errors(tmp_path: Path, text: str, key: str) -> None:
     ("rest.profile=\"gauss\"", "rest.profile", "gauss", "delta2"),
     ("section.poisson=0.6", "section.poisson", "0.6", "0.5]"),
     ("time.integrator=\"rk4\"", "time.integrator", "rk4", "implicit_euler"),
-    ("effects.enabled=[\"bend\", \"contact\"]", "effects.enabled[1]", "contact", "gravity"),
+    ("effects.enabled=[\"bend\", \"friction\"]", "effects.enabled[1]", "friction", "plane"),
     ("effects.gravity=[0.0, 1.0]", "effects.gravity", "[0.0, 1.0]", "3 finite numbers"),
     ("rod.closed=1", "rod.closed", "1", "true or false"),
     ("time.newton_max_iterations=2.5", "time.newton_max_iterations", "2.5", "integer"),

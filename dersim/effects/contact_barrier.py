@@ -18,8 +18,15 @@ locally constant (between type switches, where the Hessian jumps but the gradien
 
     ∇d² = ∂f/∂x,    ∇²d² = ∂²f/∂x² − (∂²f/∂x∂y) (∂²f/∂y²)⁻¹ (∂²f/∂y∂x).
 
-No cross product appears, so near-parallel edges need no mollifier: the 2 × 2 solve is used only when
-its determinant is resolved, and parallel edges fall to the (equal-distance) point–edge types.
+The 2 × 2 solve is used only where its determinant is resolved; parallel edges fall to the
+(equal-distance) point–edge types. A point–edge pair is the same computation with edge a collapsed to
+the point (x0 = x1).
+
+Near-parallel edges: the segment–segment distance has a kink at exactly parallel, overlapping edges
+(tilting one edge by ±θ brings one end or the other closer, d ≈ h − L|θ|/2), so, as in IPC, an
+edge–edge barrier is multiplied by the mollifier m(χ) = (2 − χ/ε_χ) χ/ε_χ for χ < ε_χ (1 beyond),
+χ = |e_a × e_b|² = |e_a|²|e_b|² − (e_a·e_b)², ε_χ = 10⁻³ |ē_a|²|ē_b|² (rest lengths), which is C¹
+and vanishes at parallel edges, where the point–edge pairs take over.
 """
 
 from __future__ import annotations
@@ -103,7 +110,9 @@ def segment_closest(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, x3: wp.vec3d) -> w
             out = wp.vec4d(sf, u, wp.float64(0.0), inside01(u))
     for k in range(2):
         uf = wp.float64(k)
-        s = clamp01((B * uf - D) / A)
+        s = wp.float64(0.0)
+        if A > wp.float64(0.0):  # a degenerate edge a (a point: the point–edge pairs) keeps s = 0
+            s = clamp01((B * uf - D) / A)
         r = w0 + s * ea - uf * eb
         f = wp.dot(r, r)
         if f < best:
@@ -146,3 +155,13 @@ def corner_sign(k: int, first: int) -> wp.float64:
     if k == 3:
         return wp.float64(1.0)
     return wp.float64(0.0)
+
+
+@wp.func
+def mollifier(chi: wp.float64, eps: wp.float64) -> wp.vec3d:
+    """(m, dm/dχ, d²m/dχ²) of m(χ) = (2 − χ/ε) χ/ε for χ < ε, 1 beyond."""
+    if chi >= eps:
+        return wp.vec3d(wp.float64(1.0), wp.float64(0.0), wp.float64(0.0))
+    y = chi / eps
+    return wp.vec3d((wp.float64(2.0) - y) * y, wp.float64(2.0) * (wp.float64(1.0) - y) / eps,
+                    -wp.float64(2.0) / (eps * eps))

@@ -96,6 +96,10 @@ class PlaneEffect(Effect):
             if not self.device.is_cpu:
                 buffers.energy.assign(energy)
 
+    def min_gap(self, q: np.ndarray) -> float:
+        """The smallest vertex gap to the plane at q (length)."""
+        return float(np.min(self.gaps(q)))
+
     def step_bound(self, q: np.ndarray, dq: np.ndarray) -> float:
         """Largest fraction ≤ 1 of the step dq from q along which no vertex gap closes by more than
         90 % (exact: the gaps are linear in the step)."""
