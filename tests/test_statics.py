@@ -295,6 +295,14 @@ def test_run_statics_writes_its_files(tmp_path):
         if name == "circle":
             assert values[0] == 1.0 and np.all(np.diff(values) < 0)
             assert values[-1] == pytest.approx(0.99, abs=1e-12)
+            # the rows' stability and index agree with the special points: stable (index 0) down to the
+            # simple branch point, then index 1, and +2 past each double branch point
+            index = np.array([int(r["index"]) for r in pts])
+            expected = sum(np.where(values < sp["value"], sp["index_after"] - sp["index_before"], 0)
+                           for sp in specials)
+            far = np.min(np.abs(values[:, None] - np.array([sp["value"] for sp in specials])), axis=1) > 1e-6
+            assert np.array_equal(index[far], expected[far]) and {0, 1, 3} <= set(index[far])
+            assert [r["stable"] == "1" for r in pts] == list(index == 0)
             continue
         assert values.min() <= 0.99  # each cone is followed out of the window
         a, b, l = rs.rod.a, rs.rod.b, rs.rod.l
