@@ -97,6 +97,9 @@ class RodSystem:
         self.diagonal_index = self.assembly.diagonal.astype(np.int64)
         self._solver = make_solver(self.indptr, self.indices, self.n_dof, model.n_vertices,
                                    model.closed, solver)
+        self._energy = self.buffers.energy.numpy()
+        self._grad = self.buffers.grad.numpy()
+        self._hess = self.buffers.hess.numpy()
         self.contact = None
         if self.rod.contact is not None:
             from dersim.contact_solve import ContactCoupling
