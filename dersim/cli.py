@@ -107,7 +107,7 @@ def cmd_statics(args: argparse.Namespace) -> int:
 
     scene = _load(args.scene, args.set or [])
     try:
-        check_target(scene, args.param, args.to)
+        check_target(scene, args.param, args.to, args.scene, args.set or [])
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if args.from_run is None and args.frame != -1:
@@ -139,7 +139,8 @@ def cmd_statics(args: argparse.Namespace) -> int:
                 raise UserError(str(exc)) from None
         else:
             result = run_statics(scene, args.param, args.to, out, curve=args.curve, to2=args.to2,
-                                 progress=bar if not args.quiet else None)
+                                 progress=bar if not args.quiet else None, source=args.scene,
+                                 overrides=args.set or [])
     finally:
         bar.close()
         target.cleanup()
@@ -281,7 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene")
     p.add_argument("--param", required=True,
                    help="continuation parameter: overcurvature (O_c), crease_angle (γ, degrees, every "
-                        "crease), kappa20a (every actuated segment), delta (end shortening, open rods)")
+                        "crease), kappa20a (every actuated segment), delta (end shortening, open rods), "
+                        "or a real-valued scene key such as rest.crease[0].angle_deg (the file's units)")
     p.add_argument("--to", required=True, type=finite_float,
                    help="target value of the parameter, in its units (crease_angle in degrees)")
     p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE", help="override a scene key")

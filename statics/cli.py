@@ -16,7 +16,10 @@ same interval), and writes
                           dots, folds grey dots (the paper's Figure 4).
 
 Parameters: "overcurvature", "crease_angle" (degrees on the command line, every crease), "kappa20a"
-(every actuated segment); for an open rod (the SI's clamped–clamped elastica) "delta" (end shortening).
+(every actuated segment); for an open rod (the SI's clamped–clamped elastica) "delta" (end shortening);
+or any real-valued key of the scene file that enters the continuum problem, in the file's units
+(``rest.crease[0].angle_deg``, ``section.width_to_thickness``, ``rest.C``, ``actuation[0].C``; see
+``statics.scene_key``), with the names above and ``rest.overcurvature``, ``rest.angle_deg`` as aliases.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,7 +38,10 @@ from logs.jsonio import write_json
 from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.continuation import Branch, Continuer, Settings, stderr_progress
-from statics.route import MeshSettings
+
+if TYPE_CHECKING:
+    from statics.scene_key import SceneKey
+from statics.route import MeshSettings, RodStatics
 
 ALIASES = {"overcurvature": "overcurvature", "oc": "overcurvature", "rest.overcurvature": "overcurvature",
            "crease_angle": "crease_angle", "gamma": "crease_angle", "angle_deg": "crease_angle",
@@ -47,22 +54,37 @@ STATICS_FILES = ("branches.csv", "special_points.json", "diagram.png")
 
 
 def canonical_param(param: str) -> str:
-    """The parameter's canonical name (aliases: oc, gamma, angle_deg, actuation, shortening, …)."""
+    """The parameter's canonical name (aliases: oc, gamma, angle_deg, actuation, shortening, …); a
+    dotted name that is no alias is a scene key and is returned as it is."""
     try:
         return ALIASES[param.lower()]
     except KeyError:
-        raise ValueError(f"--param {param!r}: one of overcurvature, crease_angle, kappa20a, delta") from None
+        if "." in param:
+            return param
+        raise ValueError(f"--param {param!r}: one of overcurvature, crease_angle, kappa20a, delta, or a "
+                         "scene key such as rest.crease[0].angle_deg") from None
 
 
-def check_target(scene: Scene, param: str, to: float) -> str:
+def is_scene_key(name: str) -> bool:
+    """Whether a canonical parameter name is a scene key (continued by ``statics.scene_key``)."""
+    return name not in ALIASES.values()
+
+
+def check_target(scene: Scene, param: str, to: float, source: str | None = None,
+                 overrides: list[str] | tuple[str, ...] = ()) -> str:
     """``param``'s canonical name, after checking that ``scene`` has it and ``to`` is in its range.
 
     Ranges are the scene file's: O_c in [0, 1e3], γ in (0, 360) degrees; κ20a and δ any finite number
-    (δ below the rod length). Raises ValueError naming the option, the value and what is allowed.
+    (δ below the rod length); a scene key's own range (``scene`` loaded from ``source`` with
+    ``overrides``, which a scene key needs). Raises ValueError naming the option, the value and what is
+    allowed.
     """
     name = canonical_param(param)
     if not math.isfinite(to):
         raise ValueError(f"--to {to!r}: must be a finite number")
+    if is_scene_key(name):
+        _scene_key(name, to, source, overrides)
+        return name
     if name == "delta" and scene.rod.closed:
         raise ValueError(f"--param {param!r}: delta (end shortening) is for open rods; scene "
                          f"{scene.name!r} is closed (use overcurvature, crease_angle or kappa20a)")
@@ -83,18 +105,33 @@ def check_target(scene: Scene, param: str, to: float) -> str:
     return name
 
 
+def _scene_key(name: str, to: float, source: str | None, overrides) -> "SceneKey":
+    from statics.scene_key import scene_key
+
+    if source is None:
+        raise ValueError(f"--param {name!r}: a scene key is continued from the scene's file or library "
+                         "name (source), which was not given")
+    return scene_key(source, list(overrides), name, to)
+
+
 def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
                 mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
                 progress=stderr_progress, cache=None, starts: list | None = None,
-                curve: str | None = None, to2: float | None = None) -> dict:
+                curve: str | None = None, to2: float | None = None, source: str | None = None,
+                overrides: list[str] | tuple[str, ...] = ()) -> dict:
     """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
     {"param", "to", "max_abs_mu", "branches": [{name, state, points, stop, wall_s}],
     "special_points": [...], "files": {...}}. The starting states are the scene's static states (the
     paper's route, cached) unless ``starts`` gives them as [(name, RodStatics, X, p)] (for instance a
     dynamic state converged by the bridge). With ``curve`` (and its target ``to2``) every fold found is
     then followed in that second parameter (``statics.region``: fold_curves.csv, region.png; the
-    summary gains "fold_curves")."""
+    summary gains "fold_curves"). A scene key as ``param`` needs ``source`` (the scene's file or library
+    name) and the ``overrides`` it was loaded with, and is continued in the file's units."""
     param = canonical_param(param)
+    key = _scene_key(param, to, source, overrides) if is_scene_key(param) else None
+    if key is not None and curve is not None:
+        raise ValueError(f"--curve {curve!r}: fold curves are followed from overcurvature, crease_angle "
+                         f"or kappa20a, not from the scene key {param!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not scene.rod.closed:
@@ -103,6 +140,9 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     else:
         if starts is None:
             starts = _static_starts(scene, mesh, cache, progress)
+        if key is not None:
+            starts = [(name, RodStatics(rs.scene, rs.mesh_settings, rs.settings, rs.progress, key=key),
+                       X, np.append(p, key.value)) for name, rs, X, p in starts]
         branches = _rod_branches(starts, param, to, switch, settings, progress)
         display = 180.0 / math.pi if param == "crease_angle" else 1.0
     specials = special_points(branches, display)
@@ -294,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m statics.cli", description=__doc__.splitlines()[0])
     ap.add_argument("scene", help="library name or path to a scene file")
     ap.add_argument("--param", required=True,
-                    help="overcurvature, crease_angle (degrees), kappa20a or delta (open rods)")
+                    help="overcurvature, crease_angle (degrees), kappa20a, delta (open rods), or a scene "
+                    "key such as rest.crease[0].angle_deg (in the file's units)")
     ap.add_argument("--to", type=finite_float, required=True,
                     help="target value of the parameter, in its units (crease_angle in degrees)")
     ap.add_argument("--out", default="out/statics", help="output directory (default out/statics)")
@@ -320,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scene = load_scene(args.scene, args.overrides)
-        check_target(scene, args.param, args.to)
+        check_target(scene, args.param, args.to, args.scene, args.overrides)
         files = STATICS_FILES
         if (args.curve is None) != (args.to2 is None):
             raise ValueError("--curve and --to2: give both or neither")
@@ -335,7 +376,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         summary = run_statics(scene, args.param, args.to, args.out, switch=not args.no_switch,
-                              mesh=MeshSettings(refine=args.refine), curve=args.curve, to2=args.to2)
+                              mesh=MeshSettings(refine=args.refine), curve=args.curve, to2=args.to2,
+                              source=args.scene, overrides=args.overrides)
     finally:
         target.cleanup()
     print(dumps(summary))

@@ -66,6 +66,10 @@ class ClosedRod:
         gamma = creases[0].angle if creases else math.pi
         return np.array([self.scene.rest.overcurvature, gamma, self.rest.kappa20a])
 
+    def at(self, p: NDArray) -> "ClosedRod":
+        """The rod whose stiffnesses and rest curvature hold at p (this one; a ``KeyedRod`` rebuilds)."""
+        return self
+
     def prepare(self, s: NDArray) -> RodAux:
         return RodAux(self.rest.crease_unit(s), self.rest.actuation_unit(s))
 
@@ -190,6 +194,7 @@ def frames(Y: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
 
 def body_state(rod: ClosedRod, Y: NDArray, p: NDArray, aux: RodAux):
     """The conjugate-point test's body-basis (d3, d1, d2) moments, forces, strains and stiffnesses."""
+    rod = rod.at(p)
     k1, k2, t = rod.strains(Y, p, aux)
     m = np.stack([Y[:, 5], Y[:, 3], Y[:, 4]], axis=1)
     n = np.stack([Y[:, 2], Y[:, 0], Y[:, 1]], axis=1)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,9 @@ from statics.collocation import Collocation, Mesh, graded_mesh
 from statics.continuation import Branch, Continuer, Settings
 from statics.rod import PARAMS, ClosedRod, body_state, frames
 from statics.stability import conjugate_point_test
+
+if TYPE_CHECKING:
+    from statics.scene_key import SceneKey
 
 
 @dataclass(frozen=True)
@@ -66,34 +69,42 @@ class RodStatics:
     mesh_settings: MeshSettings = field(default_factory=MeshSettings)
     settings: Settings = field(default_factory=Settings)
     progress: Callable[[str], None] | None = None
+    key: "SceneKey | None" = None
 
     def __post_init__(self) -> None:
-        self.rod = ClosedRod(self.scene)
+        if self.key is None:
+            self.rod = ClosedRod(self.scene)
+        else:
+            from statics.scene_key import KeyedRod
+
+            self.rod = KeyedRod(self.scene, self.key)
         self.mesh = scene_mesh(self.scene, self.mesh_settings)
         self.col = Collocation(self.rod, self.mesh)
         a = self.rod.a
         self.scales = np.array([a] * 6 + [1.0] * 4 + [self.rod.l] * 3)
 
     def continuer(self, param: str, p: NDArray) -> Continuer:
-        return Continuer(self.col, p, PARAMS.index(param), self.scales, self.settings,
+        return Continuer(self.col, p, self.rod.param_names.index(param), self.scales, self.settings,
                          analyse=self.analyse, progress=self.progress)
 
-    def energy(self, X: NDArray) -> float:
-        """ε of the collocation solution X: Gauss quadrature of ½[M1²/a + M2²/b + M3²]."""
+    def energy(self, X: NDArray, p: NDArray | None = None) -> float:
+        """ε of the collocation solution X: Gauss quadrature of ½[M1²/a + M2²/b + M3²] (a, b at the
+        parameters p where they depend on them: continuation in a scene key)."""
         _, Y, _ = self.col.split(X)
-        return self.col.quadrature(self.rod.energy_density(Y.reshape(-1, self.rod.n)).reshape(self.col.N, self.col.m))
+        rod = self.rod if p is None else self.rod.at(p)
+        return self.col.quadrature(rod.energy_density(Y.reshape(-1, self.rod.n)).reshape(self.col.N, self.col.m))
 
     def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
         p = cont.params(lam)
         _, Y, z = self.col.split(X)
         Yf = Y.reshape(-1, self.rod.n)
-        energy = self.energy(X)
+        energy = self.energy(X, p)
         test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
         y = self.col.split(X)[0]
         return {"energy": energy, "mu": float(z[0]), "stable": test.stable, "index": test.index,
                 "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
                 "backward": test.backward,
-                "kappa2_mean": float(np.mean(Yf[:, 4]) / self.rod.b),
+                "kappa2_mean": float(np.mean(Yf[:, 4]) / self.rod.at(p).b),
                 "z_max": float(np.max(np.abs(y[:, 12])))}
 
     def circle_X(self, overcurvature: float) -> NDArray:
