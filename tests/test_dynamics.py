@@ -145,29 +145,93 @@ def test_cantilever_first_frequency_converges_to_euler_bernoulli():
     assert abs(c / exact - 1) > 1e-2
 
 
-def test_clamped_strip_buckles_at_four_pi_squared():
-    """Clamped–clamped strip, N = 61, slowly shortened with damping; the clamps sit at the Voronoi
-    boundaries s = h/2 and 1 − h/2 (see the cantilever test), so the free length is L = 1 − h.
-    The compressive reaction on the moving clamp, read from the residual on its DoFs, follows
-    k_s δ/L until the strip buckles out of plane and then a nearly flat post-buckling line; that line,
-    fitted over 2–4 δ_cr and evaluated at δ_cr, is the buckling load: 4π² b/L² within 1 %."""
+STRIP_B, STRIP_KS = 1.0, 1e4  # the clamped strip's soft bending stiffness b and stretch stiffness EA
+
+
+def clamped_strip(n: int, shortening: dict, **tables):
+    """The clamped–clamped straight strip of length 1 (a = 50, b = 1, EA = 10⁴), its end clamp moved
+    towards the start by ``shortening`` (a schedule)."""
+    data = {"rod": {"closed": False, "length": 1.0, "vertices": n},
+            "section": {"a": 50.0, "b": STRIP_B, "stretch_stiffness": STRIP_KS},
+            "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight"},
+            "effects": {"enabled": ["stretch", "bend", "twist"]},
+            "boundary": {"clamp": [{"end": "start"}, {"end": "end", "shortening": shortening}]},
+            "time": {"duration": 1.0, "dt": 0.01}, "output": {"logs": []}}
+    for key, value in tables.items():
+        data[key] = {**data.get(key, {}), **value}
+    return scene_from_dict(data, name="test_buckling")
+
+
+def compressed_straight_strip(n: int, delta: float) -> tuple[float, float]:
+    """The straight strip shortened by δ, in its exact equilibrium (the free vertices evenly spaced
+    between the clamps' inner vertices: uniform stretch, no bending): (the lowest eigenvalue of the
+    free-DoF Hessian, the compressive reaction on the moving clamp)."""
+    import scipy.sparse as sp
+
+    sim = Simulation(clamped_strip(n, {"times": [0.0], "values": [delta]}))
+    model = sim.model
+    q = sim.q.copy()
+    q[model.fixed_dofs] = sim.control.fixed_values(0.0)
+    x = model.positions(q)
+    x[1:n - 1] = x[1] + np.linspace(0.0, 1.0, n - 2)[:, None] * (x[n - 2] - x[1])
+    sim.system.set_rest_kappa(sim.control.rest_kappa(0.0))
+    ev = sim.system.evaluate(q, True)
+    free = np.setdiff1d(np.arange(model.n_dof), model.fixed_dofs)
+    assert np.abs(ev.gradient[free]).max() < 1e-8  # an equilibrium
+    K = sp.csr_matrix((ev.hessian_data, sim.system.indices, sim.system.indptr),
+                      shape=(model.n_dof, model.n_dof)).toarray()[np.ix_(free, free)]
+    return float(np.linalg.eigvalsh(K)[0]), float(-(ev.gradient[4 * (n - 1)] + ev.gradient[4 * (n - 2)]))
+
+
+def discrete_buckling_load(n: int) -> float:
+    """The compressive reaction at which the straight strip's Hessian loses positive definiteness."""
+    from scipy.optimize import brentq
+
+    guess = 4 * math.pi ** 2 * STRIP_B / STRIP_KS
+    delta = brentq(lambda d: compressed_straight_strip(n, d)[0], 0.5 * guess, 1.5 * guess, xtol=1e-15)
+    return compressed_straight_strip(n, delta)[1]
+
+
+def extensible_euler_load() -> float:
+    """The continuum clamped–clamped load of the extensible strip (b = 1, EA = 10⁴, L = 1): with the
+    curvature measured per reference length, as DER's is, the compressed strip buckles when
+    P (1 − P/EA) = 4π² b / L², i.e. P = EA (1 − √(1 − 16π² b/EA)) / 2 = 4π² b (1 + 0.00398)."""
+    return 0.5 * STRIP_KS * (1.0 - math.sqrt(1.0 - 16 * math.pi ** 2 * STRIP_B / STRIP_KS))
+
+
+def test_clamped_buckling_load_converges_to_the_continuum_value():
+    """N = 41, 81, 161: the discrete buckling load (the Hessian of the exactly compressed straight strip
+    turns indefinite) converges at first order (the discrete clamps hold two vertices, so the free
+    length is 1 − O(h); fitted order within 0.9–1.1) and its h → 0 limit (Richardson, h and h² terms
+    removed) is the extensible Euler load within 1e-4 (observed 2e-5; the margin covers the O(h³)
+    remainder), which differs from the inextensible 4π² b by 0.4 %; the finest mesh alone is still
+    > 1 % off."""
+    a, b, c = (discrete_buckling_load(n) for n in (41, 81, 161))
+    assert 0.9 <= math.log2((a - b) / (b - c)) <= 1.1
+    exact = extensible_euler_load()
+    assert abs((8 * c - 6 * b + a) / 3 / exact - 1) < 1e-4
+    assert abs(c / exact - 1) > 1e-2
+
+
+def test_clamped_strip_buckles_at_the_discrete_buckling_load():
+    """Clamped–clamped strip, N = 61, slowly shortened with damping. The compressive reaction on the
+    moving clamp, read from the residual on its DoFs, follows EA δ/(1 − 2h) (the clamps hold vertices
+    1 and N − 2, so the stretched length is 1 − 2h) until the strip buckles out of plane, then a nearly
+    flat post-buckling line; that line, fitted over 2–4 δ_cr and evaluated at δ_cr, is the dynamic
+    buckling load. It equals the static one of the same mesh (the Hessian test above, whose
+    convergence to the continuum that test shows) within 1e-3 (observed 4e-4: the ramp's lag and the
+    post-buckling line's curvature)."""
     from scenarios.schedule import evaluate
 
-    n, b = 61, 1.0
+    n = 61
     h_edge = 1.0 / (n - 1)
-    length = 1.0 - h_edge
-    k_s = 1e4
-    delta_cr = 4 * math.pi ** 2 * b / length ** 2 / k_s * length
-    scene = scene_from_dict({
-        "rod": {"closed": False, "length": 1.0, "vertices": n},
-        "section": {"a": 50.0, "b": b, "stretch_stiffness": k_s},
-        "rest": {"overcurvature": 0.0}, "initial": {"shape": "straight", "perturbation": 1e-5},
-        "effects": {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": 4.0},
-        "boundary": {"clamp": [{"end": "start"},
-                               {"end": "end", "shortening": {"times": [0.0, 40.0],
-                                                             "values": [0.0, 4 * delta_cr]}}]},
-        "time": {"duration": 40.0, "dt": 0.02, "dt_max": 0.05, "integrator": "implicit_euler"},
-        "output": {"logs": [], "stride": 5}}, name="test_buckling")
+    static_load = discrete_buckling_load(n)
+    delta_cr = static_load * (1.0 - 2 * h_edge) / STRIP_KS
+    scene = clamped_strip(n, {"times": [0.0, 40.0], "values": [0.0, 4 * delta_cr]},
+                          initial={"perturbation": 1e-5},
+                          effects={"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": 4.0},
+                          time={"duration": 40.0, "dt": 0.02, "dt_max": 0.05, "integrator": "implicit_euler"},
+                          output={"logs": [], "stride": 5})
     samples = []
 
     def reaction(s):
@@ -181,10 +245,9 @@ def test_clamped_strip_buckles_at_four_pi_squared():
     post = delta >= 2 * delta_cr
     slope, intercept = np.polyfit(delta[post], force[post], 1)
     load = intercept + slope * delta_cr
-    assert abs(load * length ** 2 / (4 * math.pi ** 2 * b) - 1) < 0.01
+    assert abs(load / static_load - 1) < 1e-3
     pre = (delta > 0.2 * delta_cr) & (delta < 0.8 * delta_cr)
-    # straight compression before: the clamps hold vertices 1 and N−2, so the compressed length is 1 − 2h
-    assert np.allclose(force[pre], k_s * delta[pre] / (1.0 - 2 * h_edge), rtol=1e-3)
+    assert np.allclose(force[pre], STRIP_KS * delta[pre] / (1.0 - 2 * h_edge), rtol=1e-3)
     assert np.max(np.abs(sim.model.positions(sim.q)[:, 2])) > 0.02  # it did buckle out of plane
 
 
