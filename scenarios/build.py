@@ -14,10 +14,12 @@ import os
 from typing import Any
 
 from scenarios.errors import SceneError
+from scenarios.physical import nondimensionalize, si_error
 from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
 from scenarios.sections import stiffness_ratios
 from scenarios.spec import (ActuationSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec, InitialSpec,
                             OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec, TimeSpec)
+from scenarios.units import UnitsSpec
 
 PLATEAU_PER_C = 2.0e-4
 """Default plateau l_e − l_b of a crease, in units of its C (the paper's 2×10⁻⁴ C)."""
@@ -44,15 +46,19 @@ def scene_from_dict(data: dict[str, Any], name: str = "unnamed", source_dir: str
     ``name`` is the default of ``scene.name``; ``source_dir`` resolves relative paths; ``source`` (a
     file name) prefixes error messages.
     """
+    units = UnitsSpec()
     try:
-        return _build(data, name, source_dir)
+        data, units = nondimensionalize(data)
+        return _build(data, name, source_dir, units)
     except SceneError as err:
+        if units.system != "nondimensional":
+            err = si_error(err, units)
         if source and not err.source:
             raise SceneError(err.key, err.value, err.allowed, source) from None
-        raise
+        raise err from None
 
 
-def _build(data: dict[str, Any], default_name: str, source_dir: str) -> Scene:
+def _build(data: dict[str, Any], default_name: str, source_dir: str, units: UnitsSpec) -> Scene:
     for top in data:
         if top not in TOP_TABLES and top not in TOP_ARRAYS:
             raise SceneError(top, data[top], f"unknown table; the tables are "
@@ -74,7 +80,7 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str) -> Scene:
                  actuation=actuation, initial=_initial(tables["initial"], rod, source_dir),
                  effects=_effects(tables["effects"], tables["time"]), boundary=_boundary(tables["boundary"], rod),
                  time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
-                 source_dir=source_dir)
+                 source_dir=source_dir, units=units)
 
 
 def _table(name: str, raw: Any) -> dict[str, Any]:

@@ -204,6 +204,13 @@ TABLES: dict[str, dict[str, Key]] = {
                                  "1/length²", low=0.0, open_low=True),
         "density": Key("float", 1.0, "mass per unit length relative to the unit", low=0.0,
                        open_low=True),
+        "youngs_modulus": Key("float", DERIVED, "Young's modulus E; given, the scene is in SI (lengths in "
+                               "m, times in s: docs/scenes.md, Physical units)", "Pa", low=0.0,
+                               open_low=True),
+        "shear_modulus": Key("float", DERIVED, "SI: shear modulus G (not with poisson); default "
+                              "E/(2(1+ν))", "Pa", low=0.0, open_low=True),
+        "mass_density": Key("float", DERIVED, "SI: mass density ρ; required with youngs_modulus",
+                             "kg/m³", low=0.0, open_low=True),
     },
     "rest": {
         "overcurvature": Key("float", DERIVED, "O_c; κ10 = 2π O_c / l; default 1 on a closed rod (its "
