@@ -95,6 +95,11 @@ class FrameObserver:
         self.progress = progress
         self.seconds = 0.0
 
+    @property
+    def event_under_way(self) -> bool:
+        """A snap has started and not yet settled (the frame clock's denser window)."""
+        return self.detector.moving
+
     def __call__(self, sim: Simulation) -> None:
         start = time.perf_counter()
         try:

@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 
 from dersim.control import Control
 from dersim.dense import HermiteStep
+from dersim.frame_clock import FrameClock
 from dersim.initial import build_initial_state
 from dersim.integrator import ImplicitStepper, NewtonOptions, StepFailure
 from dersim.model import Model, build_model
@@ -365,19 +366,21 @@ class Simulation:
 
     def run(self, until: float | None = None) -> RunStats:
         """Integrate from the current time to ``until`` (default ``time.duration``), the last step
-        shortened to land on it; a frame at the start, every ``output.stride``-th step and the end."""
+        shortened to land on it; a frame at the start, at the steps ``dersim.frame_clock`` chooses
+        (``output.stride``, ``output.every``) and at the end."""
         ts = self.scene.time
         end = ts.duration if until is None else until
-        stride = self.scene.output.stride
         h_max = ts.dt_max if ts.dt_max > 0.0 else math.inf
         if not ts.adaptive:
             h_max = min(h_max, ts.dt)
         order = ORDER[ts.integrator]
         start = wallclock.perf_counter()
+        clock = FrameClock(self.scene.output, self.t)
         self._emit_frame()
         try:
             while self.t < end * (1.0 - 1e-12):
-                h = min(self.h, end - self.t)
+                event = bool(getattr(self.on_frame, "event_under_way", False))  # a snap detector's
+                h = min(self.h, end - self.t, clock.to_next(self.t, event))
                 try:
                     err = self.advance(h)
                 except StepFailure as failure:
@@ -400,7 +403,7 @@ class Simulation:
                 grow = growth_factor(err, ts.error_tolerance, order) if ts.adaptive else 2.0
                 self.backoff.accepted()
                 self.h = self.backoff.limit(min(h_max, h * grow), h) if h == self.h else self.h
-                if self.stats.steps % stride == 0 or self.t >= end * (1.0 - 1e-12):
+                if clock.due(self.t, self.stats.steps, event) or self.t >= end * (1.0 - 1e-12):
                     self._emit_frame()
                 self.progress.update(self.t, self.stats, h)
         finally:

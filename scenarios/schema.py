@@ -322,6 +322,10 @@ TABLES: dict[str, dict[str, Key]] = {
                     choices=("mcap", "rrd")),
         "max_bytes": Key("int", 5_000_000_000, "the run stops cleanly (summary status \"stopped\") once "
                          "its logs reach this size (0: no limit)", "bytes", low=0),
+        "every": Key("float", 0.0, "also a frame at each multiple of this simulated time, a step "
+                     "shortened to land there (0: the stride alone)", "time", low=0.0),
+        "event_every": Key("float", 0.0, "with every: the frame interval while a snap is under way "
+                           "(0: every/10)", "time", low=0.0),
     },
 }
 

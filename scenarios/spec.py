@@ -234,12 +234,16 @@ class TimeSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """Output: every ``stride``-th accepted step is a frame; ``logs`` names the files written; the run
-    stops once they hold ``max_bytes`` (0: no limit)."""
+    """Output: every ``stride``-th accepted step is a frame, and (``every`` > 0) the first step at or
+    after each multiple of ``every`` in simulated time, ``event_every`` apart while a snap is under way
+    (0: ``every``/10; ``dersim.frame_clock``); ``logs`` names the files written; the run stops once
+    they hold ``max_bytes`` (0: no limit)."""
 
     stride: int = 10
     logs: tuple[str, ...] = ("mcap", "rrd")
     max_bytes: int = 5_000_000_000
+    every: float = 0.0
+    event_every: float = 0.0
 
 
 @dataclass(frozen=True)
