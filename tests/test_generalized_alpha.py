@@ -17,6 +17,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.optimize import brentq
 
+from dersim.convergence import extrapolate, observed_order
 from dersim.integrator import AlphaParameters
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
@@ -224,12 +225,36 @@ def test_one_crease_switch_settles_in_the_statics_folded_state():
     assert abs(e["elastic"] / eps_static - 1) < 1e-2
 
 
+def test_richardson_on_a_known_expansion():
+    """Q(h) = 1 + 3h² − 5h³: the observed order from h, h/2, h/4 is 2 to O(h), and the order-2
+    extrapolation from (h, h/2) removes the h² term (its error is 5h³/6 < h³)."""
+    def q(h):
+        return 1.0 + 3.0 * h * h - 5.0 * h ** 3
+    for h in (0.1, 0.01):
+        assert observed_order(q(h), q(h / 2), q(h / 4)) == pytest.approx(2.0, abs=3 * h)
+        assert abs(extrapolate(q(h), q(h / 2), 2.0) - 1.0) < h ** 3
+    with pytest.raises(ValueError):
+        extrapolate(1.0, 1.0, 0.0)
+
+
 @pytest.mark.slow
-def test_onset_is_located_to_1e4_at_h_and_h_over_4():
-    """The snap onset (elastic-energy maximum before the kinetic peak) of the ramped one-crease switch,
-    located between steps by dense output: the same κ20a to 10⁻⁴ at h = 0.01 and h = 0.0025."""
+def test_onset_converges_at_second_order_in_h():
+    """The snap onset (elastic-energy maximum before the kinetic peak) of the ramped one-crease switch
+    at fixed steps h = 0.01, 0.005, 0.0025 converges at the scheme's order (observed 1.5 < p < 2.5),
+    and the order-2 Richardson onsets from (h, h/2) and from (h/2, h/4) agree to 10⁻⁴ in κ20a.
+
+    The raw onsets at h and h/4 differ by 2.2×10⁻³: the delay itself depends on h. The symmetric
+    inverted state passes the branch point (κ20a ≈ 7.01) and the fold and leaves along a mode that grows
+    exponentially; the trajectories at h and h/2 agree in ε to 10⁻¹⁰ at κ20a = 7.00 and their
+    difference grows with that mode (3.8×10⁻⁸ at 7.06, 2.7×10⁻⁶ at 7.08), so the O(h²) error of
+    the growth is what moves the departure. The dense-output location (to 10⁻⁷ of a step on a
+    third-order interpolant) is not the limit; benchmarks/pareto.py reports the same ladder."""
     from dersim.ramps import run_ramp
 
-    onsets = [run_ramp(switch_scene(h), 0.5, 8.8, 3.0).onset_kappa20a for h in (0.01, 0.0025)]
+    ladder = (0.01, 0.005, 0.0025)
+    onsets = [run_ramp(switch_scene(h), 0.5, 8.8, 3.0).onset_kappa20a for h in ladder]
     assert None not in onsets
-    assert abs(onsets[0] - onsets[1]) < 1e-4, onsets
+    order = observed_order(*onsets)
+    assert 1.5 < order < 2.5, (onsets, order)
+    coarse, fine = extrapolate(onsets[0], onsets[1], 2.0), extrapolate(onsets[1], onsets[2], 2.0)
+    assert abs(coarse - fine) < 1e-4, (onsets, coarse, fine)

@@ -634,6 +634,9 @@ def test_generalized_alpha_ramp_faster_than_the_snap(settled_one_crease):
     sim.on_frame = lambda s: peak.append(s.kinetic_energy())
     ledger = BalanceLedger(sim)
     out = run_case("generalized-α, ramp in 0.02 (snap)", sim)
+    REPORT["generalized-α, ramp in 0.02 (snap)"].update(
+        damped_work=ledger.damped, balance_excess=ledger.excess, balance_rise=ledger.rise,
+        numerical_dissipation=ledger.numerical_dissipation)
     assert_stable(sim, out)
     assert_balance(ledger, ALPHA["rho_inf"])
     assert max(peak) > 1.0 and out.work > 1.0
