@@ -60,8 +60,10 @@ class Control:
             else:
                 vertices, edge, direction = (n - 1, n - 2), n_e - 1, -1.0
             shift = direction * evaluate(clamp.shortening, t) * self.axis
-            for v in vertices:
+            for v in vertices if clamp.kind == "clamp" else vertices[:1]:  # a pin or slider: the end
                 for k, dof in enumerate(position_dofs(v)):
-                    values[index[dof]] += shift[k]
-            values[index[theta_dof(edge)]] += evaluate(clamp.rotation, t)
+                    if dof in index:  # a slider's free components are not prescribed
+                        values[index[dof]] += shift[k]
+            if clamp.kind == "clamp":
+                values[index[theta_dof(edge)]] += evaluate(clamp.rotation, t)
         return values

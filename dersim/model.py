@@ -30,7 +30,9 @@ class Model:
     voronoi_length: (S,) l̄_c = (|ē_e| + |ē_f|)/2; bend_stiffness: (S, 2) as (a, b);
     twist_stiffness: (S,) GJ (= 1); stretch_stiffness: (E,) EA; vertex_mass: (N,);
     edge_inertia: (E,) rotational inertia of each edge about its axis; mass_diagonal: (n_dof,);
-    rest: the rest-curvature fields; fixed_dofs: (F,) indices held by clamps or rigid-mode pins.
+    rest: the rest-curvature fields; fixed_dofs: (F,) indices held by clamps, pins, sliders or
+    rigid-mode pins; effects: the energy terms simulated ("load" added when the scene has [[load]]);
+    point_force: (N, 3) the constant point forces of the scene's loads (None without loads).
     """
 
     scene: Scene
@@ -50,6 +52,7 @@ class Model:
     rest: RestCurvature
     fixed_dofs: NDArray[np.int64]
     effects: tuple[str, ...]
+    point_force: NDArray[np.float64] | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -142,17 +145,29 @@ def build_model(scene: Scene) -> Model:
                  twist_stiffness=twist_stiffness, stretch_stiffness=stretch_stiffness,
                  vertex_mass=vertex_mass, edge_inertia=edge_inertia, mass_diagonal=mass_diagonal,
                  rest=rest, fixed_dofs=_fixed_dofs(scene, n, n_edges),
-                 effects=tuple(scene.effects.enabled))
+                 effects=tuple(scene.effects.enabled) + (("load",) if scene.loads else ()),
+                 point_force=_point_forces(scene, n))
+
+
+def _point_forces(scene: Scene, n: int) -> NDArray[np.float64] | None:
+    """(N, 3) sum of the scene's point loads at each vertex, or None when it has none."""
+    if not scene.loads:
+        return None
+    force = np.zeros((n, 3))
+    for load in scene.loads:
+        force[load.vertex] += load.force
+    return force
 
 
 def _fixed_dofs(scene: Scene, n: int, n_edges: int) -> NDArray[np.int64]:
-    """DoFs held by clamps (open rods) or the rigid-mode pins (closed rods)."""
+    """DoFs held by clamps, pins and sliders (open rods) or the rigid-mode pins (closed rods)."""
     fixed: list[int] = []
     for clamp in scene.boundary.clamps:
-        if clamp.end == "start":
-            fixed += position_dofs(0) + position_dofs(1) + [theta_dof(0)]
+        end, inner, edge = (0, 1, 0) if clamp.end == "start" else (n - 1, n - 2, n_edges - 1)
+        if clamp.kind == "clamp":
+            fixed += position_dofs(end) + position_dofs(inner) + [theta_dof(edge)]
         else:
-            fixed += position_dofs(n - 1) + position_dofs(n - 2) + [theta_dof(n_edges - 1)]
+            fixed += [d for k, d in enumerate(position_dofs(end)) if "xyz"[k] not in clamp.free]
     if scene.rod.closed and scene.boundary.pin_rigid_modes:
         fixed += rigid_pin_dofs()
     return np.unique(np.asarray(fixed, dtype=np.int64))

@@ -27,7 +27,7 @@ from dersim.linsolve import make_solver  # noqa: E402
 from dersim.model import Model  # noqa: E402
 
 #: Scene effects that are energy terms (damping enters the stepper, not the energy).
-ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane")
+ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane", "load")
 #: The effects that need the contact constants and the contact solve (docs/contact.md).
 CONTACT_EFFECTS = ("contact", "plane")
 
@@ -45,7 +45,8 @@ def rod_arrays(model: Model) -> RodArrays:
         twist_stiffness=model.twist_stiffness, rest_twist=np.zeros(model.n_stencils),
         vertex_mass=model.vertex_mass,
         gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None,
-        contact=contact_parameters(model) if any(n in eff for n in CONTACT_EFFECTS) else None)
+        contact=contact_parameters(model) if any(n in eff for n in CONTACT_EFFECTS) else None,
+        point_force=model.point_force)
 
 
 def contact_parameters(model: Model):

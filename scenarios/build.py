@@ -18,7 +18,8 @@ from scenarios.physical import nondimensionalize, si_error
 from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
 from scenarios.sections import stiffness_ratios
 from scenarios.spec import (ActuationSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec, InitialSpec,
-                            OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec, TimeSpec)
+                            LoadSpec, OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec,
+                            TimeSpec)
 from scenarios.units import UnitsSpec
 
 PLATEAU_PER_C = 2.0e-4
@@ -80,7 +81,7 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str, units: Unit
                  actuation=actuation, initial=_initial(tables["initial"], rod, source_dir),
                  effects=_effects(tables["effects"], tables["time"]), boundary=_boundary(tables["boundary"], rod),
                  time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
-                 source_dir=source_dir, units=units)
+                 source_dir=source_dir, units=units, loads=_loads(data.get("load", []), rod))
 
 
 def _table(name: str, raw: Any) -> dict[str, Any]:
@@ -335,9 +336,34 @@ def _boundary(t: dict[str, Any], rod: RodSpec) -> BoundarySpec:
         c = check_table(key, TABLES["boundary.clamp"], entry)
         if any(other.end == c["end"] for other in clamps):
             raise SceneError(f"{key}.end", c["end"], "each end may be clamped once")
+        if (c["kind"] == "slider") != bool(c["free"]):
+            raise SceneError(f"{key}.free", list(c["free"]), "must name a slider's free components: "
+                             "one or two of x, y, z" if c["kind"] == "slider" else
+                             f"is for kind = 'slider' (this is a {c['kind']})")
+        if len(c["free"]) == 3:
+            raise SceneError(f"{key}.free", list(c["free"]), "must leave at least one component held "
+                             "(a slider free in x, y and z holds nothing)")
+        if c["kind"] != "clamp" and "rotation" in entry:
+            raise SceneError(f"{key}.rotation", entry["rotation"], f"is for kind = 'clamp' (a "
+                             f"{c['kind']} leaves the rotations free)")
         clamps.append(ClampSpec(end=c["end"], shortening=_schedule(f"{key}.shortening", c["shortening"]),
-                                rotation=_schedule(f"{key}.rotation", c["rotation"])))
+                                rotation=_schedule(f"{key}.rotation", c["rotation"]), kind=c["kind"],
+                                free=c["free"]))
     return BoundarySpec(clamps=tuple(clamps), pin_rigid_modes=t["pin_rigid_modes"])
+
+
+def _loads(raw: Any, rod: RodSpec) -> tuple[LoadSpec, ...]:
+    if not isinstance(raw, list):
+        raise SceneError("load", raw, "must be an array of tables [[load]]")
+    loads = []
+    for i, entry in enumerate(raw):
+        t = check_table(f"load[{i}]", TABLES["load"], entry)
+        n = rod.vertices
+        if not -n <= t["vertex"] < n:
+            raise SceneError(f"load[{i}].vertex", t["vertex"], f"must lie in [-{n}, {n - 1}] (the rod has "
+                             f"{n} vertices)")
+        loads.append(LoadSpec(vertex=t["vertex"] % n, force=t["force"]))
+    return tuple(loads)
 
 
 def _time(t: dict[str, Any]) -> TimeSpec:

@@ -297,6 +297,17 @@ TABLES: dict[str, dict[str, Key]] = {
         "shortening": Key("schedule", {}, "inward displacement of this end along the initial axis",
                           "length"),
         "rotation": Key("schedule", {}, "rotation of this clamp about the initial axis", "radians"),
+        "kind": Key("choice", "clamp", "clamp: the end vertex, its neighbour and the end edge's twist "
+                     "held; pin: the end vertex held, rotations free; slider: the end vertex held but "
+                     "for the components in free", choices=("clamp", "pin", "slider")),
+        "free": Key("choices", (), "slider: the end vertex's position components left free (world "
+                     "axes)", choices=("x", "y", "z")),
+    },
+    "load": {
+        "vertex": Key("int", REQUIRED, "the loaded vertex, 0 … N − 1; negative counts from the end "
+                       "(−1 the last)", low=-1_000_000, high=1_000_000),
+        "force": Key("floats", (0.0, 0.0, 0.0), "constant point force on it (world axes)", "force",
+                      size=3),
     },
     "time": {
         "duration": Key("float", 1.0, "simulated time", "time", low=0.0, open_low=True),
@@ -333,8 +344,8 @@ SUBTABLES: dict[str, dict[str, str]] = {"rest": {"crease": "rest.crease"},
                                          "boundary": {"clamp": "boundary.clamp"}}
 """Arrays of tables inside a table: [[rest.crease]] and [[boundary.clamp]]."""
 
-TOP_ARRAYS = ("actuation",)
-"""Arrays of tables at the top level: [[actuation]]."""
+TOP_ARRAYS = ("actuation", "load")
+"""Arrays of tables at the top level: [[actuation]] and [[load]]."""
 
 TOP_TABLES = tuple(name for name in TABLES if "." not in name and name not in TOP_ARRAYS)
 """The plain top-level tables, in file order."""

@@ -196,11 +196,23 @@ class EffectsSpec:
 class ClampSpec:
     """A clamp on one end of an open rod: the end vertex, its neighbour and the end edge's twist are
     prescribed. ``shortening`` is the end-to-end approach (length) over time, applied to the far end
-    along the rod's initial axis; ``rotation`` is a rotation (radians) about that axis over time."""
+    along the rod's initial axis; ``rotation`` is a rotation (radians) about that axis over time.
+    ``kind = "pin"`` holds the end vertex only (rotations free, no ``rotation``); ``"slider"`` holds it
+    but for the world components named in ``free``; the shortening moves what is held."""
 
     end: Literal["start", "end"]
     shortening: ScheduleSpec = field(default_factory=ScheduleSpec)
     rotation: ScheduleSpec = field(default_factory=ScheduleSpec)
+    kind: Literal["clamp", "pin", "slider"] = "clamp"
+    free: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class LoadSpec:
+    """A constant point force (force units, world axes) on vertex ``vertex`` (0 … N − 1)."""
+
+    vertex: int
+    force: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -266,6 +278,7 @@ class Scene:
     output: OutputSpec = field(default_factory=OutputSpec)
     source_dir: str = ""
     units: UnitsSpec = field(default_factory=UnitsSpec)
+    loads: tuple[LoadSpec, ...] = ()
 
     @property
     def kappa10(self) -> float:

@@ -58,6 +58,7 @@ class RodArrays:
         gravity: (3,) float64 acceleration g, or None.
         contact: the contact effects' constants (``dersim.effects.contact_params.ContactParameters``),
             or None when neither ``contact`` nor ``plane`` is simulated.
+        point_force: (N, 3) float64 constant point forces of the ``load`` effect, or None.
     """
 
     n_vertices: int
@@ -74,6 +75,7 @@ class RodArrays:
     vertex_mass: np.ndarray
     gravity: np.ndarray | None = None
     contact: object | None = None
+    point_force: np.ndarray | None = None
 
     @property
     def n_edges(self) -> int:
@@ -411,6 +413,7 @@ BUILTIN_EFFECTS = {
     "gravity": "dersim.effects.gravity",
     "contact": "dersim.effects.contact",
     "plane": "dersim.effects.contact_plane",
+    "load": "dersim.effects.load",
 }
 
 

@@ -1,0 +1,116 @@
+"""Supports (clamp, pin, slider) and point loads against beam theory: a tip-loaded cantilever, a
+simply supported beam whose slider end draws in by the arc-length it gives up, and the pinned–pinned
+Euler load from the Hessian of the compressed straight rod."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import brentq
+
+from dersim.equilibrium import static_equilibrium
+from dersim.simulation import Simulation
+from scenarios.build import scene_from_dict
+from scenarios.errors import SceneError
+
+B, EA = 1.0, 1e4  # soft bending stiffness and stretch stiffness of the strips (a = 50)
+
+
+def strip(n: int, clamps: list, loads: list = (), stretch: float = 1e6):
+    return scene_from_dict({"rod": {"closed": False, "length": 1.0, "vertices": n},
+                            "section": {"a": 50.0, "b": B, "stretch_stiffness": stretch},
+                            "boundary": {"clamp": clamps}, "load": list(loads),
+                            "output": {"logs": []}})
+
+
+def test_tip_loaded_cantilever() -> None:
+    """δ = P L³/(3b) with L = 1 − h/2, the free length past the clamped first edge (N = 41)."""
+    n, p = 41, 1e-3
+    eq = static_equilibrium(strip(n, [{"end": "start"}], [{"vertex": -1, "force": [0.0, 0.0, -p]}]))
+    tip = eq.sim.model.positions(eq.sim.q)[-1]
+    free = 1.0 - 0.5 / (n - 1)
+    assert -tip[2] == pytest.approx(p * free ** 3 / (3 * B), rel=5e-4)
+    assert eq.energies["load"] == pytest.approx(p * tip[2], rel=1e-12)
+
+
+def test_simply_supported_beam_on_a_pin_and_a_slider() -> None:
+    """A midspan load P on a beam pinned at the start and on a slider (x free) at the end: midspan
+    deflection P L³/(48b), and the slider draws in by ½∫w′² = P² L⁵/(960 b²) (N = 81)."""
+    n, p = 81, 1e-2
+    eq = static_equilibrium(strip(n, [{"end": "start", "kind": "pin"},
+                                      {"end": "end", "kind": "slider", "free": ["x"]}],
+                                  [{"vertex": (n - 1) // 2, "force": [0.0, 0.0, -p]}]))
+    x = eq.sim.model.positions(eq.sim.q)
+    assert -x[(n - 1) // 2, 2] == pytest.approx(p / (48 * B), rel=1e-3)
+    assert 1.0 - x[-1, 0] == pytest.approx(p ** 2 / (960 * B ** 2), rel=1e-3)
+    np.testing.assert_array_equal(x[0], [0.0, 0.0, 0.0])
+    assert x[-1, 1] == x[-1, 2] == 0.0
+
+
+def compressed_straight_rod(n: int, delta: float) -> tuple[float, float]:
+    """The pinned–pinned straight rod shortened by δ in its exact equilibrium (vertices evenly spaced
+    between the pins): (the lowest eigenvalue of the Hessian on the free DoFs, with θ_0 held against
+    the twist's zero mode, and the compressive reaction on the moving pin)."""
+    sim = Simulation(strip(n, [{"end": "start", "kind": "pin"},
+                               {"end": "end", "kind": "pin", "shortening": {"times": [0.0], "values": [delta]}}],
+                           stretch=EA))
+    model = sim.model
+    q = sim.q.copy()
+    q[model.fixed_dofs] = sim.control.fixed_values(0.0)
+    x = model.positions(q)
+    x[:] = x[0] + np.linspace(0.0, 1.0, n)[:, None] * (x[-1] - x[0])
+    sim.system.set_rest_kappa(sim.control.rest_kappa(0.0))
+    ev = sim.system.evaluate(q, True)
+    free = np.setdiff1d(np.arange(model.n_dof), np.concatenate([model.fixed_dofs, [3]]))
+    assert np.abs(ev.gradient[free]).max() < 1e-8
+    hess = sp.csr_matrix((ev.hessian_data, sim.system.indices, sim.system.indptr),
+                         shape=(model.n_dof, model.n_dof)).toarray()[np.ix_(free, free)]
+    return float(np.linalg.eigvalsh(hess)[0]), float(-ev.gradient[4 * (n - 1)])
+
+
+def pinned_buckling_load(n: int) -> float:
+    guess = math.pi ** 2 * B / EA
+    delta = brentq(lambda d: compressed_straight_rod(n, d)[0], 0.5 * guess, 1.5 * guess, xtol=1e-15)
+    return compressed_straight_rod(n, delta)[1]
+
+
+def test_pinned_pinned_euler_load() -> None:
+    """N = 41, 81: the pins hold the end vertices only, so the free length is exactly 1 and the load
+    converges at second order (fitted order 1.9–2.1) to the extensible Euler load P(1 − P/EA) = π² b,
+    the Richardson limit within 1e-5 (it differs from the inextensible π² b by 0.1 %)."""
+    a, b = pinned_buckling_load(41), pinned_buckling_load(81)
+    exact = 0.5 * EA * (1.0 - math.sqrt(1.0 - 4 * math.pi ** 2 * B / EA))
+    assert 1.9 <= math.log2(abs(a / exact - 1) / abs(b / exact - 1)) <= 2.1
+    assert abs((4 * b - a) / 3 / exact - 1) < 1e-5
+    assert abs(exact / (math.pi ** 2 * B) - 1) > 9e-4
+
+
+@pytest.mark.parametrize("clamp, key, fragment", [
+    ({"end": "end", "kind": "slider"}, "boundary.clamp[1].free", "one or two of x, y, z"),
+    ({"end": "end", "kind": "slider", "free": ["x", "y", "z"]}, "boundary.clamp[1].free", "at least one"),
+    ({"end": "end", "kind": "pin", "free": ["x"]}, "boundary.clamp[1].free", "is for kind = 'slider'"),
+    ({"end": "end", "kind": "pin", "rotation": {"times": [0.0, 1.0], "values": [0.0, 1.0]}},
+     "boundary.clamp[1].rotation", "is for kind = 'clamp'"),
+    ({"end": "end", "kind": "hinge"}, "boundary.clamp[1].kind", "one of ['clamp', 'pin', 'slider']"),
+])
+def test_support_keys_are_checked(clamp: dict, key: str, fragment: str) -> None:
+    with pytest.raises(SceneError) as err:
+        strip(11, [{"end": "start"}, clamp])
+    assert err.value.key == key and fragment in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("load, key, fragment", [
+    ({"vertex": 11, "force": [1.0, 0.0, 0.0]}, "load[0].vertex", "[-11, 10]"),
+    ({"force": [1.0, 0.0, 0.0]}, "load[0].vertex", "is required"),
+    ({"vertex": 0, "force": [1.0, 0.0]}, "load[0].force", "a list of 3 finite numbers"),
+])
+def test_load_keys_are_checked(load: dict, key: str, fragment: str) -> None:
+    with pytest.raises(SceneError) as err:
+        strip(11, [{"end": "start"}], [load])
+    assert err.value.key == key and fragment in str(err.value)
+
+
+def test_a_scene_without_loads_has_no_load_effect() -> None:
+    assert "load" not in Simulation(strip(11, [{"end": "start"}])).model.effects
+    assert "load" in Simulation(strip(11, [{"end": "start"}], [{"vertex": -1}])).model.effects
