@@ -19,9 +19,11 @@ from scenarios.spec import Scene
 class Control:
     """Time-dependent inputs of one run.
 
-    ``fixed_values0`` (F,) are the initial values of the prescribed DoFs ``model.fixed_dofs``; clamps
-    move them by their shortening (along the rod's initial axis, towards the other end) and rotation
-    (about that axis, added to the clamped edge's twist angle) schedules.
+    ``fixed_values0`` (F,) are the initial values of the prescribed DoFs ``model.fixed_dofs``; clamps,
+    pins and sliders move what they hold by their shortening (along the rod's initial axis, towards the
+    other end) and translation (along their translation axis) schedules; a clamp's rotation schedule
+    turns it about the initial axis (added to the clamped edge's twist angle) or, with a rotation
+    axis, rigidly about that axis through the end vertex.
     """
 
     model: Model
@@ -60,10 +62,31 @@ class Control:
             else:
                 vertices, edge, direction = (n - 1, n - 2), n_e - 1, -1.0
             shift = direction * evaluate(clamp.shortening, t) * self.axis
+            shift = shift + evaluate(clamp.translation, t) * np.asarray(clamp.translation_axis)
             for v in vertices if clamp.kind == "clamp" else vertices[:1]:  # a pin or slider: the end
                 for k, dof in enumerate(position_dofs(v)):
                     if dof in index:  # a slider's free components are not prescribed
                         values[index[dof]] += shift[k]
-            if clamp.kind == "clamp":
+            if clamp.kind == "clamp" and clamp.rotation_axis is None:
                 values[index[theta_dof(edge)]] += evaluate(clamp.rotation, t)
+            elif clamp.kind == "clamp":
+                self._turn(values, index, vertices, edge, direction, evaluate(clamp.rotation, t),
+                           np.asarray(clamp.rotation_axis))
         return values
+
+    def _turn(self, values: NDArray[np.float64], index: dict[int, int], vertices: tuple[int, int],
+              edge: int, direction: float, angle: float, axis: NDArray[np.float64]) -> None:
+        """Turn a clamp's end edge rigidly by ``angle`` about the unit ``axis`` through its end vertex:
+        the inner vertex moves by R(angle) about it, and the edge's twist angle grows by
+        (axis·t₀)·angle, the turn of the material frame about the tangent that a rigid rotation about a
+        fixed axis makes when the reference frame is parallel-transported along the tangent's path
+        (to O(Δangle²) over the steps that take it there)."""
+        end, inner = (position_dofs(v) for v in vertices)
+        x_end = np.array([self.fixed_values0[index[d]] for d in end])
+        arm = np.array([self.fixed_values0[index[d]] for d in inner]) - x_end
+        c, s = np.cos(angle), np.sin(angle)
+        turned = c * arm + s * np.cross(axis, arm) + (1.0 - c) * np.dot(axis, arm) * axis
+        for k, d in enumerate(inner):
+            values[index[d]] += turned[k] - arm[k]
+        tangent = direction * arm / np.linalg.norm(arm)
+        values[index[theta_dof(edge)]] += float(np.dot(axis, tangent)) * angle

@@ -343,13 +343,28 @@ def _boundary(t: dict[str, Any], rod: RodSpec) -> BoundarySpec:
         if len(c["free"]) == 3:
             raise SceneError(f"{key}.free", list(c["free"]), "must leave at least one component held "
                              "(a slider free in x, y and z holds nothing)")
+        for k in ("rotation_axis", "translation_axis"):
+            if k in c and not any(c[k]):
+                raise SceneError(f"{key}.{k}", list(c[k]), "must be a nonzero vector")
+        if c["kind"] != "clamp" and "rotation_axis" in entry:
+            raise SceneError(f"{key}.rotation_axis", entry["rotation_axis"], f"is for kind = 'clamp' "
+                             f"(a {c['kind']} leaves the rotations free)")
         if c["kind"] != "clamp" and "rotation" in entry:
             raise SceneError(f"{key}.rotation", entry["rotation"], f"is for kind = 'clamp' (a "
                              f"{c['kind']} leaves the rotations free)")
         clamps.append(ClampSpec(end=c["end"], shortening=_schedule(f"{key}.shortening", c["shortening"]),
                                 rotation=_schedule(f"{key}.rotation", c["rotation"]), kind=c["kind"],
-                                free=c["free"]))
+                                free=c["free"], rotation_axis=_unit(c.get("rotation_axis")),
+                                translation=_schedule(f"{key}.translation", c["translation"]),
+                                translation_axis=_unit(c["translation_axis"])))
     return BoundarySpec(clamps=tuple(clamps), pin_rigid_modes=t["pin_rigid_modes"])
+
+
+def _unit(v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+    if v is None:
+        return None
+    norm = math.sqrt(sum(x * x for x in v))
+    return tuple(x / norm for x in v)
 
 
 def _loads(raw: Any, rod: RodSpec) -> tuple[LoadSpec, ...]:

@@ -296,7 +296,15 @@ TABLES: dict[str, dict[str, Key]] = {
         "end": Key("choice", REQUIRED, "which end is clamped", choices=("start", "end")),
         "shortening": Key("schedule", {}, "inward displacement of this end along the initial axis",
                           "length"),
-        "rotation": Key("schedule", {}, "rotation of this clamp about the initial axis", "radians"),
+        "rotation": Key("schedule", {}, "rotation of this clamp about rotation_axis (right-handed)",
+                         "radians"),
+        "rotation_axis": Key("floats", DERIVED, "clamp: the axis (world, through the end vertex; "
+                              "normalised, not zero) of rotation; default the rod's initial axis, about "
+                              "which the end edge turns in place", size=3),
+        "translation": Key("schedule", {}, "displacement of what this support holds along "
+                            "translation_axis (added to shortening)", "length"),
+        "translation_axis": Key("floats", (1.0, 0.0, 0.0), "direction of translation (world; "
+                                 "normalised, not zero)", size=3),
         "kind": Key("choice", "clamp", "clamp: the end vertex, its neighbour and the end edge's twist "
                      "held; pin: the end vertex held, rotations free; slider: the end vertex held but "
                      "for the components in free", choices=("clamp", "pin", "slider")),

@@ -198,13 +198,18 @@ class ClampSpec:
     prescribed. ``shortening`` is the end-to-end approach (length) over time, applied to the far end
     along the rod's initial axis; ``rotation`` is a rotation (radians) about that axis over time.
     ``kind = "pin"`` holds the end vertex only (rotations free, no ``rotation``); ``"slider"`` holds it
-    but for the world components named in ``free``; the shortening moves what is held."""
+    but for the world components named in ``free``; the shortening moves what is held.
+    ``rotation_axis`` (unit, world; None: the initial axis) turns a clamp's end edge rigidly about
+    the end vertex; ``translation`` (length) moves what is held along the unit ``translation_axis``."""
 
     end: Literal["start", "end"]
     shortening: ScheduleSpec = field(default_factory=ScheduleSpec)
     rotation: ScheduleSpec = field(default_factory=ScheduleSpec)
     kind: Literal["clamp", "pin", "slider"] = "clamp"
     free: tuple[str, ...] = ()
+    rotation_axis: tuple[float, float, float] | None = None
+    translation: ScheduleSpec = field(default_factory=ScheduleSpec)
+    translation_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)

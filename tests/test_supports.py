@@ -114,3 +114,48 @@ def test_load_keys_are_checked(load: dict, key: str, fragment: str) -> None:
 def test_a_scene_without_loads_has_no_load_effect() -> None:
     assert "load" not in Simulation(strip(11, [{"end": "start"}])).model.effects
     assert "load" in Simulation(strip(11, [{"end": "start"}], [{"vertex": -1}])).model.effects
+
+
+def test_a_cantilever_turned_about_an_oblique_axis_turns_rigidly() -> None:
+    """The clamp of a free cantilever turned by 1 rad about (1, 1, 1)/√3, slowly and damped: the rod
+    follows as a rigid body, positions R·x₀ and directors R·d1₀, with no elastic energy left — which
+    needs the clamped edge's twist to grow by (axis·t₀)·angle = angle/√3."""
+    axis = np.ones(3) / math.sqrt(3.0)
+    sim = Simulation(scene_from_dict({
+        "rod": {"closed": False, "length": 1.0, "vertices": 21},
+        "section": {"a": 20.0, "b": 1.0, "stretch_stiffness": 1e4},
+        "effects": {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": 2.0},
+        "boundary": {"clamp": [{"end": "start", "rotation_axis": list(axis),
+                                "rotation": {"times": [0.0, 4.0], "values": [0.0, 1.0], "smooth": True}}]},
+        "time": {"duration": 12.0, "dt": 0.01, "integrator": "implicit_euler"},
+        "output": {"logs": []}}))
+    x0 = sim.model.positions(sim.q).copy()
+    d1_0, _ = sim.material_frames()
+    sim.run()
+    c, s = math.cos(1.0), math.sin(1.0)
+    rot = np.array([c * e + s * np.cross(axis, e) + (1 - c) * axis.dot(e) * axis for e in np.eye(3)]).T
+    np.testing.assert_allclose(sim.model.positions(sim.q), x0 @ rot.T, atol=1e-4)
+    d1, _ = sim.material_frames()
+    np.testing.assert_allclose(d1, d1_0 @ rot.T, atol=1e-4)
+    assert sim.energies()["elastic"] < 1e-7
+
+
+def test_a_clamp_turned_about_the_soft_axis_bends_the_strip() -> None:
+    """Clamped–clamped strip, the end clamp turned by φ = 10⁻⁴ about y through the end vertex (bending
+    towards d1, stiffness b; small enough that the membrane strain is negligible). Each clamp holds an
+    edge, so the beam runs between the edges' midpoints, L = 1 − h, and the turned one's midpoint also
+    rises by hφ/2: with the beam element's end stiffness, ε = (bφ²/L³)(2L² + 3Lh + 3h²/2), which tends
+    to 2bφ² as h → 0 (N = 81, 161)."""
+    phi = 1e-4
+    for n in (81, 161):
+        scene = strip(n, [{"end": "start"}, {"end": "end", "rotation_axis": [0.0, 1.0, 0.0],
+                                             "rotation": {"times": [0.0], "values": [phi]}}])
+        sim = Simulation(scene)
+        q = sim.q.copy()
+        q[sim.model.fixed_dofs] = sim.control.fixed_values(0.0)
+        eq = static_equilibrium(scene, q0=q)
+        h = 1.0 / (n - 1)
+        span = 1.0 - h
+        expected = B * phi ** 2 / span ** 3 * (2 * span ** 2 + 3 * span * h + 1.5 * h ** 2)
+        assert eq.energies["bend"] == pytest.approx(expected, rel=5e-4)
+        assert eq.energies["twist"] < 1e-9 * eq.energies["bend"]
