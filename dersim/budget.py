@@ -24,7 +24,7 @@ from scenarios.spec import Scene
 
 MEMORY_BASE = 320e6
 MEMORY_PER_VERTEX = 32e3
-OUTPUT_PER_VERTEX_FRAME = {"mcap": 150.0, "rrd": 50.0}
+OUTPUT_PER_VERTEX_FRAME = {"mcap": 200.0, "rrd": 50.0}  # mcap: 150 + the Foxglove ribbon (~50)
 ITERATIONS_PER_STEP = 4
 SECONDS_PER_ITERATION = (1e-3, 10e-6)
 """(fixed, per vertex) wall seconds of one Newton iteration."""

@@ -245,6 +245,13 @@ def _resume(scene: Scene, kinds: list[str], out_dir: Path, sim: Simulation):
         shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
         raise ResumeError(f"{out_dir}/trajectory.mcap was recorded from a different scene or overrides "
                           f"(recorded → given): {shown}")
+    if resumed.truncated:
+        import sys
+
+        from logs.mcap_reader import KILLED_NOTE
+
+        print(f"dersim run: note: resuming from {out_dir}/trajectory.mcap at t = {resumed.frame.t:.6g}: "
+              f"{KILLED_NOTE}", file=sys.stderr)
     restore(sim, resumed.frame)
     events = [payload for _, _, payload in resumed.events]
     return resumed.recorder, events

@@ -12,6 +12,8 @@ topic                       schema (encoding)            content
 /foxglove/centreline        foxglove.PointCloud          float32 x,y,z per vertex, frame "world"
 /foxglove/log               foxglove.Log                 one line per event
 /foxglove/transforms        foxglove.FrameTransform      world -> rod_centroid (translation only)
+/foxglove/ribbon            foxglove.SceneUpdate         the strip as a triangle list (as the .rrd's
+                                                         ribbon: x ± ½w·d2, coloured by arclength)
 ==========================  ===========================  ==========================================
 
 The resolved scene and the :class:`~logs.recorder.RunMeta` are an MCAP metadata record named
@@ -34,10 +36,11 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from . import schemas
+from . import ribbon, schemas
 from .recorder import Frame, RunMeta, normalize_payload
 
 META_NAME = "dersim.run"
@@ -57,18 +60,20 @@ class McapRecorder:
     compression: "zstd" (default), "lz4" or "none". chunk_size: message bytes after which the chunk
     is closed at the end of the current frame (chunks never split a frame). flush_every / flush_seconds: close the chunk and flush
     after this many frames or this much wall time, whichever comes first. fsync: also fsync at each
-    flush. foxglove: also write the Foxglove-schema channels. on_flush: callback(flushed_frames).
+    flush. foxglove: also write the Foxglove-schema channels; foxglove_ribbon: among them the strip as
+    a SceneUpdate triangle list (about 60 bytes per vertex and frame). on_flush: callback(flushed_frames).
     """
 
     def __init__(self, path, *, compression: str = "zstd", chunk_size: int = 1 << 20,
                  flush_every: int = 10, flush_seconds: float = 1.0, fsync: bool = False,
-                 foxglove: bool = True, on_flush=None):
+                 foxglove: bool = True, foxglove_ribbon: bool = True, on_flush=None):
         self.path = Path(path)
         if compression not in _COMPRESSION:
             raise ValueError(f"compression={compression!r}; allowed: {sorted(_COMPRESSION)}")
         self.compression, self.chunk_size = compression, chunk_size
         self.flush_every, self.flush_seconds, self.fsync = flush_every, flush_seconds, fsync
         self.foxglove = foxglove
+        self.foxglove_ribbon = foxglove and foxglove_ribbon
         self._writer: Writer | None = None
         self._file = None
         self._channels: dict[str, int] = {}
@@ -123,6 +128,11 @@ class McapRecorder:
             self._tf_ch = self._proto_channel("/foxglove/transforms", FrameTransform)
             self._pc_fields = [PackedElementField(name=n, offset=4 * i, type=PackedElementField.FLOAT32)
                                for i, n in enumerate("xyz")]
+        if self.foxglove_ribbon:
+            self._ribbon_ch = self._proto_channel("/foxglove/ribbon", SceneUpdate)
+            self._ribbon_indices = ribbon.ribbon_triangles(meta.n_vertices, meta.closed).ravel().tolist()
+            rgba = np.repeat(ribbon.vertex_colors(meta), 2, axis=0) / 255.0
+            self._ribbon_colors = [tuple(float(c) for c in row) for row in rgba]
         self.flush()
 
     def frame(self, frame: Frame) -> None:
@@ -161,6 +171,24 @@ class McapRecorder:
         tf.translation.SetInParent()
         tf.rotation.w = 1.0
         self._add(self._tf_ch, frame.t, tf.SerializeToString())
+        if self.foxglove_ribbon:
+            self._add(self._ribbon_ch, frame.t, self._ribbon_update(frame, sec, nsec).SerializeToString())
+
+    def _ribbon_update(self, frame: Frame, sec: int, nsec: int) -> SceneUpdate:
+        """The strip as one triangle-list entity ``ribbon`` in frame ``world`` (replaced every frame)."""
+        update = SceneUpdate()
+        entity = update.entities.add(frame_id="world", id="ribbon")
+        entity.timestamp.seconds, entity.timestamp.nanos = sec, nsec
+        entity.frame_locked = False
+        triangles = entity.triangles.add()
+        triangles.pose.orientation.w = 1.0
+        vertices = ribbon.ribbon_vertices(frame.positions, frame.d2, self.meta.width, self.meta.closed)
+        for x, y, z in vertices.tolist():
+            triangles.points.add(x=x, y=y, z=z)
+        for r, g, b, a in self._ribbon_colors:
+            triangles.colors.add(r=r, g=g, b=b, a=a)
+        triangles.indices.extend(self._ribbon_indices)
+        return update
 
     def event(self, t: float, kind: str, payload: dict) -> None:
         payload = normalize_payload(payload)

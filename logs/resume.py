@@ -19,16 +19,19 @@ INTERRUPTED = "trajectory.interrupted.mcap"
 
 
 def _load(path: Path):
-    """(meta, items up to and including the last frame) of one MCAP; items in file order."""
-    meta, items = None, []
+    """(meta, items up to and including the last frame, whether the file was cut off: no footer) of
+    one MCAP; items in file order."""
+    meta, items, truncated = None, [], False
     for kind, item in iter_records(path):
         if kind == "meta":
             meta = item
         elif kind in ("frame", "event"):
             items.append((kind, item))
+        elif kind == "end":
+            truncated = bool(item)
     while items and items[-1][0] != "frame":  # events after the last frame will happen again
         items.pop()
-    return meta, items
+    return meta, items, truncated
 
 
 def _source(out_dir: Path):
@@ -37,7 +40,7 @@ def _source(out_dir: Path):
     if not cands:
         raise FileNotFoundError(f"{out_dir}: no {FILE_NAMES['mcap']} to resume from")
     loaded = [(_load(p), p) for p in cands]
-    loaded = [(m, items, p) for (m, items), p in loaded if m is not None and items]
+    loaded = [(m, items, truncated, p) for (m, items, truncated), p in loaded if m is not None and items]
     if not loaded:
         raise ValueError(f"{out_dir}: the recorded MCAP holds no complete frame to resume from")
     return max(loaded, key=lambda x: sum(k == "frame" for k, _ in x[1]))
@@ -48,6 +51,7 @@ class Resumed(NamedTuple):
     meta: RunMeta            #: as recorded (meta.scene: the resolved scene, to check against)
     frame: Frame             #: the last complete frame: restore the engine from it
     events: list             #: [(t, kind, payload)] recorded up to that frame (for summary.json)
+    truncated: bool = False  #: the recording had no footer (its writer was killed; docs/logs.md)
 
 
 def resume_recorder(kinds: list[str], out_dir, **options) -> Resumed:
@@ -60,7 +64,7 @@ def resume_recorder(kinds: list[str], out_dir, **options) -> Resumed:
     run meets them again). ``kinds`` and ``options`` are as for :func:`~logs.recorder.make_recorder`.
     """
     out_dir = Path(out_dir)
-    meta, items, src = _source(out_dir)
+    meta, items, truncated, src = _source(out_dir)
     if src == out_dir / FILE_NAMES["mcap"]:
         src = out_dir / INTERRUPTED
         os.replace(out_dir / FILE_NAMES["mcap"], src)
@@ -71,4 +75,4 @@ def resume_recorder(kinds: list[str], out_dir, **options) -> Resumed:
     rec.flush()
     if "mcap" in kinds:
         src.unlink()
-    return Resumed(rec, meta, items[-1][1], [item for kind, item in items if kind == "event"])
+    return Resumed(rec, meta, items[-1][1], [item for kind, item in items if kind == "event"], truncated)

@@ -527,7 +527,7 @@ def test_costly_runs_are_warned_about_with_the_estimates():
                                                     "time.dt=0.01", "output.stride=10"])
     warnings = check(scene, memory=4e9)
     assert any("3.52 GB of the 4 GB of memory" in w for w in warnings), warnings
-    assert any("logs may reach 2.02 GB (101 frames of 100000 vertices" in w for w in warnings), warnings
+    assert any("logs may reach 2.52 GB (101 frames of 100000 vertices" in w for w in warnings), warnings  # (200 + 50) B × 101 × 1e5
     assert any("may take 1.11 h (1e+03 steps" in w for w in warnings), warnings
 
 

@@ -301,7 +301,8 @@ def test_resume_continues_an_interrupted_recording(tmp_path):
     _feed(rec, meta, range(31))  # flushes after frames 3,7,11,12(event),16,...,28; then 29,30+event
     path.write_bytes(path.read_bytes()[: sizes[-2] + 100])
     rec.recorders[0]._writer = None  # abandoned, as by a killed process
-    resumed, meta2, last, events = resume_recorder(["mcap", "rrd"], cut)
+    resumed, meta2, last, events, truncated = resume_recorder(["mcap", "rrd"], cut)
+    assert truncated  # cut mid-write: no footer
     assert [e[2]["k"] for e in events] == [12]
     assert meta2.to_json() == meta.to_json()
     assert last.index == 28  # the torn chunk (frames 29, 30, event at 30) is dropped
@@ -334,3 +335,52 @@ def test_backends_import_only_what_they_need(tmp_path):
     """)
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_foxglove_ribbon_is_the_strip_as_a_triangle_list(tmp_path, closed):
+    """/foxglove/ribbon (foxglove.SceneUpdate) decodes with the standard protobuf decoder into one
+    triangle-list entity per frame: the .rrd's ribbon vertices x ± ½w·d2 (to float64), its triangles
+    and its arclength colours, in frame "world" at the frame's time."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from logs import ribbon
+
+    meta, frames = record(tmp_path, closed=closed)
+    with open(tmp_path / "trajectory.mcap", "rb") as fh:
+        decoded = [(m.log_time, msg) for _, _, m, msg in
+                   make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/foxglove/ribbon"])]
+    assert [t for t, _ in decoded] == [round(f.t * 1e9) for f in frames]
+    colours = np.repeat(ribbon.vertex_colors(meta), 2, axis=0) / 255.0
+    for f, (_, update) in zip(frames, decoded):
+        (entity,) = update.entities
+        assert entity.frame_id == "world" and entity.id == "ribbon"
+        (tri,) = entity.triangles
+        points = np.array([(p.x, p.y, p.z) for p in tri.points])
+        assert np.array_equal(points, ribbon.ribbon_vertices(f.positions, f.d2, meta.width, meta.closed))
+        assert list(tri.indices) == ribbon.ribbon_triangles(meta.n_vertices, meta.closed).ravel().tolist()
+        assert np.allclose([(c.r, c.g, c.b, c.a) for c in tri.colors], colours, rtol=0, atol=1e-15)
+
+
+@needs_rerun_cli
+def test_a_killed_mcap_converts_with_recover_only(tmp_path):
+    """docs/logs.md, killed runs: an MCAP cut off mid-write (no footer) converts to an empty recording
+    with plain `rerun mcap convert`, and with `--recover` to every frame the project's reader reads,
+    q exact."""
+    record(tmp_path, kinds=("mcap",), n_frames=60)
+    data = (tmp_path / "trajectory.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    run = read_run(cut)
+    assert run.truncated and 0 < len(run.frames) < 60
+    for flag, name in (([], "plain.rrd"), (["--recover"], "recovered.rrd")):
+        r = subprocess.run([RERUN, "mcap", "convert", str(cut), *flag, "-o", str(tmp_path / name)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+    from rerun.chunk import RrdReader
+
+    assert RrdReader(tmp_path / "plain.rrd").recordings() == []  # nothing converted
+    states = rrd_rows(tmp_path / "recovered.rrd", "/dersim/state", "dersim.State:message", "message_log_time")
+    assert [t for t, _ in states] == [round(f.t * 1e9) for f in run.frames]
+    assert all(np.array(m[0]["q"]).tobytes() == f.q.tobytes() for (_, m), f in zip(states, run.frames))

@@ -31,6 +31,8 @@ def test_truncated_run_resumes_to_the_same_trajectory(tmp_path):
     assert partial.truncated and 0 < len(partial.frames) < len(reference.frames)
     out = dersim("run", *ARGS, "--resume", str(cut))
     assert out.returncode == 0, out.stderr
+    # the resume says that it met a killed recording, and how standard tools read one
+    assert "no footer" in out.stderr and "mcap recover" in out.stderr and "--recover" in out.stderr
     resumed = read_run(cut / "trajectory.mcap")
     assert len(resumed.frames) == len(reference.frames)
     worst = max(float(np.max(np.abs(a.q - b.q))) for a, b in zip(resumed.frames, reference.frames))
