@@ -11,14 +11,19 @@ and height, and the settled ε at the end of the hold. Cost: the integration's w
 Ladder: fixed steps h (``time.adaptive = false``) for implicit Euler and generalized-α (ρ∞ = 0.8),
 and adaptive runs (start dt = 0.04) at a ladder of ``time.error_tolerance``. Reference: the
 generalized-α values at its three finest fixed steps, Richardson-extrapolated with their observed
-order (``dersim.convergence``); the reference is converged in the step only, at the library's mesh
-(the mesh error of the settled state is docs/accuracy.md's equilibrium study). Fitted orders: the
-least-squares slope of log |error| against log h over the fixed-step ladder (the reference's own
-three steps excluded for generalized-α, whose errors there are the extrapolation's by construction).
-Pareto front per quantity: for each relative accuracy 1 %, 0.1 %, 0.01 %, the cheapest run reaching it.
+order p (``dersim.convergence``) where 1 ≤ p ≤ 3, else the finest value marked ``converged: false``;
+the settled ε's reference is implicit Euler's (``reference``). The reference is converged in the
+step only, at the library's mesh (the mesh error of the settled state is docs/accuracy.md's
+equilibrium study). Orders in h
+(``fitted_orders``): generalized-α's observed order from the reference's three steps, implicit Euler's
+least-squares slope of log |error| against log h over its fixed steps, for the quantities whose
+reference converged.
+Pareto front per quantity (``pareto``): for each relative accuracy 1 %, 0.1 %, 0.01 %, the cheapest
+run reaching it.
 
 Writes benchmarks/results/pareto.json and pareto.png. Usage: python benchmarks/pareto.py [--quick]
-(the quick ladder takes a few minutes on two cores; the full one about half an hour).
+[--rows FILE] (the quick ladder takes a few minutes on two cores, the full one about 10 minutes on
+an idle core; ``--rows`` redoes the analysis and the plot on the runs of an earlier result).
 """
 
 from __future__ import annotations
@@ -100,31 +105,41 @@ def reference(rows: list[dict]) -> dict:
     for q in QUANTITIES[:-1]:
         v = [r[q] for r in fixed]
         p = observed_order(*v, ratio=ratio)
-        order = p if math.isfinite(p) and 0.5 < p < 4.0 else 2.0
-        out[q] = {"value": extrapolate(v[1], v[2], order, ratio), "observed_order": p,
-                  "order_used": order, "values": v}
+        converged = math.isfinite(p) and 1.0 <= p <= 3.0  # in the asymptotic range of a 2nd-order scheme
+        out[q] = {"value": extrapolate(v[1], v[2], p, ratio) if converged else v[2], "observed_order": p,
+                  "converged": converged, "values": v}
     return out
 
 
+def converged(ref: dict, q: str) -> bool:
+    return ref[q].get("converged", True)
+
+
 def fitted_orders(rows: list[dict], ref: dict) -> dict:
-    orders = {}
-    for integ in INTEGRATORS:
-        fixed = [r for r in rows if r["integrator"] == integ and not r["adaptive"]]
-        if integ == "generalized_alpha":
-            fixed = [r for r in fixed if r["dt"] not in ref["from_dt"]] + \
-                    [r for r in fixed if r["dt"] == ref["from_dt"][0]]
-        orders[integ] = {}
-        for q in QUANTITIES:
-            pts = [(r["dt"], abs(r[q] - ref[q]["value"])) for r in fixed if r[q] is not None]
-            pts = [(h, e) for h, e in pts if e > 0.0]
-            orders[integ][q] = (float(np.polyfit(np.log([h for h, _ in pts]), np.log([e for _, e in pts]), 1)[0])
-                                if len(pts) >= 2 else None)
-    return orders
+    """Orders in h: generalized-α's observed order from its three finest steps (the reference's);
+    implicit Euler's least-squares slope of log |Q − Q_ref| against log h over its fixed-step ladder.
+    Only for the snap quantities whose reference converged."""
+    out: dict[str, dict] = {"generalized_alpha": {}, "implicit_euler": {}}
+    euler = [r for r in rows if r["integrator"] == "implicit_euler" and not r["adaptive"]]
+    for q in QUANTITIES[:-1]:
+        if not converged(ref, q):
+            continue
+        out["generalized_alpha"][q] = ref[q]["observed_order"]
+        pts = [(r["dt"], abs(r[q] - ref[q]["value"])) for r in euler if r[q] is not None]
+        pts = [(h, e) for h, e in pts if e > 0.0]
+        if len(pts) >= 2:
+            out["implicit_euler"][q] = float(np.polyfit(np.log([h for h, _ in pts]),
+                                                        np.log([e for _, e in pts]), 1)[0])
+    return out
 
 
-def pareto(rows: list[dict]) -> dict:
+def pareto(rows: list[dict], ref: dict) -> dict:
+    """Per quantity with a converged reference and per relative accuracy, the cheapest run reaching it."""
     front = {}
     for q in QUANTITIES:
+        if not converged(ref, q):
+            front[q] = "reference not converged in h"
+            continue
         front[q] = {}
         for target in TARGETS:
             ok = [r for r in rows if r["errors"][q] is not None and r["errors"][q] <= target]
@@ -156,6 +171,7 @@ def plot(rows: list[dict], path: Path) -> None:
 
     titles = {"onset_kappa20a": "onset κ20a", "peak_kappa20a": "kinetic peak κ20a (time)",
               "peak_kinetic": "kinetic peak height", "settled_elastic": "settled ε"}
+    ref = reference(rows)
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), constrained_layout=True)
     style = {("implicit_euler", False): ("o-", "C0", "implicit Euler, fixed h"),
              ("implicit_euler", True): ("s--", "C0", "implicit Euler, adaptive"),
@@ -175,7 +191,8 @@ def plot(rows: list[dict], path: Path) -> None:
             ax.axhline(target, color="0.8", lw=0.8, zorder=0)
         ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.xaxis.set_minor_formatter(NullFormatter())  # 2×10¹, 3×10¹, … collided with the decades
-        ax.set_title(titles[q])
+        ax.set_title(titles[q] + ("" if converged(ref, q) else
+                                  "\n(reference not converged in h: distance to the finest run)"), fontsize=10)
         ax.set_xlabel("wall time of the run [s]")
         ax.set_ylabel("relative error")
     axes[0, 0].legend(fontsize=8)
@@ -211,7 +228,7 @@ def main(argv: list[str] | None = None) -> dict:
     result = {"benchmark": "pareto", "machine": platform.platform(), "scene": SCENE,
               "ramp": {"rate": RATE, "kappa_max": KAPPA_MAX, "hold": HOLD, "settle": SETTLE},
               "quick": args.quick, "reference": ref, "fitted_orders": fitted_orders(rows, ref),
-              "pareto": pareto(rows), "rows": rows}
+              "pareto": pareto(rows, ref), "rows": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "pareto.json").write_text(json.dumps(result, indent=2) + "\n")
     plot(rows, RESULTS / "pareto.png")
