@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 from pathlib import Path
 
@@ -38,7 +39,7 @@ import numpy as np
 
 import studies.starts  # noqa: F401  (registers the static initial states)
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path(os.environ.get("DERSIM_BENCH_RESULTS") or Path(__file__).resolve().parent / "results")
 SCENE = "annulus_1crease_switch"
 RATE, KAPPA_MAX, HOLD, SETTLE = 0.5, 8.8, 3.0, 5.0
 RHO = 0.8
