@@ -359,7 +359,13 @@ def peer_table(payload: dict) -> list[dict]:
     return table
 
 
-def plot(payload: dict, path: Path) -> None:
+ERROR_LABELS = {"cantilever": "max relative error of ω₁ and the sag", "ring": "relative error of ω₂"}
+"""The y-axis of each panel: what the ladder's error measures on that problem (module docstring)."""
+
+
+def peers_figure(payload: dict):
+    """Error against wall time per simulated second, one panel per problem, one line per code; the
+    dotted lines are the target accuracies at which the codes are compared."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -373,14 +379,22 @@ def plot(payload: dict, path: Path) -> None:
                 continue
             ax.loglog([r["wall_per_simulated_s"] for r in ladder], [r["error"] for r in ladder], "o-",
                       label=name)
-        for target in payload["targets"]:
-            ax.axhline(target, color="k", ls=":", lw=1)
+        for k, target in enumerate(payload["targets"]):
+            ax.axhline(target, color="k", ls=":", lw=1,
+                       label="target accuracies (matched-accuracy comparison)" if k == 0 else None)
         ax.set_xlabel("wall seconds per simulated second")
-        ax.set_ylabel("max relative error (ω, sag)")
+        ax.set_ylabel(ERROR_LABELS[problem])
         ax.set_title(problem)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
+    return fig
+
+
+def plot(payload: dict, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = peers_figure(payload)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -38,6 +38,7 @@ from logs.jsonio import write_json
 from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.continuation import Branch, Continuer, Settings, stderr_progress
+from statics.diagram import draw_diagram, scene_title
 
 if TYPE_CHECKING:
     from statics.scene_key import SceneKey
@@ -148,7 +149,7 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     specials = special_points(branches, display)
     _write_csv(out / "branches.csv", branches, display)
     write_json(out / "special_points.json", specials)
-    draw_diagram(out / "diagram.png", branches, param, display)
+    draw_diagram(out / "diagram.png", branches, param, display, title=scene_title(scene, param, to))
     region = None
     if curve is not None:
         from statics.region import fold_region
@@ -290,41 +291,6 @@ def _cell(v):
     if isinstance(v, (float, np.floating)):
         return repr(float(v))
     return v
-
-
-def draw_diagram(path: Path, branches: list[Branch], param: str, display: float = 1.0) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    for br in branches:
-        lam = np.array([p.lam * display for p in br.points])
-        en = np.array([p.info.get("energy", np.nan) for p in br.points])
-        st = np.array([bool(p.info.get("stable", True)) for p in br.points])
-        for i in range(len(lam) - 1):
-            stable = st[i] and st[i + 1]
-            ax.plot(lam[i:i + 2], en[i:i + 2], color="black" if stable else "0.65",
-                    lw=1.8 if stable else 1.2, zorder=2 if stable else 1)
-        for sp_ in br.specials:
-            colour = "black" if sp_.kind == "branch" else "0.55"
-            ax.plot([sp_.point.lam * display], [sp_.point.info.get("energy", np.nan)], "o", color=colour,
-                    ms=6, zorder=3)
-    label = {"overcurvature": "$O_c$", "crease_angle": r"$\gamma$ (deg)", "kappa20a": r"$\kappa_{20a}$",
-             "delta": r"$\delta$"}.get(param, param)
-    ax.set_xlabel(label)
-    ax.set_ylabel(r"$\varepsilon$")
-    from matplotlib.lines import Line2D
-
-    ax.legend(handles=[Line2D([], [], color="black", lw=1.8, label="stable"),
-                       Line2D([], [], color="0.65", lw=1.2, label="unstable"),
-                       Line2D([], [], color="black", marker="o", ls="", label="branch point"),
-                       Line2D([], [], color="0.55", marker="o", ls="", label="fold")],
-              fontsize=8, frameon=False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -45,11 +45,33 @@ def _delay(ax, f: dict) -> None:
     ax.legend(fontsize=6)
 
 
+RATE_COLOURS = "viridis"
+RATE_RANGE = (0.0, 0.6)
+"""Runs are coloured by ramp rate along viridis from 0 to 0.6 (dark violet through blue to teal: every
+shade keeps a contrast of at least 3:1 against the white background, the WCAG minimum for graphics;
+the light green and yellow end is left out)."""
+VARIANT_STYLES = {"symmetric": "-", "imperfect": "--"}
+
+
+def rate_colour(i: int, n: int):
+    """The colour of the i-th of n ramp rates."""
+    lo, hi = RATE_RANGE
+    return plt.get_cmap(RATE_COLOURS)(lo + (hi - lo) * i / max(n - 1, 1))
+
+
 def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
-    """Write the check's figure: per leg the static path (the start branch to its first special points,
+    """Write ``figure`` to ``path`` (PNG)."""
+    fig = figure(scene, figures, report)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure(scene, figures: list[dict], report: dict):
+    """The check's figure: per leg the static path (the start branch to its first special points,
     and any branch the dynamics went on along past a static loss of stability), the landing
-    branch (from κ_max back to 0), the symmetric runs (blue shades) and the imperfect runs (red shades),
-    the static special points (black: branch point, grey: fold) and the extrapolated onsets."""
+    branch (from κ_max back to 0), the runs (colour: ramp rate, ``rate_colour``; solid symmetric,
+    dashed imperfect), the static special points (black: branch point, grey: fold) and the
+    extrapolated onsets; below, the onsets against the rate with the fitted delay laws."""
     n = max(len(figures), 1)
     fig, axes = plt.subplots(2, n, figsize=(6.0 * n, 8.4), squeeze=False,
                              gridspec_kw={"height_ratios": [1.3, 1.0]})
@@ -61,15 +83,15 @@ def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
             _branch(ax, br, f"{'start' if k == 0 else 'then'}: {br.label}")
         if f["landing_branch"] is not None:
             _branch(ax, f["landing_branch"], f"landing: {f['landing_branch'].label}")
-        for variant, cmap in (("symmetric", plt.get_cmap("Blues")), ("imperfect", plt.get_cmap("Reds"))):
+        for variant, style in VARIANT_STYLES.items():
             runs = f["runs"].get(variant, [])
             for i, r in enumerate(runs):
                 if r.trace.size:
-                    ax.plot(r.trace[:, 0], r.trace[:, 1], lw=0.8, color=cmap(0.45 + 0.5 * i / max(len(runs) - 1, 1)),
+                    ax.plot(r.trace[:, 0], r.trace[:, 1], style, lw=0.9, color=rate_colour(i, len(runs)),
                             label=f"{variant}, rate {r.rate:g}", zorder=1)
             fit = rep["delay_law"].get(variant, {})
             if "kappa0" in fit:
-                ax.axvline(fit["kappa0"], color=cmap(0.9), ls="--", lw=1,
+                ax.axvline(fit["kappa0"], color="tab:red", ls=style, lw=1,
                            label=f"{variant} κ0 = {fit['kappa0']:.5g}, p = {fit['p']:.2f}")
         ax.set_xlabel("κ20a (added turning per segment, rad)")
         ax.set_ylabel("elastic energy ε")
@@ -77,5 +99,4 @@ def draw(path: Path, scene, figures: list[dict], report: dict) -> None:
         ax.legend(fontsize=5.5, ncol=2)
     fig.suptitle(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
