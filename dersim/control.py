@@ -59,6 +59,8 @@ class Control:
         for clamp in self.scene.boundary.clamps:
             if clamp.end == "start":
                 vertices, edge, direction = (0, 1), 0, 1.0
+            elif clamp.end == "vertex":  # a pin or slider anywhere: translation only
+                vertices, edge, direction = (clamp.vertex,), -1, 0.0
             else:
                 vertices, edge, direction = (n - 1, n - 2), n_e - 1, -1.0
             shift = direction * evaluate(clamp.shortening, t) * self.axis

@@ -163,7 +163,8 @@ def _fixed_dofs(scene: Scene, n: int, n_edges: int) -> NDArray[np.int64]:
     """DoFs held by clamps, pins and sliders (open rods) or the rigid-mode pins (closed rods)."""
     fixed: list[int] = []
     for clamp in scene.boundary.clamps:
-        end, inner, edge = (0, 1, 0) if clamp.end == "start" else (n - 1, n - 2, n_edges - 1)
+        end, inner, edge = {"start": (0, 1, 0), "end": (n - 1, n - 2, n_edges - 1),
+                            "vertex": (clamp.vertex, -1, -1)}[clamp.end]
         if clamp.kind == "clamp":
             fixed += position_dofs(end) + position_dofs(inner) + [theta_dof(edge)]
         else:

@@ -334,7 +334,10 @@ def _boundary(t: dict[str, Any], rod: RodSpec) -> BoundarySpec:
     for i, entry in enumerate(raw):
         key = f"boundary.clamp[{i}]"
         c = check_table(key, TABLES["boundary.clamp"], entry)
-        if any(other.end == c["end"] for other in clamps):
+        vertex = _support_vertex(key, c, entry, rod)
+        if vertex is not None and any(other.vertex == vertex for other in clamps):
+            raise SceneError(f"{key}.vertex", c["vertex"], "each vertex may be held once")
+        if vertex is None and any(other.end == c["end"] for other in clamps):
             raise SceneError(f"{key}.end", c["end"], "each end may be clamped once")
         if (c["kind"] == "slider") != bool(c["free"]):
             raise SceneError(f"{key}.free", list(c["free"]), "must name a slider's free components: "
@@ -352,12 +355,35 @@ def _boundary(t: dict[str, Any], rod: RodSpec) -> BoundarySpec:
         if c["kind"] != "clamp" and "rotation" in entry:
             raise SceneError(f"{key}.rotation", entry["rotation"], f"is for kind = 'clamp' (a "
                              f"{c['kind']} leaves the rotations free)")
-        clamps.append(ClampSpec(end=c["end"], shortening=_schedule(f"{key}.shortening", c["shortening"]),
+        clamps.append(ClampSpec(end=c.get("end", "vertex"),
+                                shortening=_schedule(f"{key}.shortening", c["shortening"]),
                                 rotation=_schedule(f"{key}.rotation", c["rotation"]), kind=c["kind"],
                                 free=c["free"], rotation_axis=_unit(c.get("rotation_axis")),
                                 translation=_schedule(f"{key}.translation", c["translation"]),
-                                translation_axis=_unit(c["translation_axis"])))
+                                translation_axis=_unit(c["translation_axis"]),
+                                vertex=-1 if vertex is None else vertex))
     return BoundarySpec(clamps=tuple(clamps), pin_rigid_modes=t["pin_rigid_modes"])
+
+
+def _support_vertex(key: str, c: dict[str, Any], entry: dict[str, Any], rod: RodSpec) -> int | None:
+    """The vertex an interior support holds (0 … N − 1), or None for a support on an end."""
+    if "vertex" not in c:
+        if "end" not in c:
+            raise SceneError(f"{key}.end", None, "is required: one of ['start', 'end'] (or give vertex "
+                             "for a pin or slider anywhere)")
+        return None
+    for k in ("end", "shortening", "rotation"):
+        if k in entry:
+            raise SceneError(f"{key}.{k}", entry[k], "is not used with vertex (a support on a vertex "
+                             "moves by translation only)")
+    if c["kind"] == "clamp":
+        raise SceneError(f"{key}.vertex", c["vertex"], "holds a pin or a slider: set kind = 'pin' or "
+                         "'slider' (a clamp holds an end)")
+    n = rod.vertices
+    if not -n <= c["vertex"] < n:
+        raise SceneError(f"{key}.vertex", c["vertex"], f"must lie in [-{n}, {n - 1}] (the rod has {n} "
+                         "vertices)")
+    return c["vertex"] % n
 
 
 def _unit(v: tuple[float, ...] | None) -> tuple[float, ...] | None:

@@ -293,7 +293,11 @@ TABLES: dict[str, dict[str, Key]] = {
         "pin_rigid_modes": Key("bool", False, "closed rods: pin the six rigid modes"),
     },
     "boundary.clamp": {
-        "end": Key("choice", REQUIRED, "which end is clamped", choices=("start", "end")),
+        "end": Key("choice", DERIVED, "which end is held; required unless vertex is given",
+                    choices=("start", "end")),
+        "vertex": Key("int", DERIVED, "pin, slider: hold this vertex instead of an end (0 … N − 1, "
+                       "negative counts from the end); not with end, shortening or rotation",
+                       low=-1_000_000, high=1_000_000),
         "shortening": Key("schedule", {}, "inward displacement of this end along the initial axis",
                           "length"),
         "rotation": Key("schedule", {}, "rotation of this clamp about rotation_axis (right-handed)",

@@ -200,9 +200,10 @@ class ClampSpec:
     ``kind = "pin"`` holds the end vertex only (rotations free, no ``rotation``); ``"slider"`` holds it
     but for the world components named in ``free``; the shortening moves what is held.
     ``rotation_axis`` (unit, world; None: the initial axis) turns a clamp's end edge rigidly about
-    the end vertex; ``translation`` (length) moves what is held along the unit ``translation_axis``."""
+    the end vertex; ``translation`` (length) moves what is held along the unit ``translation_axis``.
+    ``end = "vertex"``: a pin or slider on vertex ``vertex`` (0 … N − 1) anywhere along the rod."""
 
-    end: Literal["start", "end"]
+    end: Literal["start", "end", "vertex"]
     shortening: ScheduleSpec = field(default_factory=ScheduleSpec)
     rotation: ScheduleSpec = field(default_factory=ScheduleSpec)
     kind: Literal["clamp", "pin", "slider"] = "clamp"
@@ -210,6 +211,7 @@ class ClampSpec:
     rotation_axis: tuple[float, float, float] | None = None
     translation: ScheduleSpec = field(default_factory=ScheduleSpec)
     translation_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    vertex: int = -1
 
 
 @dataclass(frozen=True)

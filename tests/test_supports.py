@@ -159,3 +159,35 @@ def test_a_clamp_turned_about_the_soft_axis_bends_the_strip() -> None:
         expected = B * phi ** 2 / span ** 3 * (2 * span ** 2 + 3 * span * h + 1.5 * h ** 2)
         assert eq.energies["bend"] == pytest.approx(expected, rel=5e-4)
         assert eq.energies["twist"] < 1e-9 * eq.energies["bend"]
+
+
+def test_a_pin_on_an_interior_vertex_carries_five_eighths_of_a_two_span_beam() -> None:
+    """A strip on pins at both ends and at its middle vertex under its own weight q (two equal spans L):
+    the middle support carries 10/8·qL = 0.625 q of the total load q, each end 3/16 q (N = 81)."""
+    n, g = 81, 1e-3
+    scene = scene_from_dict({"rod": {"closed": False, "length": 1.0, "vertices": n},
+                             "section": {"a": 50.0, "b": B, "stretch_stiffness": 1e6},
+                             "effects": {"enabled": ["stretch", "bend", "twist", "gravity"],
+                                         "gravity": [0.0, 0.0, -g]},
+                             "boundary": {"clamp": [{"end": "start", "kind": "pin"},
+                                                    {"vertex": (n - 1) // 2, "kind": "pin"},
+                                                    {"end": "end", "kind": "pin"}]},
+                             "output": {"logs": []}})
+    eq = static_equilibrium(scene)
+    grad = eq.sim.system.evaluate(eq.sim.q, False).gradient
+    reaction = [grad[4 * v + 2] for v in (0, (n - 1) // 2, n - 1)]
+    np.testing.assert_allclose(reaction, [3 / 16 * g, 10 / 16 * g, 3 / 16 * g], rtol=2e-3)
+    assert eq.sim.model.positions(eq.sim.q)[(n - 1) // 2, 2] == 0.0
+
+
+@pytest.mark.parametrize("support, key, fragment", [
+    ({"vertex": 5}, "boundary.clamp[1].vertex", "set kind = 'pin' or 'slider'"),
+    ({"vertex": 5, "kind": "pin", "end": "end"}, "boundary.clamp[1].end", "is not used with vertex"),
+    ({"vertex": 11, "kind": "pin"}, "boundary.clamp[1].vertex", "[-11, 10]"),
+    ({"kind": "pin"}, "boundary.clamp[1].end", "is required"),
+    ({"vertex": 0, "kind": "pin"}, "boundary.clamp[1].vertex", "each vertex may be held once"),
+])
+def test_vertex_supports_are_checked(support: dict, key: str, fragment: str) -> None:
+    with pytest.raises(SceneError) as err:
+        strip(11, [{"vertex": 0, "kind": "pin"}, support])
+    assert err.value.key == key and fragment in str(err.value)
