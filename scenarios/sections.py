@@ -70,10 +70,3 @@ class SectionGeometry:
         if self.shape == "rectangle":
             return self.torsion_lambda * w * t ** 3
         return math.pi * w ** 3 * t ** 3 / (16.0 * (w ** 2 + t ** 2))
-
-    @property
-    def second_moments(self) -> tuple[float, float]:
-        """(I1, I2): about d1 (in-plane bending, the width's) and about d2 (out-of-plane bending)."""
-        w, t = self.width, self.thickness
-        k = 1.0 / 12.0 if self.shape == "rectangle" else math.pi / 64.0
-        return k * t * w ** 3, k * w * t ** 3

@@ -95,8 +95,8 @@ def clamped_free_modes(keys: dict, vertices: int = 101):
     {"shape": "circle", "radius": 0.02, "rotational_inertia": 1e-3},
 ])
 def test_vibration_frequencies_follow_from_the_section(keys: dict) -> None:
-    """Torsion ω = (π/2L) √(GJ/ρI_p) and bending ω = β₁² √(EI/ρA)/L² in both planes, to 0.1 %. The
-    clamp holds the first edge, so the free length is L = 1 − h/2 (h the edge length)."""
+    """Torsion ω = (π/2L) √(GJ/ρI_p) and bending ω = β₁² √(EI/ρA)/L² in both planes, to 0.1 %.
+    The clamp holds the first edge, so the free length is L = 1 − h/2 (h the edge length)."""
     omega, share, scene = clamped_free_modes(keys)
     sec = scene.section
     free_length = 1.0 - 0.5 / 100

@@ -53,7 +53,8 @@ def compressed_straight_rod(n: int, delta: float) -> tuple[float, float]:
     between the pins): (the lowest eigenvalue of the Hessian on the free DoFs, with θ_0 held against
     the twist's zero mode, and the compressive reaction on the moving pin)."""
     sim = Simulation(strip(n, [{"end": "start", "kind": "pin"},
-                               {"end": "end", "kind": "pin", "shortening": {"times": [0.0], "values": [delta]}}],
+                               {"end": "end", "kind": "pin",
+                                "shortening": {"times": [0.0], "values": [delta]}}],
                            stretch=EA))
     model = sim.model
     q = sim.q.copy()
