@@ -35,7 +35,7 @@ def _continued(sim: Simulation, k: int) -> None:
     as a long run leaves it: θ += 2π on edges f_k … E − 1 (the material frames do not change), the
     reference twists of stencil k and of the closing stencil take up the difference."""
     model = sim.model
-    e, f = model.stencil_edges[:, 0], model.stencil_edges[:, 1]
+    f = model.stencil_edges[:, 1]
     q = sim.q.copy()
     model.thetas(q)[f[k]:] += TWO_PI
     ref = sim.system.frames.reference.twist.numpy().copy()
