@@ -45,7 +45,6 @@ step until Newton fails.
 from __future__ import annotations
 
 import math
-import sys
 import time as wallclock
 from collections import deque
 from dataclasses import dataclass, field
@@ -145,32 +144,22 @@ class StepBackoff:
 
 
 class Progress:
-    """Progress on stderr: a bar redrawn every 0.2 s on a terminal, a line per 10 % otherwise."""
+    """The engine's own progress (``Simulation(progress=True)``) in the one style of ``dersim.progress``:
+    simulated time out of the duration with the steps, rejected steps, Newton iterations and the step
+    size; a bar on a terminal, a line per tenth otherwise. ``dersim run`` replaces it with its own
+    (``dersim.run.RunProgress``, which adds κ20a and the state)."""
 
     def __init__(self, total: float, enabled: bool) -> None:
-        self.total, self.enabled, self._last = total, enabled and total > 0, 0.0
-        self._tty = sys.stderr.isatty()
-        self._next_decile = 0.1
+        from dersim.progress import ProgressBar
+
+        self.bar = ProgressBar(total, "run", unit="t", enabled=enabled and total > 0)
 
     def update(self, t: float, stats: RunStats, h: float, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        frac = min(1.0, t / self.total)
-        text = (f"{100 * frac:5.1f}%  t={t:.4g}/{self.total:.4g}  dt={h:.2e}  steps={stats.steps} "
-                f"rejected={stats.rejected} newton={stats.newton_iterations}")
-        if self._tty:
-            now = wallclock.perf_counter()
-            if force or now - self._last >= 0.2:
-                self._last = now
-                sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {text}")
-                sys.stderr.flush()
-        elif frac >= self._next_decile or (force and frac >= 1.0 and self._next_decile <= 1.0):
-            self._next_decile = math.floor(frac * 10 + 1e-9) / 10 + 0.1
-            sys.stderr.write(text + "\n")
+        self.bar.update_to(t, steps=stats.steps, rejected=stats.rejected, newton=stats.newton_iterations,
+                           dt=float(h))
 
     def close(self) -> None:
-        if self.enabled and self._tty:
-            sys.stderr.write("\n")
+        self.bar.close()
 
 
 class Simulation:

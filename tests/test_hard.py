@@ -48,7 +48,7 @@ import pytest
 
 import scipy.sparse as sp
 
-from dersim.equilibrium import newton_on_energy, rigid_pins
+from dersim.equilibrium import rigid_pins
 from dersim.labels import covering_number, out_of_plane_extent, state_label
 from dersim.simulation import Simulation, SimulationError
 from scenarios.annulus import actuated_segments, annulus_data, creased_annulus
@@ -242,6 +242,22 @@ def assert_equilibrium(name: str, sim: Simulation, stable: bool = True, neutral:
     return relaxed
 
 
+def assert_is_the_static_state(name: str, sim: Simulation, relaxed: np.ndarray) -> None:
+    """The relaxed final state of a one-crease run is the discrete equilibrium that the statics' state
+    of the same name relaxes to on this mesh and section (studies.discrete_stability: the continuum
+    state placed on the vertices, Newton on ∇ε = 0): ε equal to 1e-8 (observed ~1e-15)."""
+    d1, d2 = sim.material_frames()
+    label = state_label(sim.model, sim.q, d1, d2)
+    assert label in ("folded", "inverted")
+    static = discrete_stability(sim.scene, label, vertices=sim.model.n_vertices)
+    assert static.converged and static.stable
+    sim.system.set_rest_kappa(sim.control.rest_kappa(sim.t))
+    terms = sim.system.energy_terms(relaxed)
+    relaxed_eps = terms["bend"] + terms["twist"]
+    REPORT[name].update(label=label, relaxed_energy=relaxed_eps, static_energy=static.energy)
+    assert relaxed_eps == pytest.approx(static.energy, rel=1e-8)
+
+
 @pytest.fixture(scope="module", autouse=True)
 def report():
     yield
@@ -329,7 +345,27 @@ def test_stretch_stiffness(k):
     assert_stable(sim, out)
     assert_balance_closes(f"stretch stiffness {k:g}", out)
     assert settled(sim, out, 1e-5)
-    assert_equilibrium(f"stretch stiffness {k:g}", sim)
+    name = f"stretch stiffness {k:g}"
+    relaxed = assert_equilibrium(name, sim)
+    if k <= 1e6:  # it ends where the gentlest setting does: Newton on the statics' state of its name
+        assert_is_the_static_state(name, sim, relaxed)
+        return
+    # EA = 10⁸ (from the continuum state placed on the mesh, Newton on ∇ε does not converge here): its
+    # state, handed to the same case at EA = 10⁶ and relaxed there, is an equilibrium of that case
+    # within 10⁻⁴ l whose ε differs by the stretch compliance only, O(|F|²/EA) (observed: 5e-6 l and 2e-5)
+    gentle = one_crease(vertices=100)
+    d1, _ = sim.material_frames()
+    q = relaxed.copy()
+    sim.model.thetas(q)[:] = 0.0
+    gentle.reset_state(q, None, d1)
+    again, gradient, lowest = relaxed_equilibrium(gentle)
+    moved = float(np.abs(gentle.model.positions(again) - sim.model.positions(relaxed)).max())
+    gentle.system.set_rest_kappa(gentle.control.rest_kappa(0.0))
+    stiff_eps, gentle_eps = (sum(system.energy_terms(x)[t] for t in ("bend", "twist"))
+                             for system, x in ((sim.system, relaxed), (gentle.system, again)))
+    REPORT[name].update(gentle_move=moved, gentle_relative_energy=gentle_eps / stiff_eps - 1)
+    assert gradient <= STATIONARY and lowest[0] > 0.0
+    assert moved < 1e-4 and abs(gentle_eps / stiff_eps - 1) < 1e-4
 
 
 # -- fast actuation ------------------------------------------------------------------------------------
@@ -389,20 +425,9 @@ def test_steps_100x_the_default(adaptive):
     assert_stable(sim, out)
     assert_balance_closes(name, out)
     assert settled(sim, out)
-    relaxed = assert_equilibrium(name, sim)
     # Which stable state the long steps reach depends on their path; whichever it is, it must be the
-    # discrete equilibrium that the statics' state of the same name relaxes to on this mesh
-    # (studies.discrete_stability: the continuum state placed on the 100 vertices, Newton on ∇ε = 0).
-    d1, d2 = sim.material_frames()
-    label = state_label(sim.model, sim.q, d1, d2)
-    assert label in ("folded", "inverted")
-    static = discrete_stability(sim.scene, label, vertices=sim.model.n_vertices)
-    assert static.converged and static.stable
-    sim.system.set_rest_kappa(sim.control.rest_kappa(sim.t))
-    terms = sim.system.energy_terms(relaxed)
-    relaxed_eps = terms["bend"] + terms["twist"]
-    REPORT[name].update(label=label, relaxed_energy=relaxed_eps, static_energy=static.energy)
-    assert relaxed_eps == pytest.approx(static.energy, rel=1e-8)
+    # statics' state of the same name
+    assert_is_the_static_state(name, sim, assert_equilibrium(name, sim))
 
 
 # -- an unstable equilibrium ----------------------------------------------------------------------------
@@ -519,6 +544,9 @@ ALPHA_CASES = {
     "sharpest crease": dict(C=PAPER_SHARPEST_C, vertices=100,
                             tables={"rod": {"mesh": "graded", "grading_min_spacing": PAPER_SHARPEST_C}}),
     "a/b = 1e4": dict(vertices=100, tables={"section": {"a": 1e4, "b": 1.0}}),
+    "a/b = 1": dict(vertices=100, tables={"section": {"a": 1.0, "b": 1.0}}),
+    "a/b = 1e2": dict(vertices=100, tables={"section": {"a": 1e2, "b": 1.0}}),
+    "dt = 1, not adaptive": dict(vertices=100, tables={"time": {"dt": 1.0, "duration": 10.0, "adaptive": False}}),
 }
 GAUSS3 = np.polynomial.legendre.leggauss(3)
 
@@ -616,6 +644,26 @@ def test_generalized_alpha_forms_the_crease(case):
                                              numerical_dissipation=ledger.numerical_dissipation)
     assert_stable(sim, out)
     assert_balance(ledger, ALPHA["rho_inf"])
+    assert settled(sim, out, 1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["overcurvature 3", "six creases"])
+def test_generalized_alpha_loops_and_many_creases(case):
+    """The triply covered loop at O_c = 3 and the six-crease annulus under generalized-α (ρ∞ = 0.5):
+    the same checks as the crease-forming cases (slow: 4–5 time units of 120–180 vertices)."""
+    time_table = {**EULER, **ALPHA, "duration": 4.0 if case == "overcurvature 3" else 5.0}
+    scene = (creased_annulus(0, 3.0, 180.0, vertices=120, initial={"perturbation": 0.01, "seed": 1},
+                             effects=DAMPED, time=time_table, output=NO_LOGS) if case == "overcurvature 3" else
+             creased_annulus(6, 0.7, 90.0, vertices=180, initial={"perturbation": 0.01, "seed": 1},
+                             effects=DAMPED, time=time_table, output=NO_LOGS))
+    sim = Simulation(scene)
+    ledger = BalanceLedger(sim)
+    out = run_case(f"generalized-α, {case}", sim)
+    assert_stable(sim, out)
+    assert_balance(ledger, ALPHA["rho_inf"])
+    if case == "overcurvature 3":
+        assert covering_number(np.array(sim.model.positions(sim.q))) == 3
     assert settled(sim, out, 1e-5)
 
 
