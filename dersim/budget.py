@@ -62,6 +62,9 @@ def estimate(scene: Scene) -> Estimate:
     n = scene.rod.vertices
     steps = math.ceil(scene.time.duration / scene.time.dt)
     frames = steps / scene.output.stride + 1
+    if scene.output.every > 0.0:  # and one per multiple of output.every (dersim.frame_clock)
+        frames += scene.time.duration / scene.output.every
+        steps += scene.time.duration / scene.output.every  # the steps shortened to land there
     per_frame = sum(OUTPUT_PER_VERTEX_FRAME[k] for k in scene.output.logs) * n
     fixed, per_vertex = SECONDS_PER_ITERATION
     return Estimate(steps=steps, frames=frames, memory_bytes=MEMORY_BASE + MEMORY_PER_VERTEX * n,

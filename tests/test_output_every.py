@@ -60,3 +60,11 @@ def test_a_snap_run_has_frames_every_half_unit_and_a_dense_window_at_the_snap(tm
     assert len(inside) > 20 and np.max(np.diff(inside)) <= 0.05 + 1e-9
     before = t[(t > 0.5) & (t < snaps[0]["t"] - 0.5)]
     assert np.min(np.diff(before)) >= 0.5 - 1e-9  # the ramp: the grid (its steps exceed 10 per frame)
+
+
+def test_the_budget_counts_the_frames_of_every():
+    from dersim.budget import estimate
+
+    base = load_scene("annulus_1crease_switch", ["time.dt=0.01"])
+    timed = load_scene("annulus_1crease_switch", ["time.dt=0.01", "output.every=0.01"])
+    assert estimate(timed).frames == pytest.approx(estimate(base).frames + 1700)
