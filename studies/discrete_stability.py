@@ -56,7 +56,9 @@ class DiscreteStability:
     label, the DoF vector, whether Newton converged (label and index mean nothing otherwise), the index
     (negative eigenvalues of the free-DoF Hessian, the six rigid modes pinned), and the same count at
     the start after the local relaxation of stage 1 (a diagnostic: near a critical point, where an
-    eigenvalue is small, the two may differ)."""
+    eigenvalue is small, the two may differ); the material directors d1 (E, 3) from which the twist
+    angles in q are measured, and the eigenvectors of ``eigenvalues`` on all DoFs (n_dof, n_eigs; zero
+    on the pins)."""
 
     eigenvalues: NDArray
     gradient_norm: float
@@ -67,6 +69,8 @@ class DiscreteStability:
     converged: bool = True
     index: int = 0
     start_index: int = 0
+    d1: NDArray | None = None
+    modes: NDArray | None = None
 
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
@@ -158,6 +162,12 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
         w = np.linalg.eigvalsh(0.5 * (H + H.T).toarray())
         return w, int(np.sum(w < 0.0))
 
+    def modes_of(H: sp.csc_matrix) -> tuple[NDArray, NDArray]:
+        w, V = np.linalg.eigh(0.5 * (H + H.T).toarray())
+        full = np.zeros((model.n_dof, n_eigs))
+        full[free] = V[:, :n_eigs]
+        return w, full
+
     g, H = hessian(q)
     start_index = index_of(H)[1]
     converged, lam, it = False, 1.0, 0
@@ -183,8 +193,10 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
         g, H = hessian(q)
         if lam < 1e-4:
             break
-    eig_all, index = index_of(H)
+    eig_all, modes = modes_of(H)
+    index = int(np.sum(eig_all < 0.0))
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
+    d1_material, _ = system.material_frames(q)
     return DiscreteStability(eig_all[:n_eigs], float(np.max(np.abs(g))), it, eps, bool(eig_all[0] > 0.0),
-                             q, converged, index, start_index)
+                             q, converged, index, start_index, d1_material, modes)

@@ -38,18 +38,47 @@ def _compare(rs, cont, br, vertices, lo=-np.inf):
     return seen
 
 
-def test_one_crease_inverted_branch_across_its_fold_and_branch_point():
-    """n_c = 1, γ = 90° (annulus_1crease_switch), the inverted state continued up in O_c from 0.7: stable
-    (index 0) to the fold at 1.0119793, index 1 on the returning branch, 2 past the branch point at
-    1.0075703; the discrete index follows on every compared point, saddles included."""
+@pytest.fixture(scope="module")
+def one_crease_inverted():
+    """n_c = 1, γ = 90° (annulus_1crease_switch), the inverted state continued up in O_c from 0.7 past
+    its fold and back."""
     rs, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted")
     cont = rs.continuer("overcurvature", p)
     br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.1),
                   to=1.1)
+    return rs, cont, br
+
+
+def test_one_crease_inverted_branch_across_its_fold_and_branch_point(one_crease_inverted):
+    """Stable (index 0) up to the fold at 1.0119793, index 1 on the returning branch, 2 past the branch
+    point at 1.0075703; the discrete index follows on every compared point, saddles included."""
+    rs, cont, br = one_crease_inverted
     assert sorted(s.kind for s in br.specials) == ["branch", "fold"]
     seen = _compare(rs, cont, br, vertices=400)
     assert seen.get(0, 0) >= 4 and seen.get(2, 0) >= 4, seen
     assert 1 in {pt.info["index"] for pt in br.points}
+
+
+def test_dynamics_stays_at_the_stable_state_and_leaves_the_saddle(one_crease_inverted):
+    """The third judge: the engine run (damping α = 1) from the discrete equilibrium pushed by 10⁻⁴ along
+    its softest mode stays near the stable state at O_c ≈ 0.78 (index 0) for 5 time units, and leaves
+    the index-2 state at O_c ≈ 0.91 on the returning branch (the deviation grows tenfold)."""
+    from studies.discrete_stability import discrete_stability_of
+    from studies.dynamic_stability import dynamic_verdict
+
+    rs, cont, br = one_crease_inverted
+    fold = max(pt.lam for pt in br.points)
+    stable = min((pt for pt in br.points if pt.info["index"] == 0), key=lambda pt: abs(pt.lam - 0.78))
+    saddle = min((pt for pt in br.points if pt.info["index"] == 2), key=lambda pt: abs(pt.lam - 0.91))
+    assert abs(stable.lam - 0.78) < 0.03 and abs(saddle.lam - 0.91) < 0.03 and saddle.lam < fold
+    verdicts = {}
+    for pt in (stable, saddle):
+        p = cont.params(pt.lam)
+        eq = discrete_stability_of(rs, pt.X, p, vertices=400)
+        assert eq.converged and eq.index == pt.info["index"]
+        verdicts[pt.info["index"]] = dynamic_verdict(rs, p, eq, vertices=400)
+    assert verdicts[0].verdict == "stays" and verdicts[0].growth < 2.0, verdicts[0].deviation
+    assert verdicts[2].verdict == "leaves", verdicts[2].deviation
 
 
 @pytest.mark.slow
