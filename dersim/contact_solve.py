@@ -30,7 +30,6 @@ class ContactCoupling:
         self.bounded = [e for e in effects if hasattr(e, "step_bound")]
         self.n = n_dof
         self.indptr, self.indices, self.diagonal_index = indptr, indices, diagonal_index
-        self._row_nnz = np.diff(indptr)
         self.sparse_solves = 0
 
     def check_open(self, evaluate, q: NDArray[np.float64]) -> None:
@@ -47,32 +46,44 @@ class ContactCoupling:
         """The largest fraction ≤ 1 of the step dq from q that no contact effect's CCD forbids."""
         return min([1.0] + [e.step_bound(q, dq) for e in self.bounded])
 
-    def _pairs(self):
-        parts = [h for h in (e.pair_hessian() for e in self.pair_terms) if h is not None]
+    def _pairs(self, exact: bool):
+        parts = [h for h in (e.pair_hessian(exact) for e in self.pair_terms) if h is not None]
         if not parts:
             return None
         return tuple(np.concatenate(k) for k in zip(*parts))
 
     def _identity_rows(self, data: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Rows of the fixed-pattern matrix that are eliminated (diagonal 1, nothing else)."""
-        off = np.add.reduceat(np.abs(data), self.indptr[:-1]) if len(data) else np.zeros(self.n)
-        diag = data[self.diagonal_index]
-        off = np.where(self._row_nnz > 0, off, 0.0) - np.abs(diag)
+        diag = data[self.diagonal_index]  # every row holds its diagonal, so no row is empty
+        off = np.add.reduceat(np.abs(data), self.indptr[:-1]) - np.abs(diag)
         return (diag == 1.0) & (off == 0.0)
 
     def solve_pd(self, banded, data: NDArray[np.float64], rhs: NDArray[np.float64]
                  ) -> NDArray[np.float64] | None:
         """Solve (A + Σ pair blocks) x = rhs, A the fixed-pattern matrix ``data``; None when the sum is
-        not positive definite. ``banded``: the system's solver, used when no pair is active."""
-        pairs = self._pairs()
-        if pairs is None:
+        not positive definite. ``banded``: the system's solver, used when no pair is active.
+
+        The exact pair Hessians are tried first (Newton's quadratic convergence where the whole matrix
+        is positive definite, which the barrier's convexity in the gap makes the usual case); where
+        their sum is indefinite, the per-pair PSD projection (IPC's), which only adds positive
+        semidefinite blocks to A."""
+        exact = self._pairs(exact=True)
+        if exact is None:
             return banded.solve_pd(data, rhs)
-        rows, cols, vals = pairs
         fixed = self._identity_rows(data)
-        keep = ~(fixed[rows] | fixed[cols])
-        A = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n)) \
-            + sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(self.n, self.n))
-        self.sparse_solves += 1
+        base = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        for rows, cols, vals in (exact, self._pairs(exact=False)):
+            keep = ~(fixed[rows] | fixed[cols])
+            A = base + sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(self.n, self.n))
+            self.sparse_solves += 1
+            x = self._factor_solve(A, rhs)
+            if x is not None:
+                return x
+        return None
+
+    @staticmethod
+    def _factor_solve(A: sp.csr_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """SuperLU with diagonal pivots under a symmetric ordering; None unless positive definite."""
         try:
             lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})

@@ -87,6 +87,30 @@ CONFIGS = {
 }
 
 
+def segment_distances(p1, q1, p2, q2) -> np.ndarray:
+    """Distances between segments p1q1 and p2q2 (rows of (n, 3) arrays): Ericson's clamped closest
+    points (Real-Time Collision Detection §5.1.9), written apart from the kernels it checks."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e = (d1 * d1).sum(1), (d2 * d2).sum(1)
+    b, c, f = (d1 * d2).sum(1), (d1 * r).sum(1), (d2 * r).sum(1)
+    den = a * e - b * b
+    s = np.where(den > 1e-14 * a * e, np.clip((b * f - c * e) / np.where(den > 0.0, den, 1.0), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e
+    s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s))
+    t = np.clip((b * s + f) / e, 0.0, 1.0)
+    return np.linalg.norm(p1 + d1 * s[:, None] - p2 - d2 * t[:, None], axis=1)
+
+
+def ring_min_distance(x: np.ndarray, min_separation: int) -> float:
+    """Smallest centreline distance between edges of a closed polygon x (N, 3) at least
+    ``min_separation`` edges apart along it."""
+    n = len(x)
+    i, j = np.triu_indices(n, 1)
+    keep = np.minimum(j - i, n - (j - i)) >= min_separation
+    a, b = x, np.roll(x, -1, axis=0)
+    return float(segment_distances(a[i[keep]], b[i[keep]], a[j[keep]], b[j[keep]]).min())
+
+
 def closest_parameters(x0, x1, x2, x3, n=801):
     """Brute-force (s, u) on a grid: which parameters lie inside (0, 1) (for naming the type)."""
     s = np.linspace(0.0, 1.0, n)
@@ -345,3 +369,41 @@ def test_a_scene_without_contact_imports_and_runs_nothing_of_it():
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res == {"imported": [], "coupling": True, "bound": 1.0}
+
+
+# --- looped states (slow) ---------------------------------------------------------------------------
+def triple_loop_start(sim, separation: float) -> np.ndarray:
+    """The (3, 1) torus curve around the triply covered circle of radius l/(6π): the three layers of
+    the O_c = 3 loop, ``separation`` apart (at 120° on a tube of radius separation/√3), untwisted."""
+    l = sim.scene.rod.length
+    phi = 2.0 * np.pi * sim.model.s / l
+    R, r = l / (6.0 * np.pi), separation / np.sqrt(3.0)
+    q = np.zeros(sim.model.n_dof)
+    sim.model.positions(q)[:] = np.stack([(R + r * np.cos(phi)) * np.cos(3 * phi),
+                                          (R + r * np.cos(phi)) * np.sin(3 * phi), r * np.sin(phi)], 1)
+    return q
+
+
+@pytest.mark.slow
+def test_triple_loop_settles_with_its_layers_at_least_t_apart():
+    """O_c = 3, uncreased, w/t = 20: started with its three layers 2t apart, the loop relaxes (damped)
+    until the layers rest on each other, and at no step do they come closer than t; without contact the
+    same start collapses the layers through each other (docs/contact.md)."""
+    from dersim.simulation import Simulation
+
+    n = 60
+    sc = scene_from_dict({
+        "rod": {"closed": True, "vertices": n}, "rest": {"overcurvature": 3.0},
+        "initial": {"shape": "circle"},
+        "effects": {"enabled": ["stretch", "bend", "twist", "damping", "contact"], "damping_mass": 2.0},
+        "time": {"duration": 2.0, "dt": 0.01, "integrator": "implicit_euler", "dt_max": 0.05},
+        "output": {"logs": [], "stride": 1}}, name="triple_loop")
+    t = sc.section.thickness
+    distances = []
+    sim = Simulation(sc, on_frame=lambda s: distances.append(
+        ring_min_distance(s.model.positions(s.q), 3)))
+    sim.reset_state(triple_loop_start(sim, 2.0 * t), d1=np.tile([0.0, 0.0, 1.0], (sim.model.n_edges, 1)))
+    sim.run()
+    assert min(distances) >= (1.0 - 1e-3) * t
+    assert distances[-1] < t + sim.system.rod.contact.activation, "the layers must end in contact"
+    assert sim.kinetic_energy() < 1e-4

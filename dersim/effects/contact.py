@@ -189,6 +189,7 @@ class ContactEffect(Effect):
         self.margin = 0.5 * (self.params.thickness + self.params.activation)
         self._pair_dofs: np.ndarray | None = None
         self._pair_blocks: np.ndarray | None = None
+        self._pair_exact: np.ndarray | None = None
         self.last_gap = np.inf
         #: Clip each pair's Hessian to PSD (IPC); False hands over the exact Hessian (for checks).
         self.project_hessian = True
@@ -276,18 +277,18 @@ class ContactEffect(Effect):
             return
         v = pairs.quads[active].astype(np.int64)
         self._pair_dofs = (4 * v[:, :, None] + np.arange(3)).reshape(-1, 12)
-        raw = blocks.numpy()[active]
-        self._pair_blocks = project_psd(raw) if self.project_hessian else raw
+        self._pair_exact = blocks.numpy()[active]
+        self._pair_blocks = project_psd(self._pair_exact) if self.project_hessian else self._pair_exact
 
-    def pair_hessian(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """COO (rows, cols, values) of the PSD-projected pair Hessians of the last evaluation with
-        ``hessian``, or None when no pair was active."""
+    def pair_hessian(self, exact: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """COO (rows, cols, values) of the pair Hessians of the last evaluation with ``hessian``: PSD-
+        projected, or with ``exact`` as computed; None when no pair was active."""
         if self._pair_dofs is None:
             return None
         d = self._pair_dofs
         rows = np.repeat(d, 12, axis=1).ravel()
         cols = np.tile(d, (1, 12)).ravel()
-        return rows, cols, self._pair_blocks.ravel()
+        return rows, cols, (self._pair_exact if exact else self._pair_blocks).ravel()
 
     def min_gap(self, q: np.ndarray) -> float:
         """The smallest capsule gap d − t among the pairs within reach at the last evaluation (+∞ when
