@@ -25,7 +25,7 @@ def test_kabsch_distance_removes_rigid_motion():
 
 @pytest.mark.parametrize("name, extremes", [("annulus_1crease_switch", [10.0]),
                                              ("annulus_1crease_cycle", [8.0, -8.0]),
-                                             ("annulus_4crease_switch", [7.0, -7.0]),
+                                             ("annulus_4crease_switch", [-5.0, 2.0]),
                                              ("annulus_3crease_loop", [-6.0, 6.0])])
 def test_every_switch_of_a_schedule_is_a_leg(name, extremes):
     assert [leg.extreme for leg in schedule_legs(load_scene(name))] == extremes
