@@ -384,26 +384,70 @@ def triple_loop_start(sim, separation: float) -> np.ndarray:
     return q
 
 
-@pytest.mark.slow
-def test_triple_loop_settles_with_its_layers_at_least_t_apart():
-    """O_c = 3, uncreased, w/t = 20: started with its three layers 2t apart, the loop relaxes (damped)
-    until the layers rest on each other, and at no step do they come closer than t; without contact the
-    same start collapses the layers through each other (docs/contact.md)."""
+def triple_loop(contact: bool):
+    """O_c = 3, uncreased, w/t = 20, N = 60: started with its three layers 2t apart, relaxed (damped)
+    for 2 time units; the smallest distance between edges ≥ 3 apart at every step, and the end state."""
     from dersim.simulation import Simulation
 
-    n = 60
     sc = scene_from_dict({
-        "rod": {"closed": True, "vertices": n}, "rest": {"overcurvature": 3.0},
+        "rod": {"closed": True, "vertices": 60}, "rest": {"overcurvature": 3.0},
         "initial": {"shape": "circle"},
-        "effects": {"enabled": ["stretch", "bend", "twist", "damping", "contact"], "damping_mass": 2.0},
+        "effects": {"enabled": ["stretch", "bend", "twist", "damping"] + (["contact"] if contact else []),
+                    "damping_mass": 2.0},
         "time": {"duration": 2.0, "dt": 0.01, "integrator": "implicit_euler", "dt_max": 0.05},
         "output": {"logs": [], "stride": 1}}, name="triple_loop")
     t = sc.section.thickness
     distances = []
-    sim = Simulation(sc, on_frame=lambda s: distances.append(
-        ring_min_distance(s.model.positions(s.q), 3)))
+    sim = Simulation(sc, on_frame=lambda s: distances.append(ring_min_distance(s.model.positions(s.q), 3)))
     sim.reset_state(triple_loop_start(sim, 2.0 * t), d1=np.tile([0.0, 0.0, 1.0], (sim.model.n_edges, 1)))
     sim.run()
-    assert min(distances) >= (1.0 - 1e-3) * t
-    assert distances[-1] < t + sim.system.rod.contact.activation, "the layers must end in contact"
+    return t, np.array(distances), sim
+
+
+def test_triple_loop_settles_with_its_layers_at_least_t_apart():
+    """Without contact the layers of the O_c = 3 loop collapse onto each other (distance → 0, the
+    zero-thickness triply covered circle); with contact they come to rest on each other and at no step
+    closer than t."""
+    t, free, _ = triple_loop(False)
+    assert free[-1] < 0.01 * t
+    t, held, sim = triple_loop(True)
+    assert held.min() >= (1.0 - 1e-3) * t
+    assert held[-1] < t + sim.system.rod.contact.activation, "the layers must end in contact"
     assert sim.kinetic_energy() < 1e-4
+
+
+def writhing_ring(contact: bool):
+    """An isotropic (a = b) ring of length 1 with two turns of twist at 0.3 of
+    Michell's threshold, started planar with a 10⁻³ out-of-plane bump and lightly damped."""
+    from dersim.simulation import Simulation
+
+    a = 0.3 * 2 / np.sqrt(3.0)
+    sc = scene_from_dict({
+        "rod": {"closed": True, "length": 1.0, "vertices": 60},
+        "section": {"a": a, "b": a, "stretch_stiffness": 1e4, "width": 0.1, "width_to_thickness": 5.0},
+        "rest": {"overcurvature": 0.0}, "initial": {"twist_turns": 2},
+        "effects": {"enabled": ["stretch", "bend", "twist", "damping"] + (["contact"] if contact else []),
+                    "damping_mass": 0.5},
+        "time": {"duration": 3.0, "dt": 1e-3, "integrator": "implicit_euler", "dt_max": 0.02},
+        "output": {"logs": [], "stride": 1}}, name="writhing_ring")
+    distances = []
+    sim = Simulation(sc, on_frame=lambda s: distances.append(ring_min_distance(s.model.positions(s.q), 4)))
+    q = sim.q.copy()
+    phase = 2.0 * np.pi * sim.model.s
+    sim.model.positions(q)[:, 2] += 1e-3 * (np.cos(2 * phase) + np.sin(3 * phase))
+    sim.reset_state(q)
+    sim.run()
+    x = sim.model.positions(sim.q)
+    nonplanarity = float(np.linalg.svd(x - x.mean(axis=0), compute_uv=False)[-1] / np.sqrt(len(x)))
+    return sc.section.thickness, np.array(distances), nonplanarity, sim.energies()
+
+
+def test_buckling_twisted_ring_no_longer_passes_through_itself():
+    """Without contact the buckling ring passes through itself (its edges come far closer than t),
+    unwinds and ends as a planar untwisted circle; with contact its edges never come closer than t and
+    it stays writhed, keeping its twist."""
+    t, free, free_np, free_e = writhing_ring(False)
+    assert free.min() < 0.1 * t and free_np < 1e-6 and free_e["twist"] < 1e-6
+    t, held, held_np, held_e = writhing_ring(True)
+    assert held.min() >= (1.0 - 1e-3) * t
+    assert held_np > 0.1 * t and held_e["twist"] > 0.1
