@@ -84,8 +84,11 @@ def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
         "at κ20a = 0); released with an imperfection the strip returns to the folded start: "
         "docs/consistency.md"))),
     pytest.param("annulus_3crease_loop", marks=pytest.mark.xfail(strict=True, reason=(
-        "onsets 12 % past the static branch point at 200 vertices (discretisation) and ramps whose "
-        "first steps fail: docs/consistency.md"))),
+        "at 200 vertices the discrete rod does not lose stability at the continuum's double branch "
+        "point (−2.318): it goes on to a fold at −2.620, where the onsets extrapolate (12 % off the "
+        "statics); from 400 vertices on it does, but the noise-seeded delay carries the ramps past "
+        "κ_max (no fit), and leg 1 lands 3.7 % before its branch point on meshes without the scene's "
+        "D3 symmetry: docs/consistency.md"))),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name):
     report = check_scene(load_scene(name), tmp_path)
