@@ -579,32 +579,50 @@ def alpha_transient(rho: float) -> float:
 
 
 class BalanceLedger:
-    """The energy balance H + W_D = H₀ + W_in − N of a mass-damped run, booked at every accepted step:
-    H mechanical energy, W_in the driven rest curvature's work (as ``EnergyLedger``), W_D the damped
-    work ∫ α vᵀ M v dt along each step's cubic Hermite dense output (3-point Gauss, exact for it), and
-    N ≥ 0 the integrator's numerical dissipation. ``excess`` is the largest H + W_D − H₀ − W_in
-    (creation of energy, however much the damping removed), ``rise`` the largest rise of that sum
-    above its running minimum (energy created after an earlier dissipation)."""
+    """The energy balance H + W_D = H₀ + W_in − N of a mass-damped generalized-α run, booked at every
+    accepted step: H mechanical energy, W_in the driven rest curvature's work (as ``EnergyLedger``),
+    W_D the damped work ∫ α vᵀ M v dt along each step's cubic Hermite dense output (3-point Gauss,
+    exact for it), and N ≥ 0 the integrator's numerical dissipation. ``excess`` is the largest
+    H + W_D − H₀ − W_in (creation of energy, however much the damping removed), ``rise`` the largest
+    rise of that sum above its running minimum (energy created after an earlier dissipation).
+
+    The scheme's own balance closes it exactly, as ``EnergyLedger`` does for implicit Euler: the step's
+    equation M a_m + ∇E(q₁) + αM v₁ = 0, a_m = (1 − α_m) a₁ + α_m a₀, dotted with Δq = q₁ − q₀ gives
+    ΔK + ΔE = W_in,step − α Δqᵀ M v₁ − (Δqᵀ M a_m − ΔK) − R, R = ∇E(q₁)·Δq − (E(q₁) − E(q₀)) at the
+    end's rest curvature: ``scheme_damped`` books the second term, ``scheme_numerical`` the other two,
+    and ``closure`` is what is left (Newton's residual times Δq)."""
 
     def __init__(self, sim: Simulation) -> None:
         assert sim.stepper.beta == 0.0, "the ledger books mass-proportional damping only"
+        assert sim.scene.time.integrator == "generalized_alpha"
         self.sim, self._advance = sim, sim.advance
         self.start = mechanical_energy(sim)
-        self.work = self.damped = 0.0
+        self.work = self.damped = self.scheme_damped = self.scheme_numerical = 0.0
         self.excess = self.rise = -math.inf
         self._low = 0.0
         sim.advance = self.advance
 
     def advance(self, h: float) -> float:
         sim = self.sim
-        q, t = sim.q.copy(), sim.t
-        dw = potential_at(sim, q, t + h) - potential_at(sim, q, t) if sim.scene.actuation else 0.0
+        q, v, t = sim.q.copy(), sim.v.copy(), sim.t
+        a0 = sim._start_acceleration(None, h)  # the a_n this step starts from (cached or filtered)
+        e_end_rest = potential_at(sim, q, t + h)
+        dw = e_end_rest - potential_at(sim, q, t) if sim.scene.actuation else 0.0
         err = self._advance(h)
-        step, mass = sim.steps[-1], sim.model.mass_diagonal
+        step, mass, alpha = sim.steps[-1], sim.model.mass_diagonal, sim.stepper.alpha
         x, w = GAUSS3
-        power = [float(v @ (mass * v)) for v in (step.v(step.t0 + 0.5 * step.h * (1.0 + xi)) for xi in x)]
-        self.damped += sim.stepper.alpha * 0.5 * step.h * float(w @ np.array(power))
+        power = [float(u @ (mass * u)) for u in (step.v(step.t0 + 0.5 * step.h * (1.0 + xi)) for xi in x)]
+        self.damped += alpha * 0.5 * step.h * float(w @ np.array(power))
         self.work += dw
+        am = sim.stepper.alpha_parameters.alpha_m
+        a_m = (1.0 - am) * sim._accel[3] + am * a0
+        dq = sim.q - q
+        sim.system.set_rest_kappa(sim.control.rest_kappa(t + h))
+        ev = sim.system.evaluate(sim.q, False)
+        kinetic_change = 0.5 * float(sim.v @ (mass * sim.v) - v @ (mass * v))
+        self.scheme_damped += alpha * float(dq @ (mass * sim.v))
+        self.scheme_numerical += (float(dq @ (mass * a_m)) - kinetic_change
+                                  + float(ev.gradient @ dq) - (ev.energy - e_end_rest))
         balance = mechanical_energy(sim) + self.damped - self.start - self.work
         self.excess = max(self.excess, balance)
         self._low = min(self._low, balance)
@@ -615,13 +633,34 @@ class BalanceLedger:
     def numerical_dissipation(self) -> float:
         return self.start + self.work - mechanical_energy(self.sim) - self.damped
 
+    @property
+    def closure(self) -> float:
+        return (mechanical_energy(self.sim) + self.scheme_damped + self.scheme_numerical
+                - self.start - self.work)
+
+
+#: Closure of the generalized-α balance, relative to the energy turned over. Each step leaves Newton's
+#: residual times Δq, and Newton stops at 1e-8 of the step's force scale, which under generalized-α
+#: includes c M (z₀ − q̂) with q̂ carrying h² a_n (c = (1 − α_m)/(β h²), 3× implicit Euler's at
+#: ρ∞ = 0.5): observed 3.6e-10 to 3.3e-7 (the ramped snap, whose steps converge at up to 18 iterations).
+BALANCE_ALPHA = 1e-6
+
 
 def assert_balance(ledger: BalanceLedger, rho: float) -> None:
-    """No energy created at any step with the damped work booked (to 10⁻⁹ H₀, round-off), and no
-    later rise above the scheme's own linear transient κ(ρ∞)·H₀."""
+    """The scheme's balance closes to ``BALANCE_ALPHA`` of the energy turned over; no energy created at
+    any step with the damped work booked (to 10⁻⁹ H₀, round-off); no later rise above the scheme's own
+    linear transient κ(ρ∞)·H₀."""
     scale = abs(ledger.start) + abs(ledger.work)
+    turned_over = scale + abs(ledger.scheme_damped) + abs(ledger.scheme_numerical)
+    assert abs(ledger.closure) <= BALANCE_ALPHA * turned_over, (ledger.closure, turned_over)
     assert ledger.excess <= 1e-9 * scale, (ledger.excess, scale)
     assert ledger.rise <= alpha_transient(rho) * scale, (ledger.rise, alpha_transient(rho), scale)
+
+
+def report_balance(name: str, ledger: BalanceLedger) -> None:
+    REPORT[name].update(damped_work=ledger.damped, balance_excess=ledger.excess, balance_rise=ledger.rise,
+                        numerical_dissipation=ledger.numerical_dissipation, balance_closure=ledger.closure,
+                        scheme_damped=ledger.scheme_damped, scheme_numerical=ledger.scheme_numerical)
 
 
 @pytest.mark.parametrize("case", list(ALPHA_CASES))
@@ -639,9 +678,7 @@ def test_generalized_alpha_forms_the_crease(case):
     sim = one_crease(**kw)
     ledger = BalanceLedger(sim)
     out = run_case(f"generalized-α, {case}", sim)
-    REPORT[f"generalized-α, {case}"].update(damped_work=ledger.damped, balance_excess=ledger.excess,
-                                             balance_rise=ledger.rise,
-                                             numerical_dissipation=ledger.numerical_dissipation)
+    report_balance(f"generalized-α, {case}", ledger)
     assert_stable(sim, out)
     assert_balance(ledger, ALPHA["rho_inf"])
     assert settled(sim, out, 1e-5)
@@ -660,6 +697,7 @@ def test_generalized_alpha_loops_and_many_creases(case):
     sim = Simulation(scene)
     ledger = BalanceLedger(sim)
     out = run_case(f"generalized-α, {case}", sim)
+    report_balance(f"generalized-α, {case}", ledger)
     assert_stable(sim, out)
     assert_balance(ledger, ALPHA["rho_inf"])
     if case == "overcurvature 3":
@@ -682,9 +720,7 @@ def test_generalized_alpha_ramp_faster_than_the_snap(settled_one_crease):
     sim.on_frame = lambda s: peak.append(s.kinetic_energy())
     ledger = BalanceLedger(sim)
     out = run_case("generalized-α, ramp in 0.02 (snap)", sim)
-    REPORT["generalized-α, ramp in 0.02 (snap)"].update(
-        damped_work=ledger.damped, balance_excess=ledger.excess, balance_rise=ledger.rise,
-        numerical_dissipation=ledger.numerical_dissipation)
+    report_balance("generalized-α, ramp in 0.02 (snap)", ledger)
     assert_stable(sim, out)
     assert_balance(ledger, ALPHA["rho_inf"])
     assert max(peak) > 1.0 and out.work > 1.0
