@@ -5,7 +5,8 @@ An uncreased closed ring (O_c given, N vertices) is timed in three states, as me
   plain      — the ring without ``contact`` (the banded solve);
   idle       — the same state with ``contact`` listed: the broad phase runs, no pair is within reach
                (a circle: distant edges only), the banded solve is kept;
-  stacked    — a triply covered loop (O_c = 3, relaxed with contact on), layers resting on each other
+  stacked    — a triply covered loop (O_c = 3, relaxed with contact on from the (3, 1) torus curve of
+               ``dersim.loop_start`` with its layers 2t apart), layers resting on each other
                through many active pairs: the pair kernel, the PSD projection and the sparse solve.
 For each: ``evaluate`` (frames + energies with gradient and Hessian), ``solve`` (one Newton solve),
 ``bound`` (the CCD bound of a step of the size of one step's motion) and ``step`` (one accepted
@@ -38,12 +39,13 @@ def median_time(fn, repeats: int) -> float:
 
 
 def ring_scene(n_vertices: int, overcurvature: float, contact: bool, duration: float):
+    """A damped uncreased closed ring starting from a slightly perturbed circle."""
     from scenarios.build import scene_from_dict
 
     effects = ["stretch", "bend", "twist", "damping"] + (["contact"] if contact else [])
     return scene_from_dict({
         "rod": {"closed": True, "vertices": n_vertices}, "rest": {"overcurvature": overcurvature},
-        "initial": {"shape": "circle", "perturbation": 0.02, "seed": 1},
+        "initial": {"shape": "circle", "perturbation": 0.002, "seed": 1},
         "effects": {"enabled": effects, "damping_mass": 2.0},
         "time": {"duration": duration, "dt": 0.01, "integrator": "implicit_euler", "dt_max": 0.05},
         "output": {"logs": []}}, name="contact_cost")
@@ -69,18 +71,21 @@ def measure(sim, repeats: int) -> dict:
             q[4 * np.arange(sim.model.n_vertices)[:, None] + np.arange(3)]))
     samples = []
     newton = []
+    h = sim.h  # the step the adaptive run had reached
     for _ in range(max(3, repeats // 5)):
         before = sim.stats.newton_iterations
         t0 = time.perf_counter()
-        sim.advance(1e-2)
+        sim.advance(h)
         samples.append(time.perf_counter() - t0)
         newton.append(sim.stats.newton_iterations - before)
+    out["step_h"] = h
     out["step_s"] = statistics.median(samples)
     out["newton_per_step"] = statistics.median(newton)
     return out
 
 
 def main() -> None:
+    from dersim.loop_start import triple_loop_positions
     from dersim.simulation import Simulation
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -89,13 +94,17 @@ def main() -> None:
     n = 90 if args.quick else 150
     repeats = 10 if args.quick else 30
     results = {}
-    plain = Simulation(ring_scene(n, 1.0, False, 0.05))
+    plain = Simulation(ring_scene(n, 1.0, False, 0.5))
     plain.run()
     results["plain"] = measure(plain, repeats)
-    idle = Simulation(ring_scene(n, 1.0, True, 0.05))
+    idle = Simulation(ring_scene(n, 1.0, True, 0.5))
     idle.run()
     results["idle"] = measure(idle, repeats)
-    stacked = Simulation(ring_scene(n, 3.0, True, 2.0 if args.quick else 8.0))
+    stacked = Simulation(ring_scene(n, 3.0, True, 1.0 if args.quick else 2.0))
+    q = np.zeros(stacked.model.n_dof)
+    t = stacked.scene.section.thickness
+    stacked.model.positions(q)[:] = triple_loop_positions(stacked.model.s, stacked.scene.rod.length, 2.0 * t)
+    stacked.reset_state(q, d1=np.tile([0.0, 0.0, 1.0], (stacked.model.n_edges, 1)))
     stacked.run()
     results["stacked"] = measure(stacked, repeats)
     base = results["plain"]

@@ -1,57 +1,37 @@
-"""Broad phase: the pairs of axis-aligned boxes that overlap, on a uniform grid (host side, numpy).
+"""Broad phase: the pairs of axis-aligned boxes that overlap, by sort and sweep (host side, numpy).
 
-Each box is filed under the grid cell of its lower corner, with the cell size the largest box extent,
-so a box spans at most two cells per axis and two boxes can overlap only when their cells are
-neighbours (27 offsets). Sorting the cell keys once and finding each neighbour cell's range by binary
-search makes the cost O(n log n + candidates) for n boxes of similar size (a rod's edges), instead of
-the O(n²) of testing every pair.
+The boxes are sorted once by their lower end along the axis of the widest spread; the boxes that can
+overlap box k along that axis are the later ones whose lower end lies before k's upper end, found for
+all k at once by one binary search, and only those candidates are tested on the other two axes. The
+cost is O(n log n + K) for n boxes and K pairs overlapping along the sweep axis: for a rod's edges
+(boxes of about one edge length) K grows with n, not with n², unless the rod is packed along the sweep
+axis much more densely than across it.
 """
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 from numpy.typing import NDArray
 
-_OFFSETS = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=np.int64)
-
-
 def overlapping_pairs(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.int64]:
-    """(P, 2) index pairs i < j of the boxes [lo_i, hi_i] (n, 3) that overlap (closed boxes), sorted."""
+    """(P, 2) index pairs i < j of the boxes [lo_i, hi_i] (n, 3) that overlap (closed boxes)."""
     n = len(lo)
     if n < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    extent = float(np.max(hi - lo))
-    origin = lo.min(axis=0)
-    cell = extent if extent > 0.0 else max(float(np.max(hi.max(axis=0) - origin)), 1.0)
-    c = np.floor((lo - origin) / cell).astype(np.int64) + 1  # ≥ 1, so a −1 offset stays ≥ 0
-    dims = c.max(axis=0) + 2
-    stride = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
-    key = c @ stride
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    first, second = [], []
-    for off in _OFFSETS:
-        nk = key + off @ stride
-        start = np.searchsorted(sorted_key, nk, side="left")
-        count = np.searchsorted(sorted_key, nk, side="right") - start
-        total = int(count.sum())
-        if total == 0:
-            continue
-        i = np.repeat(np.arange(n), count)
-        run = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-        j = order[np.repeat(start, count) + run]
-        keep = i < j
-        first.append(i[keep])
-        second.append(j[keep])
-    if not first:
+    axis = int(np.argmax(hi.max(axis=0) - lo.min(axis=0)))  # sweep along the widest spread
+    order = np.argsort(lo[:, axis], kind="stable")
+    start = lo[order, axis]
+    # box order[k] overlaps, along the axis, the later boxes whose start lies in [start_k, end_k]
+    count = np.searchsorted(start, hi[order, axis], side="right") - np.arange(n) - 1
+    total = int(count.sum())
+    if total == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    i = np.concatenate(first)
-    j = np.concatenate(second)
+    first = np.repeat(np.arange(n), count)
+    second = first + 1 + (np.arange(total) - np.repeat(np.cumsum(count) - count, count))
+    i, j = order[first], order[second]
     hit = np.all((lo[i] <= hi[j]) & (lo[j] <= hi[i]), axis=1)
-    pairs = np.stack([i[hit], j[hit]], axis=1)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    i, j = i[hit], j[hit]
+    return np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)
 
 
 def segment_boxes(a: NDArray[np.float64], b: NDArray[np.float64], margin: float,

@@ -18,6 +18,7 @@ from dersim import finite_diff as fd
 from dersim.assembly import Assembly
 from dersim.effects import RodArrays, make_effects
 from dersim.effects.contact_params import ContactParameters, vertex_positions
+from dersim.loop_start import triple_loop_positions
 from scenarios.build import scene_from_dict
 
 T = 0.01  # capsule diameter of the rigs
@@ -214,6 +215,20 @@ def test_pairs_sharing_a_vertex_or_within_the_exclusion_never_interact():
     assert len(apart.contact.candidates(x)) == 1 + 4
 
 
+def test_broad_phase_finds_exactly_the_overlapping_boxes():
+    from dersim.broadphase import overlapping_pairs
+
+    rng = np.random.default_rng(5)
+    for n, spread in ((1, 1.0), (40, 0.3), (300, 2.0)):
+        lo = rng.uniform(0.0, spread, (n, 3))
+        hi = lo + rng.uniform(0.0, 0.2, (n, 3))
+        hi[::7] = lo[::7]  # degenerate boxes (points) too
+        found = {tuple(p) for p in overlapping_pairs(lo, hi)}
+        brute = {(i, j) for i in range(n) for j in range(i + 1, n)
+                 if np.all(lo[i] <= hi[j]) and np.all(lo[j] <= hi[i])}
+        assert found == brute
+
+
 def test_ccd_cuts_a_step_that_would_cross():
     """Edge b moves straight through edge a: the bound stops the step before the capsules touch, and
     the whole bounded motion keeps the gap positive; a parallel sliding step is not cut."""
@@ -372,20 +387,9 @@ def test_a_scene_without_contact_imports_and_runs_nothing_of_it():
 
 
 # --- looped states (slow) ---------------------------------------------------------------------------
-def triple_loop_start(sim, separation: float) -> np.ndarray:
-    """The (3, 1) torus curve around the triply covered circle of radius l/(6π): the three layers of
-    the O_c = 3 loop, ``separation`` apart (at 120° on a tube of radius separation/√3), untwisted."""
-    l = sim.scene.rod.length
-    phi = 2.0 * np.pi * sim.model.s / l
-    R, r = l / (6.0 * np.pi), separation / np.sqrt(3.0)
-    q = np.zeros(sim.model.n_dof)
-    sim.model.positions(q)[:] = np.stack([(R + r * np.cos(phi)) * np.cos(3 * phi),
-                                          (R + r * np.cos(phi)) * np.sin(3 * phi), r * np.sin(phi)], 1)
-    return q
-
-
 def triple_loop(contact: bool):
-    """O_c = 3, uncreased, w/t = 20, N = 60: started with its three layers 2t apart, relaxed (damped)
+    """O_c = 3, uncreased, w/t = 20, N = 60: started with its three layers 2t apart (the (3, 1) torus
+    curve of ``dersim.loop_start``), relaxed (damped)
     for 2 time units; the smallest distance between edges ≥ 3 apart at every step, and the end state."""
     from dersim.simulation import Simulation
 
@@ -399,7 +403,9 @@ def triple_loop(contact: bool):
     t = sc.section.thickness
     distances = []
     sim = Simulation(sc, on_frame=lambda s: distances.append(ring_min_distance(s.model.positions(s.q), 3)))
-    sim.reset_state(triple_loop_start(sim, 2.0 * t), d1=np.tile([0.0, 0.0, 1.0], (sim.model.n_edges, 1)))
+    q = np.zeros(sim.model.n_dof)
+    sim.model.positions(q)[:] = triple_loop_positions(sim.model.s, sc.rod.length, 2.0 * t)
+    sim.reset_state(q, d1=np.tile([0.0, 0.0, 1.0], (sim.model.n_edges, 1)))
     sim.run()
     return t, np.array(distances), sim
 
