@@ -212,6 +212,11 @@ def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 
     for i, sp_ in enumerate(s for s in br.specials if s.kind == "branch"):
         if not sp_.point.info.get("located", True):
             continue
+        if sp_.point.info.get("multiplicity", 1) > 1:
+            if progress:
+                progress(f"{br.name}: branch point of multiplicity {sp_.point.info['multiplicity']} at "
+                         f"{sp_.point.lam:.9g} not switched (Continuer.branch_start(bp, sign, mode=…))")
+            continue
         for sgn in (1.0, -1.0):
             t0 = time.perf_counter()
             try:

@@ -539,13 +539,43 @@ class Continuer:
         info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
         return Point(u[:-1].copy(), lam, t, self.tangent(u, t)[1], info)
 
-    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0) -> Point:
-        """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch (a simple
-        branch point only: at a multiple one φ is not unique, RuntimeError)."""
-        if bp.info.get("multiplicity", 1) > 1:
-            raise RuntimeError(f"branch point at λ = {bp.lam} has multiplicity {bp.info['multiplicity']}: "
-                               f"a single switching direction is undefined there")
-        phi = sign * self.switch_direction(bp, seed)
+    def switch_directions(self, bp: Point, seed: int = 0) -> list[NDArray]:
+        """The k = multiplicity null directions of [G_X, G_λ] at a located double (or higher) branch
+        point, each ⟨φ, t⟩ = 0, ‖φ‖ = 1: block inverse iteration with the bordered matrix, then the
+        Ritz vectors of its inverse on that span, which separate two modes whose zeros are split by
+        the discretization (their near-zero eigenvalues have opposite signs) and are an arbitrary basis
+        of the span where the pair is exactly degenerate."""
+        k = int(bp.info.get("multiplicity", 1))
+        u = np.concatenate([bp.X, [bp.lam]])
+        lu = self.factor(u, self.W * bp.t)
+        Z = np.random.default_rng(seed).standard_normal((u.size, k))
+        for _ in range(4):
+            Z = self._orthonormal(np.column_stack([lu.solve(Z[:, j]) for j in range(k)]), bp.t)
+        AZ = np.column_stack([lu.solve(Z[:, j]) for j in range(k)])
+        C = np.array([[self.dot(Z[:, i], AZ[:, j]) for j in range(k)] for i in range(k)])
+        w, V = np.linalg.eig(C)
+        V = np.real(V[:, np.argsort(-np.abs(w))])
+        return [self.normalize(Z @ V[:, j]) for j in range(k)]
+
+    def _orthonormal(self, Z: NDArray, t: NDArray) -> NDArray:
+        """Columns of Z made orthonormal in the weighted product and orthogonal to t (Gram–Schmidt)."""
+        out = []
+        for j in range(Z.shape[1]):
+            z = Z[:, j] - self.dot(Z[:, j], t) * t
+            for q in out:
+                z = z - self.dot(z, q) * q
+            out.append(self.normalize(z))
+        return np.column_stack(out)
+
+    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0, mode: int = 0) -> Point:
+        """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch. At a point
+        of multiplicity k, φ is the ``mode``-th of the k directions of ``switch_directions``."""
+        k = int(bp.info.get("multiplicity", 1))
+        if not 0 <= mode < k:
+            raise ValueError(f"mode = {mode}: the branch point at λ = {bp.lam} has {k} switching "
+                             f"direction(s), 0 ≤ mode < {k}")
+        phi = self.switch_direction(bp, seed) if k == 1 else self.switch_directions(bp, seed)[mode]
+        phi = sign * phi
         return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
                      dict(bp.info, critical=True))
 

@@ -85,7 +85,8 @@ def test_dynamics_stays_at_the_stable_state_and_leaves_the_saddle(one_crease_inv
 def test_six_crease_folded_branch_index_jumps_by_two():
     """n_c = 6, γ = 90°, the folded branch from O_c = 0.45: index 0, then 2 past the double branch point
     at O_c = 1.152714576 (two conjugate points entering together); the discrete Hessian (900 vertices)
-    gains its two negative eigenvalues there too."""
+    gains its two negative eigenvalues there too. Switching at the double point (Continuer.branch_start
+    with multiplicity 2) leaves the folded branch onto flower-shaped equilibria in both directions."""
     scene = load_scene("annulus_2crease", ["rest.count=6", "rod.length=6", "rest.overcurvature=0.45"])
     rs, X, p = static_solution(scene, "folded")
     cont = rs.continuer("overcurvature", p)
@@ -95,3 +96,16 @@ def test_six_crease_folded_branch_index_jumps_by_two():
     assert double and double[0].point.lam == pytest.approx(1.152714576, abs=1e-8)
     seen = _compare(rs, cont, br, vertices=900, lo=1.0)
     assert seen.get(0, 0) >= 1 and seen.get(2, 0) >= 1, seen
+    # switching at the double point: both directions leave the folded branch onto flower-shaped states
+    bp = double[0].point
+    assert rs.label(br.points[-1].X) != "flower"
+    folded = {round(pt.lam, 9): pt.info["energy"] for pt in br.points}
+    lams = np.array(sorted(folded))
+    for sign in (1.0, -1.0):
+        new = cont.run(cont.branch_start(bp, sign), "switched", "overcurvature", lam_bounds=(1.0, 1.3),
+                       max_steps=12)
+        end = new.points[-1]
+        assert rs.label(end.X) == "flower"
+        assert np.max(np.abs(rs.col.residual(end.X, cont.params(end.lam)))) < 1e-8
+        e_folded = np.interp(end.lam, lams, [folded[k] for k in lams])
+        assert abs(end.info["energy"] - e_folded) > 1e-3 * e_folded
