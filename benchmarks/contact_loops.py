@@ -8,6 +8,8 @@ energy, the shape's departure from the contact-free end state (RMS vertex distan
 alignment, Kabsch) and its non-planarity.
   triple loop  — started from the (3, 1) torus curve around the triply covered circle with its layers
                  2t apart (``dersim.loop_start``), damped (α = 2), 3 time units, implicit Euler;
+  stacking_cos — median |cos| between an edge's surface normal d1 and the direction to its nearest
+                 layer (edges within 2t): 1 face to face, 0 side by side (see docs/contact.md);
   twisted ring — isotropic a = b = 0.3 of Michell's threshold for two turns, w/t = 5, started planar
                  with a 10⁻³ out-of-plane bump, damped (α = 0.5), 6 time units.
 Writes benchmarks/results/contact_loops.json and docs/images/contact_loops.png.
@@ -53,12 +55,38 @@ def ring_min_distance(x: np.ndarray, min_separation: int = 3) -> float:
 
 
 def kabsch_rms(x: np.ndarray, y: np.ndarray) -> float:
-    """RMS distance between point sets x, y (N, 3) after the best rotation and translation of x."""
-    xc, yc = x - x.mean(0), y - y.mean(0)
-    u, _, vt = np.linalg.svd(xc.T @ yc)
-    d = np.sign(np.linalg.det(u @ vt))
-    R = u @ np.diag([1.0, 1.0, d]) @ vt
-    return float(np.sqrt(np.mean(np.sum((xc @ R - yc) ** 2, axis=1))))
+    """RMS distance between the closed polygons x, y (N, 3) after the best rotation and translation of
+    x and the best cyclic relabelling of its vertices (a looped state has no preferred layer)."""
+    yc = y - y.mean(0)
+    best = np.inf
+    for shift in range(len(x)):
+        xc = np.roll(x, shift, axis=0)
+        xc = xc - xc.mean(0)
+        u, _, vt = np.linalg.svd(xc.T @ yc)
+        d = np.sign(np.linalg.det(u @ vt))
+        R = u @ np.diag([1.0, 1.0, d]) @ vt
+        best = min(best, float(np.sqrt(np.mean(np.sum((xc @ R - yc) ** 2, axis=1)))))
+    return best
+
+
+def stacking(x: np.ndarray, d1: np.ndarray, reach: float, min_separation: int = 3) -> float | None:
+    """Median |cos| between the surface normal d1 of an edge and the direction to the nearest edge
+    midpoint at least ``min_separation`` edges away, over edges whose neighbour is within ``reach``:
+    1 when layers lie face to face (stacked along d1, what the capsule models right), 0 when side by
+    side across the width (where a ribbon of width w ≫ t would overlap); None when nothing is that close."""
+    n = len(x)
+    mid = 0.5 * (x + np.roll(x, -1, axis=0))
+    diff = mid[None, :, :] - mid[:, None, :]
+    dist = np.linalg.norm(diff, axis=2)
+    k = np.arange(n)
+    sep = np.abs(k[:, None] - k[None, :])
+    dist[np.minimum(sep, n - sep) < min_separation] = np.inf
+    nearest = np.argmin(dist, axis=1)
+    close = dist[k, nearest] < reach
+    if not np.any(close):
+        return None
+    direction = diff[k, nearest] / dist[k, nearest][:, None]
+    return float(np.median(np.abs(np.sum(direction[close] * d1[close], axis=1))))
 
 
 def nonplanarity(x: np.ndarray) -> float:
@@ -105,11 +133,14 @@ def run(scene, start) -> dict:
     wall = time.perf_counter() - t0
     e = sim.energies()
     x = sim.model.positions(sim.q).copy()
+    d1, _ = sim.material_frames()
+    t = scene.section.thickness
+    reach = 2.0 * t
     return {"x": x, "thickness": scene.section.thickness, "min_distance": min(distances),
             "final_distance": distances[-1], "epsilon": e["bend"] + e["twist"],
             "contact_energy": e.get("contact", 0.0), "kinetic": e["kinetic"], "steps": stats.steps,
             "newton_iterations": stats.newton_iterations, "wall_s": wall,
-            "nonplanarity": nonplanarity(x)}
+            "nonplanarity": nonplanarity(x), "stacking_cos": stacking(x, d1, reach)}
 
 
 def torus_start(separation_in_t: float):

@@ -33,12 +33,15 @@ class ContactCoupling:
         self.sparse_solves = 0
 
     def check_open(self, evaluate, q: NDArray[np.float64]) -> None:
-        """Raise ValueError when a contact gap is not positive at q (``evaluate``: the system's)."""
+        """Raise ``InitialStateError`` (a ValueError) when a contact gap is not positive at q
+        (``evaluate``: the system's)."""
+        from dersim.initial import InitialStateError
+
         evaluate(q, False)
         for e in self.bounded:
             gap = e.min_gap(q)
             if not gap > 0.0:
-                raise ValueError(f"effects.enabled = {e.name}: the initial state overlaps (smallest gap "
+                raise InitialStateError(f"effects.enabled = {e.name}: the initial state overlaps (smallest gap "
                                  f"{gap:.3g}; capsules of diameter t = {e.params.thickness:g} must not "
                                  "touch, nor the plane)")
 
