@@ -19,6 +19,7 @@ import warp as wp
 from dersim.events import SnapDetector
 from dersim.labels import released_label, state_label
 from dersim.progress import ProgressBar
+from dersim.scene_diff import scene_differences
 from dersim.simulation import Simulation, SimulationError
 from scenarios.loader import scene_to_dict
 from scenarios.spec import Scene
@@ -238,10 +239,9 @@ def _resume(scene: Scene, kinds: list[str], out_dir: Path, sim: Simulation):
         resumed = resume_recorder(kinds, out_dir)
     except (OSError, ValueError) as exc:
         raise ResumeError(f"cannot resume from {out_dir}: {exc}") from None
-    given = scene_to_dict(scene)
-    if resumed.meta.scene != given:
+    diff = scene_differences(resumed.meta.scene, scene_to_dict(scene))
+    if diff:
         resumed.recorder.close()
-        diff = scene_differences(resumed.meta.scene, given)
         shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
         raise ResumeError(f"{out_dir}/trajectory.mcap was recorded from a different scene or overrides "
                           f"(recorded → given): {shown}")
@@ -255,24 +255,6 @@ def _resume(scene: Scene, kinds: list[str], out_dir: Path, sim: Simulation):
     restore(sim, resumed.frame)
     events = [payload for _, _, payload in resumed.events]
     return resumed.recorder, events
-
-
-def scene_differences(recorded: object, given: object, key: str = "") -> list[str]:
-    """``"key: recorded → given"`` for every leaf where two resolved scenes (``scene_to_dict``) differ."""
-    if isinstance(recorded, dict) and isinstance(given, dict):
-        out = []
-        for k in sorted(set(recorded) | set(given), key=str):
-            sub = f"{key}.{k}" if key else str(k)
-            if k not in recorded:
-                out.append(f"{sub}: (absent) → {given[k]!r}")
-            elif k not in given:
-                out.append(f"{sub}: {recorded[k]!r} → (absent)")
-            else:
-                out += scene_differences(recorded[k], given[k], sub)
-        return out
-    if isinstance(recorded, (list, tuple)) and isinstance(given, (list, tuple)) and len(recorded) == len(given):
-        return [d for i, (a, b) in enumerate(zip(recorded, given)) for d in scene_differences(a, b, f"{key}[{i}]")]
-    return [] if recorded == given else [f"{key}: {recorded!r} → {given!r}"]
 
 
 def summarize(sim: Simulation, error: str | None, stopped: str | None = None) -> dict:

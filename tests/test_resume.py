@@ -1,5 +1,6 @@
 """Restart: a run cut off mid-way and resumed reproduces the uninterrupted run's later frames."""
 
+import json
 import os
 import shutil
 import signal
@@ -8,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from logs.mcap_reader import read_run
 
@@ -78,3 +80,85 @@ def test_resume_refuses_a_different_scene(tmp_path):
     assert dersim("run", *ARGS, "--out", str(tmp_path)).returncode == 0
     out = dersim("run", *ARGS, "--set", "rest.overcurvature=0.8", "--resume", str(tmp_path))
     assert out.returncode == 2 and "different scene" in out.stderr and "Traceback" not in out.stderr
+
+
+# keys added to the scene after the first recordings (each with a default that keeps the older
+# behaviour): a recording made before them lacks them
+LATER_KEYS = (("initial", "twist_turns"), ("section", "shape"), ("output", "every"),
+              ("output", "event_every"), ("effects", "contact_stiffness"), ("units",), ("loads",),
+              ("derived", "rotational_inertia"))
+
+
+def older_recording(full, out_dir, keys=LATER_KEYS):
+    """The first half of the run in ``full`` written into ``out_dir`` as a recording made before
+    ``keys`` existed would be: its scene without them, the frames unchanged."""
+    import dataclasses
+
+    from logs.recorder import make_recorder
+
+    run = read_run(full / "trajectory.mcap")
+    scene = json.loads(json.dumps(run.meta.scene))
+    for path in keys:
+        table = scene
+        for part in path[:-1]:
+            table = table[part]
+        del table[path[-1]]
+    frames = run.frames[: len(run.frames) // 2]
+    recorder = make_recorder(["mcap"], out_dir)
+    recorder.open(dataclasses.replace(run.meta, scene=scene))
+    for frame in frames:
+        recorder.frame(frame)
+    for t, kind, payload in run.events:
+        if t <= frames[-1].t:
+            recorder.event(t, kind, payload)
+    recorder.close()
+    return run, len(frames)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    full = tmp_path_factory.mktemp("full")
+    assert dersim("run", *ARGS, "--out", str(full)).returncode == 0
+    return full
+
+
+def test_a_recording_older_than_new_keys_resumes(full_run, tmp_path):
+    """A recording whose scene lacks keys added since (the given scene has their defaults) resumes,
+    and the continued run reproduces the uninterrupted one (q, v to 1e-10, the same frame times)."""
+    reference, kept = older_recording(full_run, tmp_path)
+    out = dersim("run", *ARGS, "--resume", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    resumed = read_run(tmp_path / "trajectory.mcap")
+    assert [f.t for f in resumed.frames] == [f.t for f in reference.frames] and kept < len(resumed.frames)
+    worst = max(max(float(np.max(np.abs(a.q - b.q))), float(np.max(np.abs(a.v - b.v))))
+                for a, b in zip(resumed.frames, reference.frames))
+    assert worst < 1e-10
+
+
+def test_a_recording_older_than_a_key_refuses_a_non_default_value(full_run, tmp_path):
+    """Absent from the recording, a key given other than its default (the value the older run had)
+    is a difference, named with both values."""
+    older_recording(full_run, tmp_path)
+    out = dersim("run", *ARGS, "--set", "initial.twist_turns=1", "--resume", str(tmp_path))
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+    assert "different scene" in out.stderr and "initial.twist_turns: (absent) → 1" in out.stderr
+    assert "section.shape" not in out.stderr and "units" not in out.stderr
+
+
+def test_scene_differences_against_defaults():
+    """Unit level: absent keys at their default (nested tables, array-of-tables entries, whole
+    blocks) are no difference; absent keys off their default and present keys that differ are."""
+    from dersim.scene_diff import scene_differences
+    from scenarios.loader import load_scene, scene_to_dict
+
+    given = scene_to_dict(load_scene("clamped_strip_buckling"))
+    assert len(given["boundary"]["clamps"]) == 2
+    recorded = json.loads(json.dumps(given))
+    for clamp in recorded["boundary"]["clamps"]:
+        del clamp["kind"], clamp["vertex"]
+    del recorded["loads"], recorded["initial"]["twist_turns"]
+    assert scene_differences(recorded, given) == []
+    given["boundary"]["clamps"][1]["kind"] = "pin"
+    given["initial"]["twist"] = 0.5
+    assert scene_differences(recorded, given) == ["boundary.clamps[1].kind: (absent) → 'pin'",
+                                                  "initial.twist: 0.0 → 0.5"]
