@@ -244,7 +244,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     os.environ["DERSIM_BENCH_RESULTS"] = str(target.resolve())  # read by every benchmark script
     from studies.progress import StepProgress
 
-    bar = StepProgress(len(names), "bench", unit="study")
+    bar = StepProgress(len(names), "bench", unit="study", enabled=not args.quiet)
     try:
         for name in names:
             bar.message(f"dersim bench: {name} → {target}")
@@ -307,9 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default runs/<scene name>_check)")
     p.add_argument("--force", action="store_true",
                    help="overwrite the results of an earlier check in --out (else refused)")
-    p.add_argument("--rates", type=rate_list, default=(1.0, 0.5, 0.25, 0.125),
+    p.add_argument("--rates", type=rate_list, default=(1.0, 0.5, 0.25, 0.125, 0.0625),
                    help="κ20a ramp rates (per unit time), two or more, comma separated "
-                        "(default 1,0.5,0.25,0.125)")
+                        "(default 1,0.5,0.25,0.125,0.0625); a ramp that overshoots the static loss of "
+                        "stability by more than 10 %% is replaced by one at half the slowest rate")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_check)
 
@@ -320,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"committed benchmarks/results)")
     p.add_argument("--out", help="results directory (default benchmarks/results; with --quick "
                                  f"{QUICK_RESULTS})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
     from studies.sweep_cli import add_parser as add_sweep_parser
