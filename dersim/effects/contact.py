@@ -191,7 +191,7 @@ class ContactEffect(Effect):
         self._pair_blocks: np.ndarray | None = None
         self._pair_exact: np.ndarray | None = None
         self.last_gap = np.inf
-        #: Clip each pair's Hessian to PSD (IPC); False hands over the exact Hessian (for checks).
+        #: ``pair_hessian()`` clips each pair's Hessian to PSD (IPC); False: always the exact one.
         self.project_hessian = True
 
     # -- pairs -------------------------------------------------------------------------------------
@@ -246,7 +246,7 @@ class ContactEffect(Effect):
     def accumulate(self, geometry, rest_kappa, buffers, hessian):
         pairs = self.candidates(vertex_positions(geometry.q.numpy(), self.rod.n_vertices))
         if hessian:
-            self._pair_dofs = self._pair_blocks = None
+            self._pair_dofs = self._pair_blocks = self._pair_exact = None
         if len(pairs) == 0:
             self.last_gap = np.inf
             return
@@ -278,7 +278,7 @@ class ContactEffect(Effect):
         v = pairs.quads[active].astype(np.int64)
         self._pair_dofs = (4 * v[:, :, None] + np.arange(3)).reshape(-1, 12)
         self._pair_exact = blocks.numpy()[active]
-        self._pair_blocks = project_psd(self._pair_exact) if self.project_hessian else self._pair_exact
+        self._pair_blocks = None  # projected on first request (the exact blocks usually suffice)
 
     def pair_hessian(self, exact: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """COO (rows, cols, values) of the pair Hessians of the last evaluation with ``hessian``: PSD-
@@ -288,7 +288,11 @@ class ContactEffect(Effect):
         d = self._pair_dofs
         rows = np.repeat(d, 12, axis=1).ravel()
         cols = np.tile(d, (1, 12)).ravel()
-        return rows, cols, (self._pair_exact if exact else self._pair_blocks).ravel()
+        if exact or not self.project_hessian:
+            return rows, cols, self._pair_exact.ravel()
+        if self._pair_blocks is None:
+            self._pair_blocks = project_psd(self._pair_exact)
+        return rows, cols, self._pair_blocks.ravel()
 
     def min_gap(self, q: np.ndarray) -> float:
         """The smallest capsule gap d − t among the pairs within reach at the last evaluation (+∞ when
