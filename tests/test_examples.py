@@ -61,7 +61,7 @@ def test_the_engine_reproduces_the_shipped_recording():
     import dataclasses
 
     import studies.starts  # noqa: F401  (the static start)
-    from dersim.run import scene_differences
+    from dersim.scene_diff import scene_differences
     from dersim.simulation import Simulation
     from scenarios.loader import load_scene, scene_to_dict
 
