@@ -5,9 +5,19 @@ Central differences along random directions δ, over an ε sweep ε_k = ε_0 · 
     gradient:  [E(q + εδ) − E(q − εδ)] / 2ε        vs  g(q)·δ
     Hessian:   [g(q + εδ) − g(q − εδ)] / 2ε        vs  H(q) δ
 
-The check passes when the best relative error over the sweep is below ``rtol`` and the error falls
-at second order (a fitted log-log slope ≥ ``min_order`` over the sweep's truncation-dominated part),
-or is at round-off level already at the largest ε (the function is locally quadratic/linear).
+The central difference's error is c₂ε² + c₄ε⁴ + … (c₂ = f‴·δ³/6 for the gradient check); it is
+measured relative to the linear prediction |g·δ| (or |Hδ|), which a random direction nearly
+orthogonal to g makes small while c₂ keeps the configuration's size, so the sweep may end before
+the ε² term falls below ``rtol``. Each pair of neighbouring steps therefore also gives the Richardson
+extrapolation R(ε) = [4 D(ε/2) − D(ε)] / 3 (error O(ε⁴), the five-point stencil); like D it converges
+to the true derivative, so a wrong derivative leaves the same bias in both. Its error counts with
+its own estimate |R(ε) − R(ε/2)| added, so a truncation term that happens to cancel a wrong
+derivative's bias at one ε does not pass.
+
+The check passes when the best relative error over the sweep (central or extrapolated) is below
+``rtol`` and the central error falls at second order (a fitted log-log slope ≥ ``min_order`` over the
+sweep's truncation-dominated part), or is at round-off level already at the largest ε (the function
+is locally quadratic/linear).
 
 The DoF vector is perturbed *in place* (so callables that read a shared array, such as a Warp array
 behind a numpy view, see the perturbation) and restored bit for bit afterwards; the check asserts that.
@@ -31,11 +41,13 @@ class FDReport:
     eps: np.ndarray
     rel_err: list[np.ndarray] = field(default_factory=list)
     order: list[float] = field(default_factory=list)
+    rel_err_extrapolated: list[np.ndarray] = field(default_factory=list)  #: R(ε_k) + its estimate, k < n − 2
 
     @property
     def best(self) -> float:
-        """Worst over directions of the best relative error over ε."""
-        return max(float(np.min(r)) for r in self.rel_err)
+        """Worst over directions of the best relative error over ε (central or extrapolated)."""
+        return max(min(float(np.min(r)), float(np.min(x, initial=np.inf)))
+                   for r, x in zip(self.rel_err, self.rel_err_extrapolated))
 
 
 def _directions(n: int, n_dirs: int, rng, mask) -> list[np.ndarray]:
@@ -59,21 +71,26 @@ def _fitted_order(eps: np.ndarray, err: np.ndarray, floor: float) -> float:
 
 
 def _sweep(fun, lin, q, d, eps, scale):
-    """Central differences of fun along d at each ε, minus the linear prediction lin."""
+    """Relative errors against the linear prediction lin of the central differences of fun along d at
+    each ε, and of their Richardson extrapolations over neighbouring ε (ε_{k+1} = ε_k / 2)."""
     q0 = q.copy()
-    rel = np.empty(len(eps))
+    central = []
     try:
-        for k, h in enumerate(eps):
+        for h in eps:
             q[:] = q0 + h * d
             fp = np.array(fun(q), dtype=np.float64, copy=True)
             q[:] = q0 - h * d
             fm = np.array(fun(q), dtype=np.float64, copy=True)
-            fd = (fp - fm) / (2.0 * h)
-            rel[k] = np.linalg.norm(np.atleast_1d(fd - lin)) / scale
+            central.append(np.atleast_1d((fp - fm) / (2.0 * h)))
     finally:
         q[:] = q0
     assert np.array_equal(q, q0), "finite differences did not restore the DoFs"
-    return rel
+    lin = np.atleast_1d(lin)
+    rel = np.array([np.linalg.norm(c - lin) for c in central]) / scale
+    richardson = [(4.0 * b - a) / 3.0 for a, b in zip(central, central[1:])]
+    extrapolated = np.array([np.linalg.norm(r - lin) + np.linalg.norm(r - r_next)
+                             for r, r_next in zip(richardson, richardson[1:])]) / scale
+    return rel, extrapolated
 
 
 def _check(fun, lin_of, q, n_dirs, eps0, n_eps, rtol, min_order, rng, mask, what):
@@ -83,11 +100,14 @@ def _check(fun, lin_of, q, n_dirs, eps0, n_eps, rtol, min_order, rng, mask, what
     for d in _directions(len(q), n_dirs, rng, mask):
         lin = np.array(lin_of(d), dtype=np.float64)
         scale = max(np.linalg.norm(np.atleast_1d(lin)), 1e-300)
-        rel = _sweep(fun, lin, q, d, eps, scale)
+        rel, extrapolated = _sweep(fun, lin, q, d, eps, scale)
         order = _fitted_order(eps, rel, floor=1e-13)
         report.rel_err.append(rel)
+        report.rel_err_extrapolated.append(extrapolated)
         report.order.append(order)
-        assert rel.min() < rtol, f"{what}: best relative error {rel.min():.3e} ≥ {rtol:g}; sweep {rel}"
+        best = min(rel.min(), extrapolated.min(initial=np.inf))
+        assert best < rtol, (f"{what}: best relative error {best:.3e} ≥ {rtol:g}; sweep {rel}; "
+                             f"extrapolated {extrapolated}")
         exact = rel[0] < 1e-11  # already at round-off: locally polynomial of low degree
         assert exact or order >= min_order, (
             f"{what}: fitted order {order:.2f} < {min_order}; sweep {rel}")

@@ -12,7 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 import warp as wp
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from dersim import finite_diff as fd
@@ -142,10 +142,32 @@ def test_every_hessian_entry_fd(rig, term):
 
 @settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), closed=st.booleans())
+@example(seed=18850, closed=False)  # a direction nearly orthogonal to the gradient (test below)
 def test_total_derivatives_fd_random_rods(seed, closed):
     rig = random_rig(closed, seed=seed, N=6)
     fd.check_gradient(lambda q: rig.energy(), lambda q: rig.grad(), rig.q, n_dirs=2, rng=seed)
     fd.check_hessian(lambda q: rig.grad(), lambda q: rig.hess(), rig.q, n_dirs=2, rng=seed)
+
+
+def test_fd_check_along_a_direction_nearly_orthogonal_to_the_gradient():
+    """The random rod of seed 18850 (open): the check's second direction δ is nearly orthogonal to
+    the gradient (observed |g·δ| = 0.0085, |g| = 21.9) while E‴ along δ is about −102, so the central
+    difference's truncation error E‴ε²/6, relative to g·δ, is 0.198 at ε = 1e-2 and still 1.2e-5 at
+    the sweep's last ε (7.8e-5), falling at order 2.00: a correct gradient the ε² term hides. Its
+    Richardson extrapolation (error O(ε⁴)) resolves the gradient to 1e-8 of g·δ (observed 4e-10),
+    and a gradient off by 2·rtol of g·δ along δ (and not along the first direction) is still refused."""
+    seed = 18850
+    rig = random_rig(False, seed=seed, N=6)
+    g = rig.grad()
+    d0, d = fd._directions(len(rig.q), 2, np.random.default_rng(seed), None)  # the check's draws
+    assert abs(g @ d) < 1e-3 * np.linalg.norm(g)
+    r = fd.check_gradient(lambda q: rig.energy(), lambda q: rig.grad(), rig.q, n_dirs=2, rng=seed)
+    assert r.rel_err[1].min() > 1e-6 and r.order[1] > 1.95  # central differences alone: truncation
+    assert r.best < 1e-8
+    u = d - (d0 @ d) * d0  # a bias seen along δ only, not along the first direction
+    bias = 2e-6 * (g @ d) * u / (u @ d)
+    with pytest.raises(AssertionError, match="best relative error"):
+        fd.check_gradient(lambda q: rig.energy(), lambda q: rig.grad() + bias, rig.q, n_dirs=2, rng=seed)
 
 
 def test_hessian_symmetric_and_terms_sum(rig):
