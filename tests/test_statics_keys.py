@@ -152,3 +152,20 @@ def test_the_command_refuses_a_key_that_does_not_enter(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and "time.dt" in err and "does not enter" in err
     assert not (tmp_path / "o" / "branches.csv").exists()
+
+
+def test_dersim_statics_continues_in_a_scene_key_and_refuses_a_bad_one(tmp_path, capsys):
+    """The user's command: `dersim statics SCENE --param KEY` with --set overrides passed through."""
+    from dersim.cli import main as dersim_main
+
+    rc = dersim_main(["statics", "annulus_1crease_switch", "--param", "rest.crease[0].C", "--to", "0.003",
+                      "--out", str(tmp_path / "bad"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and "rest.crease[0].C" in err and "0 entries" in err
+    rc = dersim_main(["statics", "annulus_1crease_switch", "--set", "rest.C=0.003", "--param", "rest.C",
+                      "--to", "0.0031", "--out", str(tmp_path / "ok"), "--quiet"])
+    capsys.readouterr()
+    rows = _rows(tmp_path / "ok")
+    assert rc == 0 and {r["param"] for r in rows} == {"rest.C"}
+    values = [float(r["value"]) for r in rows]
+    assert min(values) == pytest.approx(0.003, abs=1e-15) and max(values) == pytest.approx(0.0031, abs=1e-12)
