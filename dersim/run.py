@@ -20,6 +20,7 @@ from dersim.events import SnapDetector
 from dersim.labels import released_label, state_label
 from dersim.progress import ProgressBar
 from dersim.scene_diff import scene_differences
+from dersim.si_summary import si_block
 from dersim.simulation import Simulation, SimulationError
 from scenarios.loader import scene_to_dict
 from scenarios.spec import Scene
@@ -264,11 +265,12 @@ def summarize(sim: Simulation, error: str | None, stopped: str | None = None) ->
     start, when computed rather than read from its cache), ``setup`` (model, Warp kernels loaded or
     compiled at their first launch, initial state), ``stepping`` (the time loop without the frames) and
     ``logging`` (opening the logs, the output frames: energies, labels, snap detection, recording, and
-    closing the logs); the rest of ``total`` is writing the summary."""
+    closing the logs); the rest of ``total`` is writing the summary. Its numbers are nondimensional;
+    ``si`` holds the SI values of an SI scene (``dersim.si_summary``; None otherwise)."""
     energies = sim.energies()
     d1, d2 = sim.material_frames()
     stats = sim.stats
-    return {
+    summary = {
         "format": SUMMARY_FORMAT,
         "scene": sim.scene.name,
         "parameters": scene_to_dict(sim.scene),
@@ -290,3 +292,5 @@ def summarize(sim: Simulation, error: str | None, stopped: str | None = None) ->
         "events": stats.events,
         "final_max_speed": float(np.max(np.abs(sim.v))) if sim.v.size else 0.0,
     }
+    summary["si"] = si_block(sim.scene.units, summary)
+    return summary
