@@ -7,7 +7,8 @@ point and, at every third point (and the last), the index of the converged discr
 Scene ``annulus_2crease`` with rest.count = rod.length = n_c and rest.overcurvature = 0.45; the discrete
 rod has 200 vertices per facet (150 for n_c = 6, to keep the dense eigensolve small). Writes
 benchmarks/results/stability_judges.json: per n_c the special points (kind, O_c, multiplicity) and the
-compared points (O_c, continuum index, discrete index, converged, lowest discrete eigenvalues).
+compared points (``studies.discrete_stability.judge_branch``: O_c, both indices, converged, near a
+special point, agree, lowest discrete eigenvalues).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from scenarios.loader import load_scene
 from statics.cache import static_solution
-from studies.discrete_stability import discrete_stability_of
+from studies.discrete_stability import judge_branch
 
 ROOT = Path(__file__).resolve().parents[1]
 VERTICES_PER_FACET = {6: 150}
@@ -32,17 +33,10 @@ def judges(nc: int, every: int = 3) -> dict:
     br = cont.run(cont.start_point(X, p[0], 1.0), "folded", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.6),
                   to=1.6)
     vertices = VERTICES_PER_FACET.get(nc, 200) * nc
-    rows = []
-    for i, pt in enumerate(br.points):
-        if i % every and i != len(br.points) - 1:
-            continue
-        res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=vertices)
-        rows.append({"O_c": pt.lam, "continuum_index": pt.info["index"], "discrete_index": res.index,
-                     "converged": res.converged, "eigenvalues": res.eigenvalues[:3].tolist()})
     return {"vertices": vertices,
             "specials": [{"kind": s.kind, "O_c": s.point.lam, "multiplicity": s.point.info.get("multiplicity", 1)}
                          for s in br.specials],
-            "points": rows}
+            "points": judge_branch(rs, cont, br, vertices, every=3, near=1e-3)}
 
 
 def main(argv: list[str]) -> None:
@@ -52,8 +46,8 @@ def main(argv: list[str]) -> None:
     for nc, r in out.items():
         print(nc, r["specials"])
         for row in r["points"]:
-            print(f"  {row['O_c']:.5f} continuum {row['continuum_index']} discrete {row['discrete_index']}"
-                  f"{'' if row['converged'] else ' (not converged)'}")
+            print(f"  {row['lam']:.5f} continuum {row['continuum_index']} discrete {row['discrete_index']}"
+                  f"{'' if row['converged'] else ' (not converged)'}{'' if row['agree'] else ' DISAGREE'}")
 
 
 if __name__ == "__main__":

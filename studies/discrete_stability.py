@@ -200,3 +200,26 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     d1_material, _ = system.material_frames(q)
     return DiscreteStability(eig_all[:n_eigs], float(np.max(np.abs(g))), it, eps, bool(eig_all[0] > 0.0),
                              q, converged, index, start_index, d1_material, modes)
+
+
+def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, near: float = 0.0
+                 ) -> list[dict]:
+    """Both static judges side by side along a continued branch (``statics.continuation.Branch`` of
+    ``cont``): at every ``every``-th point and the last, the continuum conjugate-point index and the
+    discrete index. A row is {"lam", "continuum_index", "discrete_index", "converged", "near_special",
+    "agree", "energy" (discrete ε), "continuum_energy", "eigenvalues"}; "near_special" marks points within ``near`` (in the parameter) of a fold or
+    branch point, where the two discretizations place the critical point differently, and "agree" is
+    False only for a converged point away from special points whose indices differ (the failure)."""
+    specials = [s.point.lam for s in branch.specials]
+    rows = []
+    for i, pt in enumerate(branch.points):
+        if i % every and i != len(branch.points) - 1:
+            continue
+        res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=vertices)
+        close = min((abs(pt.lam - s) for s in specials), default=math.inf) < near
+        rows.append({"lam": float(pt.lam), "continuum_index": int(pt.info["index"]),
+                     "discrete_index": res.index, "converged": res.converged, "near_special": close,
+                     "agree": close or not res.converged or res.index == pt.info["index"],
+                     "energy": res.energy, "continuum_energy": float(pt.info["energy"]),
+                     "eigenvalues": res.eigenvalues[:3].tolist()})
+    return rows

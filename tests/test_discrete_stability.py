@@ -8,6 +8,8 @@ are not compared."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -21,20 +23,18 @@ NEAR = 3e-3
 
 
 def _compare(rs, cont, br, vertices, lo=-np.inf):
-    from studies.discrete_stability import discrete_stability_of
+    """Every point at or above ``lo`` and farther than NEAR from a special point converges, the judges
+    agree there and the energies match to 2 %; returns how many compared points had each index."""
+    from studies.discrete_stability import judge_branch
 
-    specials = [s.point.lam for s in br.specials]
+    inside = replace(br, points=[pt for pt in br.points if pt.lam >= lo])
+    rows = [r for r in judge_branch(rs, cont, inside, vertices, near=NEAR) if not r["near_special"]]
+    assert rows
     seen = {}
-    for pt in br.points:
-        if pt.lam < lo or min((abs(pt.lam - s) for s in specials), default=1.0) < NEAR:
-            continue
-        res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=vertices)
-        where = (round(pt.lam, 6), pt.info["index"], res.index, res.eigenvalues[:3])
-        assert res.converged, where
-        assert res.index == pt.info["index"], where
-        assert res.stable == pt.info["stable"], where
-        assert res.energy == pytest.approx(pt.info["energy"], rel=0.02), where
-        seen[res.index] = seen.get(res.index, 0) + 1
+    for r in rows:
+        assert r["converged"] and r["agree"], r
+        assert r["energy"] == pytest.approx(r["continuum_energy"], rel=0.02), r
+        seen[r["discrete_index"]] = seen.get(r["discrete_index"], 0) + 1
     return seen
 
 
