@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from dersim.control import Control
 from dersim.equilibrium import newton_on_energy, rigid_pins
+from dersim.integrator import StepFailure
 from dersim.initial import edge_tangents, orthonormalize
 from dersim.model import Model, build_model
 from dersim.system import RodSystem
@@ -149,7 +150,10 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     local = feature_dofs(model)
     if local.size:
         held = np.setdiff1d(np.arange(model.n_dof), local)
-        q = newton_on_energy(system, model, q, held, 1e-9, 100).q.copy()
+        try:
+            q = newton_on_energy(system, model, q, held, 1e-9, 100).q.copy()
+        except StepFailure:
+            pass  # the global Newton starts from the sampled state; ``converged`` tells how it ended
         system.commit(q)
 
     def hessian(qq: NDArray) -> tuple[NDArray, sp.csc_matrix]:
