@@ -1,6 +1,6 @@
 """Finite-difference checks that assert (STYLE item 9).
 
-Central differences along random directions δ, over an ε sweep ε_k = ε_0 · 2^−k:
+Central differences D(ε) along random directions δ, over an ε sweep ε_k = ε_0 · 2^−k:
 
     gradient:  [E(q + εδ) − E(q − εδ)] / 2ε        vs  g(q)·δ
     Hessian:   [g(q + εδ) − g(q − εδ)] / 2ε        vs  H(q) δ
@@ -41,7 +41,8 @@ class FDReport:
     eps: np.ndarray
     rel_err: list[np.ndarray] = field(default_factory=list)
     order: list[float] = field(default_factory=list)
-    rel_err_extrapolated: list[np.ndarray] = field(default_factory=list)  #: R(ε_k) + its estimate, k < n − 2
+    #: per direction, |R(ε_k) − prediction| + |R(ε_k) − R(ε_{k+1})| (relative), k < n − 2
+    rel_err_extrapolated: list[np.ndarray] = field(default_factory=list)
 
     @property
     def best(self) -> float:

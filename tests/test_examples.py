@@ -54,10 +54,11 @@ BEFORE_RELAX = ["initial.relax=false"]
 
 def test_the_engine_reproduces_the_shipped_recording():
     """The library scene with the README's overrides resolves to the scene the MCAP records (keys added
-    since, absent from the record, aside), and re-simulating it reproduces the recorded frames of the
-    first 3 time units (the ramp towards the snap, 18 frames): the same frame times (to 1e-12) and
-    the same q to 1e-9 (observed 2e-12: only the order of floating-point sums may differ). Fails when
-    the engine's dynamics change; then re-record the example with the README's command."""
+    since, absent from the record, at the values it ran with: dersim.scene_diff), and re-simulating
+    it reproduces the recorded frames of the first 3 time units (the ramp towards the snap, 18
+    frames): the same frame times (to 1e-12) and the same q to 1e-9 (observed 2e-12: only the order
+    of floating-point sums may differ). Fails when the engine's dynamics change; then re-record the
+    example with the README's command."""
     import dataclasses
 
     import studies.starts  # noqa: F401  (the static start)
@@ -69,9 +70,7 @@ def test_the_engine_reproduces_the_shipped_recording():
     scene = load_scene(run.meta.scene_name, RECORDED_WITH + BEFORE_RELAX)
     recorded = {k: v for k, v in run.meta.scene.items() if k != "source_dir"}
     given = {k: v for k, v in scene_to_dict(scene).items() if k != "source_dir"}
-    differences = scene_differences(recorded, given)
-    assert all(": (absent) → " in d for d in differences), differences
-    assert "initial.relax: (absent) → False" in differences
+    assert scene_differences(recorded, given) == []  # keys added since at the values it ran with
     horizon = 3.0
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, duration=horizon),
                                 output=dataclasses.replace(scene.output, logs=()))

@@ -162,3 +162,18 @@ def test_scene_differences_against_defaults():
     given["initial"]["twist"] = 0.5
     assert scene_differences(recorded, given) == ["boundary.clamps[1].kind: (absent) → 'pin'",
                                                   "initial.twist: 0.0 → 0.5"]
+
+
+def test_a_key_whose_default_changed_the_older_behaviour():
+    """``initial.relax`` (default true) came after runs whose static starts were not relaxed: absent
+    from a recording, it is no difference when given false and one when given true."""
+    from dersim.scene_diff import scene_differences
+    from scenarios.loader import load_scene, scene_to_dict
+
+    relaxed = scene_to_dict(load_scene("annulus_1crease_bistable"))
+    unrelaxed = scene_to_dict(load_scene("annulus_1crease_bistable", ["initial.relax=false"]))
+    assert relaxed["initial"]["relax"] is True
+    recorded = json.loads(json.dumps(relaxed))
+    del recorded["initial"]["relax"]
+    assert scene_differences(recorded, unrelaxed) == []
+    assert scene_differences(recorded, relaxed) == ["initial.relax: (absent) → True"]
