@@ -1,20 +1,22 @@
 """Rod–rod self-contact: an IPC log-barrier on the gap between capsules of diameter t around
-non-adjacent edges (Li et al. 2020; the codimensional form for rods, Li et al. 2021).
+non-adjacent parts of the centreline (Li et al. 2020; the codimensional form for rods, Li et al. 2021).
 
-ε_c = Σ over pairs (a, b) of κ ℓ_ab ψ((d_ab − t)/d̂),  ℓ_ab = ½(|ē_a| + |ē_b|),
+ε_c = Σ_edge pairs (a, b) m(χ_ab) κ ℓ_ab ψ((d_ab − t)/d̂) + Σ_vertex–edge pairs (v, b) κ ℓ_v ψ((d_vb − t)/d̂),
 
-with d_ab the segment–segment distance of the edges' centrelines, ψ the barrier of
-:mod:`dersim.effects.contact_barrier`, t = ``ContactParameters.thickness``, d̂ its ``activation`` and
-κ its ``stiffness``; pairs closer than ``exclusion`` along the rod (always those sharing a vertex) are
-left out. Only pairs within t + d̂ contribute; they are found by the grid broad phase
+with d the segment–segment (point–segment) distance of the centrelines, ψ the barrier and m the
+near-parallel mollifier of :mod:`dersim.effects.contact_barrier`, ℓ_ab = ½(|ē_a| + |ē_b|), ℓ_v the
+vertex's Voronoi length, t = ``ContactParameters.thickness``, d̂ its ``activation`` and κ its
+``stiffness``; pairs closer than ``exclusion`` along the rod (always those sharing a vertex) are left
+out. Only pairs within t + d̂ contribute; they are found by the sort-and-sweep broad phase
 (:mod:`dersim.broadphase`), so the cost grows with the number of edges and of close pairs, not with
 their square. A gap ≤ 0 (overlapping capsules) makes the energy +∞, which the line search rejects and
 the CCD bound (:meth:`ContactEffect.step_bound`) never lets happen.
 
 The pairs couple DoFs far apart along the rod, so their Hessian cannot live in the fixed CSR pattern:
 each active pair's exact 12 × 12 Hessian (over its four vertices' positions) is computed by the same
-kernel as the energy and gradient, projected onto the positive semidefinite cone (eigenvalues clipped
-at 0, as in IPC), and handed to the solver as COO triplets (:meth:`ContactEffect.pair_hessian`).
+kernel as the energy and gradient and handed to the solver as COO triplets
+(:meth:`ContactEffect.pair_hessian`), exact or projected onto the positive semidefinite cone
+(eigenvalues clipped at 0, as in IPC) when the solver asks for it (:mod:`dersim.contact_solve`).
 """
 
 from __future__ import annotations
