@@ -17,7 +17,8 @@ class ContactParameters:
     stiffness: κ, the barrier's scale (force = energy/length); a pair adds κ ℓ ψ(gap).
     exclusion: pairs of edges closer than this along the rod (rest arclength between them) never
         contact (length; it excludes at least the edges that share a vertex).
-    plane_normal: unit normal n of the rigid plane (points to the side the rod lives on).
+    plane_normal: unit normal n of the rigid plane (points to the side the rod lives on); normalised
+        here.
     plane_offset: the plane is n·x = plane_offset (length).
     """
 
@@ -31,9 +32,8 @@ class ContactParameters:
     def __post_init__(self) -> None:
         n = np.asarray(self.plane_normal, dtype=np.float64)
         norm = float(np.linalg.norm(n))
-        if not norm > 0.0:
-            raise ValueError(f"effects.plane_normal = {list(self.plane_normal)}: must be a nonzero vector")
-        object.__setattr__(self, "plane_normal", tuple(float(v) for v in n / norm))
+        if norm > 0.0:  # a zero normal is refused by the plane effect, the only one that reads it
+            object.__setattr__(self, "plane_normal", tuple(float(v) for v in n / norm))
         for key, value in (("thickness", self.thickness), ("activation", self.activation),
                            ("stiffness", self.stiffness)):
             if not value > 0.0:

@@ -68,6 +68,8 @@ class PlaneEffect(Effect):
         p = rod.contact
         self.params = p
         self.normal = np.asarray(p.plane_normal, dtype=np.float64)
+        if not np.linalg.norm(self.normal) > 0.0:
+            raise ValueError(f"effects.plane_normal = {list(p.plane_normal)}: must be a nonzero vector")
         self.offset = p.plane_offset + 0.5 * p.thickness
         n = rod.n_vertices
         self._dofs = (4 * np.arange(n)[:, None] + np.arange(3)).astype(np.int32)
