@@ -57,13 +57,17 @@ def run_meta(sim: Simulation):
 class RunProgress:
     """The run's progress bar (``dersim.progress``): simulated time out of the duration, with κ20a,
     the current state's label (refreshed at most every 0.5 s of wall time), steps, rejected steps and
-    the step size. It takes the place of the engine's plain ``Simulation.progress``."""
+    the step size. It takes the place of the engine's plain ``Simulation.progress``. Times and the
+    step size are in seconds (unit "s") for an SI scene, else nondimensional (unit "t")."""
 
     LABEL_EVERY_S = 0.5
 
     def __init__(self, sim: Simulation, enabled: bool) -> None:
         self.sim = sim
-        self.bar = ProgressBar(sim.scene.time.duration, sim.scene.name, unit="t", enabled=enabled)
+        units = sim.scene.units
+        self.time_unit = units.time
+        self.bar = ProgressBar(sim.scene.time.duration * units.time, sim.scene.name,
+                               unit="s" if units.system == "SI" else "t", enabled=enabled)
         self._label_at = -float("inf")
 
     def frame(self, kappa20a: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> None:
@@ -78,7 +82,8 @@ class RunProgress:
             self.bar.postfix["state"] = state_label(self.sim.model, self.sim.q, d1, d2)
 
     def update(self, t: float, stats, h: float, force: bool = False) -> None:
-        self.bar.update_to(t, steps=stats.steps, rejected=stats.rejected, dt=float(h))
+        self.bar.update_to(t * self.time_unit, steps=stats.steps, rejected=stats.rejected,
+                           dt=float(h) * self.time_unit)
 
     def close(self) -> None:
         self.bar.close()

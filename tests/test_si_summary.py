@@ -48,3 +48,14 @@ def test_an_si_cantilever_reports_its_sagged_energies_in_joules(tmp_path):
 def test_a_nondimensional_scene_has_no_si_values(tmp_path):
     summary = run_scene(cantilever(a=1.0, b=1.0), tmp_path, progress=False)
     assert summary["status"] == "completed" and summary["si"] is None
+
+
+def test_an_si_run_shows_its_progress_in_seconds(tmp_path, capsys):
+    """The progress lines of an SI run (stderr not a terminal: a line per tenth) count simulated
+    seconds up to the 0.6 s duration (nondimensionally 14.8 T), with the step size in seconds."""
+    run_scene(cantilever(shape="circle", radius=R, youngs_modulus=E, poisson=0.3, mass_density=RHO),
+              tmp_path, progress=True)
+    lines = [line for line in capsys.readouterr().err.splitlines() if "%" in line]
+    assert lines and "100%  0.6/0.6 s" in lines[-1], lines
+    dt = float(lines[-1].split(" dt ")[1].split()[0].rstrip(","))
+    assert 0.0 < dt <= 0.6
