@@ -58,6 +58,14 @@ from studies.consistency_plot import draw
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
+LAW_WINDOW = 0.1
+"""Onsets that overshoot the static loss of stability by more than this fraction of it are outside the
+near-threshold regime of the delay law: the four-crease folds, at |κ20a| ≈ 1–3, overshoot by 20–26 % at
+rate 1, where the local exponent is still drifting and a free-p fit misses the fold by 1 %."""
+MAX_EXTRA_RATES = 4
+"""How many halvings below the requested slowest rate may replace ramps that were too fast."""
+
+
 @dataclass(frozen=True)
 class Tolerances:
     """Agreement required: the extrapolated onset against the matched static special point (relative),
@@ -206,6 +214,9 @@ def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: floa
     """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
     branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
     kappa_max = 1.25 * k_loss
+    # the delay law is a near-threshold law: an onset more than LAW_WINDOW past the static loss belongs to
+    # a ramp too fast for it, and a slower rate takes its place in the ladder
+    window = (1.0 + LAW_WINDOW) * abs(k_loss)
     probe = run_ramp(scene, rate, kappa_max, 8.0, settle=1.0,
                      approach=Approach(kappa=approach_fraction * k_loss), start=start)
     energy = probe.trace[:, 1] if probe.trace.size else np.zeros(1)
@@ -341,6 +352,9 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     sp_path = static_path(scene, leg, sim, rs, res, start, rates[0], approach_fraction, say)
     path, loss, k_loss, first = sp_path.branches, sp_path.loss, sp_path.kappa_loss, sp_path.first
     kappa_max = 1.25 * k_loss
+    # the delay law is a near-threshold law: an onset more than LAW_WINDOW past the static loss belongs to
+    # a ramp too fast for it, and a slower rate takes its place in the ladder
+    window = (1.0 + LAW_WINDOW) * abs(k_loss)
     # the slow ramp ends past the loss of stability; the scene's own extreme (where its designer drives
     # the switch) is then reached fast, and the landing state is taken there
     finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
@@ -350,22 +364,34 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     start_state = _state(sim)
     scenes = {"symmetric": scene, "imperfect": imperfect_scene(scene, imperfection)}
     failed: list[dict] = []
+    ladders: dict[str, list[float]] = {}
     for variant in variants:
-        for rate in rates:
+        ladder = ladders[variant] = list(rates)
+        i = 0
+        while i < len(ladder):
+            rate = ladder[i]
+            i += 1
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
             try:
-                runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
-                                              approach=approach, start=start_state))
+                run = run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0, approach=approach,
+                               start=start_state)
             except SimulationError as exc:  # one ramp that cannot go on does not end the check
                 say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
                 failed.append({"variant": variant, "rate": rate, "error": str(exc)})
+                continue
+            runs[variant].append(run)
+            too_fast = run.onset_kappa20a is not None and abs(run.onset_kappa20a) > window
+            if too_fast and len(ladder) < len(rates) + MAX_EXTRA_RATES:
+                ladder.append(ladder[-1] / 2.0)
     if not runs["symmetric"]:
         raise ValueError(f"leg {leg.index}: every symmetric ramp failed ({failed[0]['error']})")
     step = None
     if step_check:
         fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=0.5 * scene.time.dt,
                                                                    dt_max=0.5 * scene.time.dt))
-        r_base = runs["symmetric"][0]
+        # the fastest ramp inside the delay law's window (the one the fit leans on most)
+        r_base = next((r for r in runs["symmetric"] if r.onset_kappa20a is not None
+                       and abs(r.onset_kappa20a) <= window), runs["symmetric"][0])
         say(f"leg {leg.index}: rate {r_base.rate:g} again at half the step")
         try:
             k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0, approach=approach,
@@ -387,8 +413,9 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     release_scene = scenes["imperfect"] if "imperfect" in variants else scene
     released_sim = settle(release_scene, settle_time, _state(land_sim), release_from=kappa_end)
     _, res_r, released = bridge_sim(scene, released_sim)
-    # an onset past κ_max (in the fast finish) is another instability's, not this one's
-    in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= abs(kappa_max)]
+    # an onset past the window is outside the near-threshold law (past κ_max, in the fast finish, it is
+    # another instability's)
+    in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= window]
                  for v, rr in runs.items()}
     fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in in_window.items()}
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
@@ -401,7 +428,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         # relative to the leg's energy scale: a landing near ε = 0 makes a plain ratio meaningless
         "landing_energy": bool(res_l.converged and abs(res_l.energy_continuum - res_l.energy_discrete)
                                <= tol.energy * max(res_l.energy_continuum, res.energy_continuum)),
-        "ramps_completed": all(len(runs[v]) == len(rates) for v in variants),
+        "ramps_completed": all(len(runs[v]) == len(ladders[v]) for v in variants),
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
     }
@@ -409,7 +436,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
               "static_first_instability": {"type": loss["type"], "kappa20a": k_loss,
                                            "energy": loss["energy"], "located": loss.get("located")},
               "static_special_points": first.specials, "passed_quietly": handovers,
-              "kappa_max": kappa_max, "kappa_end": kappa_end,
+              "kappa_max": kappa_max, "kappa_end": kappa_end, "law_window_kappa20a": math.copysign(window, k_loss),
               "approach_kappa20a": approach.kappa,
               "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
               "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
