@@ -34,7 +34,8 @@ def judges(nc: int, every: int = 3) -> dict:
                   to=1.6)
     vertices = VERTICES_PER_FACET.get(nc, 200) * nc
     return {"vertices": vertices,
-            "specials": [{"kind": s.kind, "O_c": s.point.lam, "multiplicity": s.point.info.get("multiplicity", 1)}
+            "specials": [{"kind": s.kind, "O_c": float(s.point.lam),
+                          "multiplicity": int(s.point.info.get("multiplicity", 1))}
                          for s in br.specials],
             "points": judge_branch(rs, cont, br, vertices, every=3, near=1e-3)}
 

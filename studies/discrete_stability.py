@@ -220,10 +220,10 @@ def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, 
         if i % every and i != len(branch.points) - 1:
             continue
         res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=vertices)
-        close = min((abs(pt.lam - s) for s in specials), default=math.inf) < near
+        close = bool(min((abs(pt.lam - s) for s in specials), default=math.inf) < near)
         rows.append({"lam": float(pt.lam), "continuum_index": int(pt.info["index"]),
-                     "discrete_index": res.index, "converged": res.converged, "near_special": close,
-                     "agree": close or not res.converged or res.index == pt.info["index"],
-                     "energy": res.energy, "continuum_energy": float(pt.info["energy"]),
+                     "discrete_index": res.index, "converged": bool(res.converged), "near_special": close,
+                     "agree": bool(close or not res.converged or res.index == pt.info["index"]),
+                     "energy": float(res.energy), "continuum_energy": float(pt.info["energy"]),
                      "eigenvalues": res.eigenvalues[:3].tolist()})
     return rows
