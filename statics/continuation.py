@@ -567,14 +567,19 @@ class Continuer:
             out.append(self.normalize(z))
         return np.column_stack(out)
 
-    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0, mode: int = 0) -> Point:
+    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0, mode: int | None = None) -> Point:
         """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch. At a point
-        of multiplicity k, φ is the ``mode``-th of the k directions of ``switch_directions``."""
+        of multiplicity k, φ is the ``mode``-th of the k directions of ``switch_directions``, and
+        ``mode`` must be given (without it: RuntimeError, as callers that switch at every branch point
+        expect at a point where the direction is not unique)."""
         k = int(bp.info.get("multiplicity", 1))
-        if not 0 <= mode < k:
+        if k > 1 and mode is None:
+            raise RuntimeError(f"branch point at λ = {bp.lam} has multiplicity {k}: a single switching "
+                               f"direction is undefined there (give mode = 0…{k - 1})")
+        if not 0 <= (mode or 0) < k:
             raise ValueError(f"mode = {mode}: the branch point at λ = {bp.lam} has {k} switching "
                              f"direction(s), 0 ≤ mode < {k}")
-        phi = self.switch_direction(bp, seed) if k == 1 else self.switch_directions(bp, seed)[mode]
+        phi = self.switch_direction(bp, seed) if k == 1 else self.switch_directions(bp, seed)[mode or 0]
         phi = sign * phi
         return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
                      dict(bp.info, critical=True))

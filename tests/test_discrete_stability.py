@@ -98,11 +98,13 @@ def test_six_crease_folded_branch_index_jumps_by_two():
     assert seen.get(0, 0) >= 1 and seen.get(2, 0) >= 1, seen
     # switching at the double point: both directions leave the folded branch onto flower-shaped states
     bp = double[0].point
+    with pytest.raises(RuntimeError, match="multiplicity 2"):
+        cont.branch_start(bp, 1.0)  # callers that switch everywhere (the atlas, the CLI) skip it
     assert rs.label(br.points[-1].X) != "flower"
     folded = {round(pt.lam, 9): pt.info["energy"] for pt in br.points}
     lams = np.array(sorted(folded))
     for sign in (1.0, -1.0):
-        new = cont.run(cont.branch_start(bp, sign), "switched", "overcurvature", lam_bounds=(1.0, 1.3),
+        new = cont.run(cont.branch_start(bp, sign, mode=0), "switched", "overcurvature", lam_bounds=(1.0, 1.3),
                        max_steps=12)
         end = new.points[-1]
         assert rs.label(end.X) == "flower"
