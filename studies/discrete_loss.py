@@ -265,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
 
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     t0 = time.perf_counter()
-    scene = load_scene(args.scene)
+    # the continuum path takes every override that is not per mesh
+    scene = load_scene(args.scene, [o for o in args.set if "{n}" not in o])
     passed, loss = passed_losses(scene, say)
     k_c = float(loss["value"])
     say(f"continuum: passes {passed}; first loss of stability: {loss['type']} at κ20a = {k_c:.7g}")
