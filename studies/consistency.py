@@ -11,8 +11,9 @@ and the state the previous leg landed in, released, is where the next one starts
 2. **Statics.** That equilibrium is continued in κ20a in the leg's direction to its first two special
    points; the first loss of stability (a fold, or a symmetry-breaking branch point) is what a slow
    ramp must find. Both kinds are reported.
-3. **Dynamics.** κ20a is ramped from the same discrete state at each rate (after a fast approach to
-   ``approach_fraction`` of the static loss, which does not change the delay), once exactly as it is
+3. **Dynamics.** κ20a is ramped from the same discrete state at each rate (after a fast approach that
+   ends ``MEASURED_RAMP_TIME`` before the static loss, at most at ``approach_fraction`` of it, so the
+   ringing the measured ramp's start excites has died out before the instability), once exactly as it is
    (*symmetric*: only round-off breaks its symmetry) and once with every actuated segment shifted by
    ``imperfection`` × l along s (*imperfect*: a structural imperfection that breaks the actuation's
    mirror symmetry about the creases). The onset (the elastic-energy maximum before the
@@ -62,6 +63,10 @@ LAW_WINDOW = 0.1
 """Onsets that overshoot the static loss of stability by more than this fraction of it are outside the
 near-threshold regime of the delay law: the four-crease folds, at |κ20a| ≈ 1–3, overshoot by 20–26 % at
 rate 1, where the local exponent is still drifting and a free-p fit misses the fold by 1 %."""
+MEASURED_RAMP_TIME = 5.0
+"""Time units the measured ramp runs before it reaches the static loss of stability: with the library's
+mass damping (α = 2, amplitudes decay as e^(−t)) the ringing its start excites falls below 1 %. Ramps
+that started at 0.8 or 0.9 of the four-crease fold at rate 0.25 left 1 % apart."""
 MAX_EXTRA_RATES = 4
 """How many halvings below the requested slowest rate may replace ramps that were too fast."""
 
@@ -214,9 +219,6 @@ def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: floa
     """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
     branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
     kappa_max = 1.25 * k_loss
-    # the delay law is a near-threshold law: an onset more than LAW_WINDOW past the static loss belongs to
-    # a ramp too fast for it, and a slower rate takes its place in the ladder
-    window = (1.0 + LAW_WINDOW) * abs(k_loss)
     probe = run_ramp(scene, rate, kappa_max, 8.0, settle=1.0,
                      approach=Approach(kappa=approach_fraction * k_loss), start=start)
     energy = probe.trace[:, 1] if probe.trace.size else np.zeros(1)
@@ -358,7 +360,15 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     # the slow ramp ends past the loss of stability; the scene's own extreme (where its designer drives
     # the switch) is then reached fast, and the landing state is taken there
     finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
-    approach = Approach(kappa=approach_fraction * k_loss, finish=finish)
+
+    def approach(rate: float) -> Approach:
+        """The fast approach ends where the measured ramp still has MEASURED_RAMP_TIME to go before the
+        static loss (at most at ``approach_fraction`` of it): the start of the measured ramp rings the
+        modes, and the ringing must die out before the rod reaches the instability, or the onset
+        depends on where the ramp started."""
+        fraction = min(approach_fraction, max(1.0 - rate * MEASURED_RAMP_TIME / abs(k_loss), 1e-3))
+        return Approach(kappa=fraction * k_loss, finish=finish)
+
     kappa_end = kappa_max if finish is None else finish
     runs: dict[str, list[RampResult]] = {v: [] for v in variants}
     start_state = _state(sim)
@@ -373,7 +383,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
             i += 1
             say(f"leg {leg.index}: {variant} ramp at rate {rate:g}")
             try:
-                run = run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0, approach=approach,
+                run = run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0, approach=approach(rate),
                                start=start_state)
             except SimulationError as exc:  # one ramp that cannot go on does not end the check
                 say(f"leg {leg.index}: {variant} ramp at rate {rate:g} failed: {exc}")
@@ -394,8 +404,8 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
                        and abs(r.onset_kappa20a) <= window), runs["symmetric"][0])
         say(f"leg {leg.index}: rate {r_base.rate:g} again at half the step")
         try:
-            k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0, approach=approach,
-                              start=start_state).onset_kappa20a
+            k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0,
+                              approach=approach(r_base.rate), start=start_state).onset_kappa20a
         except SimulationError as exc:
             failed.append({"variant": "half step", "rate": r_base.rate, "error": str(exc)})
             k_fine = None
@@ -437,7 +447,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
                                            "energy": loss["energy"], "located": loss.get("located")},
               "static_special_points": first.specials, "passed_quietly": handovers,
               "kappa_max": kappa_max, "kappa_end": kappa_end, "law_window_kappa20a": math.copysign(window, k_loss),
-              "approach_kappa20a": approach.kappa,
+              "approach_kappa20a": [[r, approach(r).kappa] for r in ladders["symmetric"]],
               "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
               "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
               "static_wall_seconds": sum(br.wall_seconds for br in path)
