@@ -5,7 +5,9 @@ Each scene runs twice, without and with ``contact``, and reports at every step t
 distance between edges at least 3 apart along the rod (an independent brute-force check, Ericson's
 segment distance over all such pairs), and at the end ε (bend + twist, the paper's energy), the contact
 energy, the shape's departure from the contact-free end state (RMS vertex distance after the best rigid
-alignment, Kabsch) and its non-planarity.
+alignment, Kabsch) and its non-planarity. The contact-free end state of each triple loop is also bridged
+to the continuum equilibrium of its scene (``statics``: ε, name, bridge distance over l; the statics have
+no contact), and both end states are compared with it in shape (``shape_vs_statics_rms``).
   triple loop  — started from the (3, 1) torus curve around the triply covered circle with its layers
                  2t apart (``dersim.loop_start``), damped (α = 2), 3 time units, implicit Euler;
   stacking_cos — median |cos| between an edge's surface normal d1 and the direction to its nearest
@@ -117,11 +119,25 @@ def run(scene, start) -> dict:
     d1, _ = sim.material_frames()
     t = scene.section.thickness
     reach = 2.0 * t
-    return {"x": x, "thickness": scene.section.thickness, "min_distance": min(distances),
+    return {"x": x, "sim": sim, "thickness": scene.section.thickness, "min_distance": min(distances),
             "final_distance": distances[-1], "epsilon": e["bend"] + e["twist"],
             "contact_energy": e.get("contact", 0.0), "kinetic": e["kinetic"], "steps": stats.steps,
             "newton_iterations": stats.newton_iterations, "wall_s": wall,
             "nonplanarity": nonplanarity(x), "stacking_cos": stacking(x, d1, reach)}
+
+
+def bridged(scene, sim) -> dict:
+    """The contact-free end state bridged to the continuum equilibrium of the same scene (the statics
+    have no contact): its ε, the bridge's distance (RMS over l) and its centreline at the vertices."""
+    from statics.route import RodStatics
+    from studies.bridge import continuum_from_discrete, discrete_state
+
+    d1, d2 = sim.material_frames()
+    rs = RodStatics(scene)
+    res = continuum_from_discrete(rs, discrete_state(sim.model, sim.q, d1, d2, 0.0))
+    _, r, _, _ = rs.state_arrays(res.X, sim.model.s)
+    return {"converged": res.converged, "epsilon": res.energy_continuum, "label": rs.label(res.X),
+            "distance_rms_over_l": res.distance_rms, "x": r}
 
 
 def torus_start(separation_in_t: float):
@@ -185,9 +201,13 @@ def main() -> None:
     for name, (scene_of, start) in cases.items():
         out[name] = {key: run(scene_of(contact), start) for key, contact in (("free", False), ("contact", True))}
         out[name]["contact"]["shape_change_rms"] = kabsch_rms(out[name]["contact"]["x"], out[name]["free"]["x"])
+        if name.startswith("triple loop"):
+            static = out[name]["statics"] = bridged(scene_of(False), out[name]["free"]["sim"])
+            for key in ("free", "contact"):
+                out[name][key]["shape_vs_statics_rms"] = kabsch_rms(out[name][key]["x"], static["x"])
     figure(out, IMAGES / "contact_loops.png")
     doc = {"benchmark": "contact_loops", "quick": args.quick, "machine": platform.platform(),
-           "cases": {name: {key: {k: v for k, v in r.items() if k != "x"} for key, r in pair.items()}
+           "cases": {name: {key: {k: v for k, v in r.items() if k not in ("x", "sim")} for key, r in pair.items()}
                      for name, pair in out.items()}}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "contact_loops.json").write_text(json.dumps(doc, indent=2) + "\n")
