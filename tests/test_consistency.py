@@ -77,21 +77,24 @@ def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [
-    "annulus_1crease_cycle",
-    pytest.param("annulus_4crease_switch", marks=pytest.mark.xfail(strict=True, reason=(
-        "the +κ20a snap lands on a symmetric branch that turns unstable on release (continuum index 1 "
-        "at κ20a = 0); released with an imperfection the strip returns to the folded start: "
+@pytest.mark.parametrize("name, overrides", [
+    ("annulus_1crease_cycle", []),
+    # the library mesh: the dynamic onsets meet the discrete rod's folds to 0.09 % and 0.011 %, but those
+    # folds carry 0.33 % and 1.04 % of discretisation error against the continuum's, more than the 0.2 %
+    pytest.param("annulus_4crease_switch", [], marks=pytest.mark.xfail(strict=True, reason=(
+        "at 200 vertices the discrete folds lie 0.33 % and 1.04 % from the continuum folds: "
         "docs/consistency.md"))),
-    pytest.param("annulus_3crease_loop", marks=pytest.mark.xfail(strict=True, reason=(
+    # 800 vertices: discretisation 0.05 % and 0.07 %; passes with +0.06 % and +0.14 % (about 11 min)
+    ("annulus_4crease_switch", ["rod.vertices=800"]),
+    pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
         "at 200 vertices the discrete rod does not lose stability at the continuum's double branch "
         "point (−2.318): it goes on to a fold at −2.620, where the onsets extrapolate (12 % off the "
         "statics); from 400 vertices on it does, but the noise-seeded delay carries the ramps past "
         "κ_max (no fit), and leg 1 lands 3.7 % before its branch point on meshes without the scene's "
         "D3 symmetry: docs/consistency.md"))),
 ])
-def test_every_library_switch_passes_the_check(tmp_path, name):
-    report = check_scene(load_scene(name), tmp_path)
+def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
+    report = check_scene(load_scene(name, overrides), tmp_path)
     for leg in report["legs"]:
         assert leg["passed"], (leg["leg"], leg["checks"])
         _assert_leg_is_consistent(leg)
