@@ -79,13 +79,9 @@ def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name, overrides", [
     ("annulus_1crease_cycle", []),
-    # the library mesh: the dynamic onsets meet the discrete rod's folds to 0.09 % and 0.011 %, but those
-    # folds carry 0.33 % and 1.04 % of discretisation error against the continuum's, more than the 0.2 %
-    pytest.param("annulus_4crease_switch", [], marks=pytest.mark.xfail(strict=True, reason=(
-        "at 200 vertices the discrete folds lie 0.33 % and 1.04 % from the continuum folds: "
-        "docs/consistency.md"))),
-    # 800 vertices: discretisation 0.05 % and 0.07 %; passes with +0.06 % and +0.14 % (about 11 min)
-    ("annulus_4crease_switch", ["rod.vertices=800"]),
+    # 800 vertices (the library's): the folds' discretisation is 0.05 % and 0.07 %; at 200 it was 0.33 % and
+    # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
+    ("annulus_4crease_switch", []),
     pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
         "at 200 vertices the discrete rod does not lose stability at the continuum's double branch "
         "point (−2.318): it goes on to a fold at −2.620, where the onsets extrapolate (12 % off the "

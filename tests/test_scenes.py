@@ -94,7 +94,9 @@ def test_library_lists_the_required_scenes() -> None:
 def test_every_library_scene_loads(name: str) -> None:
     scene = load_scene(name)
     assert scene.name == name
-    assert 3 <= scene.rod.vertices <= 200, "library resolutions stay modest"
+    # modest: a library run stays seconds (the four-crease switch needs 800 vertices for its folds to be
+    # within dersim check's 0.2 % of the continuum, and runs in the same 6.5 s as at 200)
+    assert 3 <= scene.rod.vertices <= 1000, "library resolutions stay modest"
     json.dumps(scene_to_dict(scene))
     assert load_scene(f"{scene.source_dir}/{name}.toml") == scene
 
