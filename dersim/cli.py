@@ -172,9 +172,12 @@ def cmd_check(args: argparse.Namespace) -> int:
         fit = leg["delay_law"]["symmetric"]
         onset = "none" if "kappa0" not in fit else (f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± "
                                                     f"{fit['p_error']:.2f})")
+        dl = leg.get("discrete_loss", {})
+        discrete = ("" if "kappa20a" not in dl else f"; the discrete rod's own {dl['kind']} at {dl['kappa20a']:.6g} "
+                    f"({100 * dl['relative_to_continuum']:+.3g} % from the continuum's)")
         print(f"{scene.name} leg {leg['leg']}: {leg['start']['label_statics']} → "
               f"{leg['released']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
-              f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}; "
+              f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}{discrete}; "
               f"{'passed' if leg['passed'] else 'FAILED ' + str([k for k, v in leg['checks'].items() if not v])}")
     print(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'} ({out})")
     return 0 if report["passed"] else 1

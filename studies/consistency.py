@@ -56,6 +56,7 @@ from statics.continuation import Settings
 from statics.route import RodStatics
 from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
 from studies.consistency_plot import draw
+from studies.discrete_continuation import DiscreteBranch, locate_discrete_loss
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
@@ -430,6 +431,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in in_window.items()}
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
                  for br in path[:-1]]
+    discrete = _discrete_loss(scene, start_state, k_loss, fits["symmetric"], bool(handovers), say, leg.index)
     checks = {
         "onset_symmetric": bool(fits["symmetric"].get("relative_difference", math.inf) <= tol.onset),
         "landing_converged": bool(res_l.converged),
@@ -449,7 +451,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
               "kappa_max": kappa_max, "kappa_end": kappa_end, "law_window_kappa20a": math.copysign(window, k_loss),
               "approach_kappa20a": [[r, approach(r).kappa] for r in ladders["symmetric"]],
               "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
-              "delay_law": fits, "step_convergence": step, "landing": landing, "released": released,
+              "delay_law": fits, "discrete_loss": discrete, "step_convergence": step, "landing": landing, "released": released,
               "static_wall_seconds": sum(br.wall_seconds for br in path)
               + (land_branch.wall_seconds if land_branch else 0.0),
               "checks": checks, "passed": all(checks.values())}
@@ -462,6 +464,26 @@ def _run_entry(r: RampResult) -> dict:
     return {"rate": r.rate, "onset_kappa20a": r.onset_kappa20a, "from": r.from_label, "to": r.to_label,
             "settled_energy": r.settled_elastic, "steps": r.steps, "rejected": r.rejected,
             "wall_seconds": r.wall_seconds}
+
+
+def _discrete_loss(scene: Scene, start: tuple[NDArray, NDArray], k_loss: float, fit: dict, handed_over: bool,
+                   say, index: int) -> dict:
+    """The discrete rod's own first loss of stability at the check's mesh, continued quasi-statically
+    from the leg's start (reported, not judged: it separates the dynamics' agreement with the discrete
+    statics from the discretisation error against the continuum). Not computed after a hand-over (the
+    discrete start would have to be ramped past the losses the dynamics pass)."""
+    if handed_over:
+        return {"error": "not computed: the leg passed a continuum loss of stability quietly"}
+    say(f"leg {index}: the discrete rod's own loss of stability at {scene.rod.vertices} vertices")
+    try:
+        dl = locate_discrete_loss(DiscreteBranch(scene, *start), 0.0, 1.6 * k_loss)
+    except ValueError as exc:
+        return {"error": str(exc)}
+    out = {"vertices": dl.vertices, "kind": dl.kind, "kappa20a": dl.kappa20a,
+           "relative_to_continuum": (dl.kappa20a - k_loss) / abs(k_loss), "wall_seconds": dl.wall_seconds}
+    if "kappa0" in fit:
+        out["onset_relative_to_discrete"] = (fit["kappa0"] - dl.kappa20a) / abs(dl.kappa20a)
+    return out
 
 
 def _fit(runs: list[RampResult], specials: list[dict]) -> dict:

@@ -15,8 +15,9 @@ the discrete loss quasi-statically at any number of vertices, by a discrete cont
   Newton from the last equilibrium finds one) or a sign change of λ_min on a continuing branch
   (Illinois method, Newton from the nearer bracket end), to a bracket of relative width ``rtol``.
 
-:func:`mesh_order` gives the observed order p of three losses at meshes refined by 2 each time and the
-Richardson extrapolation κ∞ = κ_3 + (κ_3 − κ_2)/(2^p − 1), to set against the continuum special point.
+:func:`mesh_order` (in ``studies.discrete_continuation``, with the continuation itself) gives the observed
+order p of three losses at meshes refined by 2 each time and the Richardson extrapolation, to set against
+the continuum special point.
 
 ``python -m studies.discrete_loss SCENE --vertices 200,400,800 --out FILE.json`` runs it on the first
 leg of ``dersim check`` (the continuum path from the scene as it is, the discrete one at each mesh).
@@ -27,200 +28,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import time
-from dataclasses import dataclass, field
 
-import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.linalg import eigsh, splu
 
-from dersim.equilibrium import rigid_pins, static_scene
-from dersim.model import build_model
-from dersim.system import RodSystem
-from scenarios.spec import Scene, ScheduleSpec
+from scenarios.spec import Scene
 from studies.consistency import (bridge_sim, probe_past, ramp_scene_of, schedule_legs, settle,
                                  static_path)
-
-
-@dataclass
-class DiscreteLoss:
-    """The discrete loss of stability at ``vertices``: its kind and κ20a (radians), the bracket it was refined to, the discrete ε there, and every (κ20a, λ_min)
-    evaluated (λ_min in the Hessian's units: nondimensional energy per DoF unit squared)."""
-
-    vertices: int
-    kind: str  # "fold" (no equilibrium beyond) or "crossing" (λ_min changes sign on a continuing branch)
-    kappa20a: float
-    bracket: tuple[float, float]
-    energy: float
-    evaluations: list[tuple[float, float]] = field(default_factory=list)
-    wall_seconds: float = 0.0
-
-
-class DiscreteBranch:
-    """Discrete equilibria of ``scene``'s rod in κ20a (every actuated segment alike), its rigid modes
-    pinned, elastic terms only."""
-
-    def __init__(self, scene: Scene, q: NDArray[np.float64], d1: NDArray[np.float64]) -> None:
-        held = tuple(dataclasses.replace(a, kappa20a=ScheduleSpec(times=(0.0,), values=(0.0,)))
-                     for a in scene.actuation)
-        scene = static_scene(dataclasses.replace(scene, actuation=held))
-        scene = dataclasses.replace(scene, effects=dataclasses.replace(
-            scene.effects, enabled=tuple(e for e in scene.effects.enabled if e in ("stretch", "bend", "twist"))))
-        self.model = build_model(scene)
-        q, d1 = _edge0_along_x(self.model, q, d1)
-        self.system = RodSystem(self.model, q, d1)
-        self.free = np.setdiff1d(np.arange(self.model.n_dof), rigid_pins(self.model))
-        self.q, self.u = q, self.system.frames.reference.u.numpy().copy()
-
-    def _set(self, kappa: float) -> None:
-        self.system.set_rest_kappa(self.model.rest.discrete(np.full(len(self.model.scene.actuation), kappa)))
-
-    def _hessian(self, q: NDArray) -> tuple[NDArray, sp.csc_matrix]:
-        ev = self.system.evaluate(q, True)
-        n = self.model.n_dof
-        H = sp.csr_matrix((ev.hessian_data.copy(), self.system.indices, self.system.indptr), shape=(n, n))
-        return ev.gradient[self.free].copy(), H[self.free][:, self.free].tocsc()
-
-    def solve(self, kappa: float, q: NDArray, u: NDArray, tol: float = 1e-10, max_iter: int = 30
-              ) -> tuple[NDArray, NDArray]:
-        """The equilibrium (q, its reference directors) at κ20a = ``kappa`` by Newton from q with
-        reference directors u (steps halved while the simplified correction does not shrink:
-        Deuflhard's natural monotonicity test); ValueError if none."""
-        self._set(kappa)
-        self.system.reinitialize(q, u)
-        q = q.copy()
-        for _ in range(max_iter):
-            g, H = self._hessian(q)
-            lu = splu(H)
-            dq = lu.solve(-g)
-            if np.max(np.abs(dq)) < tol * max(1.0, float(np.max(np.abs(q)))):
-                return q, self.system.frames.reference.u.numpy().copy()
-            lam, norm = 1.0, float(np.linalg.norm(dq))
-            while True:
-                trial = q.copy()
-                trial[self.free] += lam * dq
-                bar = lu.solve(-self.system.evaluate(trial, False).gradient[self.free])
-                if np.linalg.norm(bar) <= (1.0 - 0.25 * lam) * norm or lam < 1e-3:
-                    break
-                lam *= 0.5
-            if lam < 1e-3:
-                break
-            q = trial
-            self.system.commit(q)
-        raise ValueError(f"no discrete equilibrium at κ20a = {kappa:.7g} near the previous one")
-
-    def lowest_eigenvalue(self, kappa: float, q: NDArray) -> float:
-        """λ_min of the free-DoF Hessian of the equilibrium q at κ20a = ``kappa``."""
-        self._set(kappa)
-        _, H = self._hessian(q)
-        H = 0.5 * (H + H.T)
-        return float(np.min(eigsh(H, k=3, sigma=0.0, which="LM", return_eigenvectors=False)))
-
-    def energy(self, kappa: float, q: NDArray) -> float:
-        """ε (bend + twist) at q, κ20a = ``kappa``."""
-        self._set(kappa)
-        terms = self.system.energy_terms(q)
-        return terms.get("bend", 0.0) + terms.get("twist", 0.0)
-
-
-def _edge0_along_x(model, q: NDArray, d1: NDArray) -> tuple[NDArray, NDArray]:
-    """The state rigidly rotated so that its first edge runs along +x (where the rigid-mode pins of
-    ``dersim.model.rigid_pin_dofs`` assume it)."""
-    x = model.positions(q)
-    t = x[1] - x[0]
-    t = t / np.linalg.norm(t)
-    axis = np.cross(t, [1.0, 0.0, 0.0])
-    s, c = float(np.linalg.norm(axis)), float(t[0])
-    if s < 1e-12:
-        R = np.eye(3) if c > 0.0 else np.diag([-1.0, -1.0, 1.0])
-    else:
-        k = axis / s
-        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        R = np.eye(3) + s * K + (1.0 - c) * (K @ K)
-    q = q.copy()
-    model.positions(q)[:] = (x - x[0]) @ R.T
-    return q, np.asarray(d1) @ R.T
-
-
-def locate_discrete_loss(branch: DiscreteBranch, kappa0: float, to: float, step: float = 0.02,
-                         rtol: float = 1e-6, say=None) -> DiscreteLoss:
-    """Continue the discrete equilibrium from (κ20a = ``kappa0``, the branch's q) towards ``to`` in
-    steps of ``step`` to its first loss of stability: a **fold** where the equilibrium ceases to exist
-    (Newton from the last one fails however short the step, down to ``rtol`` relative; λ_min → 0
-    there), or a **crossing** where λ_min changes sign on a continuing branch
-    (refined by the Illinois method). ValueError when the start is unstable or neither happens up to
-    ``to``."""
-    say = say or (lambda msg: None)
-    t0 = time.perf_counter()
-    evaluations: list[tuple[float, float]] = []
-    n = branch.model.n_vertices
-
-    def measure(kappa: float, state: tuple[NDArray, NDArray]) -> tuple[float, float, tuple[NDArray, NDArray]]:
-        state = branch.solve(kappa, *state)
-        lam = branch.lowest_eigenvalue(kappa, state[0])
-        evaluations.append((kappa, lam))
-        return kappa, lam, state
-
-    def done(kind: str, k_loss: float, a, b_kappa: float) -> DiscreteLoss:
-        return DiscreteLoss(vertices=n, kind=kind, kappa20a=float(k_loss), bracket=(a[0], b_kappa),
-                            energy=branch.energy(a[0], a[2][0]), evaluations=evaluations,
-                            wall_seconds=time.perf_counter() - t0)
-
-    a = measure(kappa0, (branch.q, branch.u))
-    if a[1] <= 0.0:
-        raise ValueError(f"the discrete state at {n} vertices is unstable at κ20a = {kappa0:.6g} "
-                         f"(λ_min = {a[1]:.3g})")
-    direction, h = math.copysign(1.0, to - kappa0), step
-    while True:
-        k = a[0] + direction * h
-        if (k - to) * direction > 0.0:
-            raise ValueError(f"λ_min stays positive at {n} vertices from κ20a = {kappa0:.6g} to {to:.6g}: "
-                             "no discrete loss of stability")
-        try:
-            b = measure(k, a[2])
-        except ValueError:  # too far for Newton from the last equilibrium, or past a fold: shorter
-            h *= 0.5
-            if h < rtol * abs(k):
-                say(f"{n} vertices: no equilibrium beyond κ20a = {a[0]:.7g} (λ_min = {a[1]:.3g}): a fold")
-                return done("fold", a[0] + direction * h, a, a[0] + direction * 2.0 * h)
-            continue
-        if b[1] <= 0.0:
-            break
-        a, h = b, min(step, 2.0 * h)
-    say(f"{n} vertices: λ_min changes sign between κ20a = {a[0]:.6g} and {b[0]:.6g}")
-    fa, fb, side = a[1], b[1], 0
-    while abs(b[0] - a[0]) > rtol * abs(b[0]):  # (the bracket is reported, however far it got)
-        # Illinois: regula falsi that halves the weight of an end kept twice in a row
-        k = (fa * b[0] - fb * a[0]) / (fa - fb)
-        near, far = (a, b) if abs(k - a[0]) < abs(k - b[0]) else (b, a)
-        try:
-            c = measure(k, near[2])
-        except ValueError:  # Newton at a nearly singular Hessian: try from the other end, else stop here
-            try:
-                c = measure(k, far[2])
-            except ValueError:
-                say(f"{n} vertices: no equilibrium found at κ20a = {k:.7g} inside the bracket; stopping there")
-                break
-        if c[1] > 0.0:
-            a, fa = c, c[1]
-            fb, side = (0.5 * fb if side == 1 else fb), 1
-        else:
-            b, fb = c, c[1]
-            fa, side = (0.5 * fa if side == -1 else fa), -1
-    return done("crossing", a[0] - a[1] * (b[0] - a[0]) / (b[1] - a[1]), a, b[0])
-
-
-def mesh_order(kappas: list[float], ratio: float = 2.0) -> dict:
-    """Observed order and Richardson extrapolation of three values at meshes refined by ``ratio``."""
-    k1, k2, k3 = kappas[-3:]
-    d12, d23 = k1 - k2, k2 - k3
-    if d12 == 0.0 or d23 == 0.0 or d12 / d23 <= 0.0:
-        return {"order": None, "extrapolated": None, "note": "not monotone in the mesh"}
-    order = math.log(d12 / d23) / math.log(ratio)
-    return {"order": order, "extrapolated": k3 - d23 / (ratio ** order - 1.0)}
+from studies.discrete_continuation import DiscreteBranch, locate_discrete_loss, mesh_order
 
 
 def passed_losses(scene: Scene, say) -> tuple[list[float], dict]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from studies.discrete_loss import mesh_order
+from studies.discrete_continuation import mesh_order
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0])
@@ -30,7 +30,7 @@ def test_the_discrete_loss_converges_to_the_continuum_branch_point():
     from dersim.simulation import Simulation
     from scenarios.loader import load_scene
     from statics.cache import static_solution
-    from studies.discrete_loss import DiscreteBranch, locate_discrete_loss
+    from studies.discrete_continuation import DiscreteBranch, locate_discrete_loss
     import studies.starts  # noqa: F401  (the static start of the discrete runs)
 
     scene = load_scene("annulus_1crease_switch")
