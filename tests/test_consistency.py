@@ -72,6 +72,12 @@ def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
     assert loss["type"] == "branch" and loss["located"]
     onsets = [r["onset_kappa20a"] for r in leg["runs"]["symmetric"]]
     assert onsets[0] > onsets[1] > loss["kappa20a"]
+    # the discrete rod at the check's mesh loses stability at its own branch point (a crossing of λ_min,
+    # not a fold), nearer the continuum's branch point than the fold 0.8 % later
+    dl = leg["discrete_loss"]
+    assert dl["vertices"] == 100 and dl["kind"] == "crossing"
+    specials = {sp["type"]: sp["value"] for sp in leg["static_special_points"]}
+    assert abs(dl["kappa20a"] - specials["branch"]) < abs(dl["kappa20a"] - specials["fold"])
     assert "error" in leg["delay_law"]["symmetric"]  # two rates cannot fit a free exponent: said so
     assert not report["passed"]  # and the check does not pass without the fit
 
