@@ -24,7 +24,7 @@ from scenarios.spec import Scene
 from statics.rest import rest_curvature
 from statics.route import MeshSettings, RodStatics, paper_route
 
-FORMAT = 2
+FORMAT = 3  # 3: unequal creases keep their own angles in the statics (crease_weights)
 STATE_NAMES = ("folded", "inverted", "circle", "cone_plus", "cone_minus")
 
 

@@ -16,8 +16,10 @@ only through κ2 = M2/b + κ20(s) and κ20′ never has to be formed numerically
 
 and the clamp (S7): r(0) = r(l) = 0, q(0) = (1, 0, 0, 0), q(l) = (−1, 0, 0, 0) — 14 conditions for 13
 equations and μ. The material frame is d1 = R(q) e_z, d2 = −R(q) e_y, d3 = R(q) e_x (d1 = z, d2 = −y,
-d3 = x at the clamp). Parameters p = (O_c, γ, κ20a): the overcurvature, one crease angle γ (radians)
-applied to every crease (turning sign_i (π − γ)), and the actuation amplitude on every actuated segment.
+d3 = x at the clamp). Parameters p = (O_c, γ, κ20a): the overcurvature, the first crease's angle γ
+(radians), and the actuation amplitude on every actuated segment. Crease i turns by
+sign_i (π − γ) w_i with w_i = (π − γ_i)/(π − γ_0) from the scene's own angles, so at the scene's γ every
+crease has its own angle, at γ = π all are flat, and equal creases (w_i = 1) all turn by π − γ.
 """
 
 from __future__ import annotations
@@ -43,6 +45,18 @@ class RodAux:
     actuation: NDArray
 
 
+def crease_weights(scene: Scene) -> NDArray:
+    """w_i = (π − γ_i)/(π − γ_0): each crease's turning relative to the first's (all 1 when the creases
+    are equal; ValueError when the first crease is flat and another is not)."""
+    turns = np.array([math.pi - c.angle for c in scene.rest.creases])
+    if not turns.size or not np.any(turns):
+        return np.ones(turns.size)
+    if turns[0] == 0.0:
+        raise ValueError("rest.crease[0].angle_deg = 180 while another crease is creased: the statics "
+                         "continue every crease's turning relative to the first's; put a creased one first")
+    return turns / turns[0]
+
+
 class ClosedRod:
     """The BVP (S4, S7) of a closed annulus clamped at s = 0 (the middle of a facet)."""
 
@@ -59,6 +73,7 @@ class ClosedRod:
         self.a = scene.section.a
         self.b = scene.section.b
         self.signs = np.array(self.rest.signs, dtype=float)
+        self.crease_weights = crease_weights(scene)
 
     def scene_params(self) -> NDArray:
         """p of the scene itself: (O_c, γ, κ20a); γ is the first crease's angle (π when uncreased)."""
@@ -76,7 +91,7 @@ class ClosedRod:
     def kappa0(self, p: NDArray, aux: RodAux) -> tuple[float, NDArray]:
         """κ10 and the total κ2 rest curvature (creases + actuation) on the prepared points."""
         k10 = 2.0 * math.pi * p[0] / self.l
-        k20 = (math.pi - p[1]) * (np.ones(len(self.signs)) @ aux.crease) if len(self.signs) else 0.0
+        k20 = (math.pi - p[1]) * (self.crease_weights @ aux.crease) if len(self.signs) else 0.0
         return k10, k20 + p[2] * aux.actuation
 
     def strains(self, Y: NDArray, p: NDArray, aux: RodAux) -> tuple[NDArray, NDArray, NDArray]:
