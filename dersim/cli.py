@@ -284,8 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("statics", help="continue equilibria of a scene in one parameter")
     p.add_argument("scene")
     p.add_argument("--param", required=True,
-                   help="continuation parameter: overcurvature (O_c), crease_angle (γ, degrees, every "
-                        "crease), kappa20a (every actuated segment), delta (end shortening, open rods), "
+                   help="continuation parameter: overcurvature (O_c), crease_angle (γ, degrees, the first "
+                        "crease's; the others keep their turning ratio), kappa20a (every actuated segment), delta (end shortening, open rods), "
                         "or a real-valued scene key such as rest.crease[0].angle_deg (the file's units)")
     p.add_argument("--to", required=True, type=finite_float,
                    help="target value of the parameter, in its units (crease_angle in degrees)")

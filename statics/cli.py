@@ -15,7 +15,7 @@ same interval), and writes
     diagram.png           ε against the parameter, stable black, unstable grey, branch points black
                           dots, folds grey dots (the paper's Figure 4).
 
-Parameters: "overcurvature", "crease_angle" (degrees on the command line, every crease), "kappa20a"
+Parameters: "overcurvature", "crease_angle" (degrees on the command line, the first crease's; the others keep their turning ratio), "kappa20a"
 (every actuated segment); for an open rod (the SI's clamped–clamped elastica) "delta" (end shortening);
 or any real-valued key of the scene file that enters the continuum problem, in the file's units
 (``rest.crease[0].angle_deg``, ``section.width_to_thickness``, ``rest.C``, ``actuation[0].C``; see

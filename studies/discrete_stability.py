@@ -46,7 +46,7 @@ from dersim.model import Model, build_model
 from dersim.system import RodSystem
 from scenarios.spec import EffectsSpec, InitialSpec, Scene, ScheduleSpec
 from statics.cache import static_solution
-from statics.rod import frames
+from statics.rod import crease_weights, frames
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
@@ -82,10 +82,13 @@ def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **
 
 
 def discrete_scene(scene: Scene, p: NDArray, vertices: int | None = None) -> Scene:
-    """``scene`` at the statics' parameters p = (O_c, γ (radians, every crease), κ20a (every actuated
-    segment, constant in time)), with the rigid-mode pins and the elastic effects only."""
+    """``scene`` at the statics' parameters p = (O_c, γ (radians, the first crease's; every crease turns
+    by its own ratio to it, as in ``statics.rod``), κ20a (every actuated segment, constant in time)), with
+    the rigid-mode pins and the elastic effects only."""
+    weights = crease_weights(scene)
     rest = replace(scene.rest, overcurvature=float(p[0]),
-                   creases=tuple(replace(c, angle=float(p[1])) for c in scene.rest.creases))
+                   creases=tuple(replace(c, angle=float(p[1]) if w == 1.0 else math.pi - (math.pi - float(p[1])) * w)
+                                 for c, w in zip(scene.rest.creases, weights)))
     actuation = tuple(replace(a, kappa20a=ScheduleSpec(times=(0.0,), values=(float(p[2]),)))
                       for a in scene.actuation)
     rod = scene.rod if vertices is None else replace(scene.rod, vertices=vertices)

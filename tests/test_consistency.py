@@ -35,10 +35,13 @@ def _assert_leg_is_consistent(leg: dict) -> None:
     """What every passed leg must show, beyond its own checks dict."""
     loss = leg["static_first_instability"]["kappa20a"]
     for variant in ("symmetric", "imperfect"):
-        onsets = [r["onset_kappa20a"] for r in leg["runs"][variant]]
+        onsets = [r["onset_kappa20a"] for r in leg["runs"][variant]]  # fastest rate first
         assert all(o is not None for o in onsets)
-        # the ramped system overshoots the static loss of stability, and less so the slower it goes
-        assert all(abs(o) > abs(loss) for o in onsets)
+        # a slower ramp leaves nearer the instability
+        assert all(abs(a) > abs(b) for a, b in zip(onsets, onsets[1:]))
+    # a symmetric ramp overshoots the static loss of stability (an imperfect one may leave before a
+    # branch point: the imperfect pitchfork folds at κ_bp − O(δ^(2/3)))
+    assert all(abs(r["onset_kappa20a"]) > abs(loss) for r in leg["runs"]["symmetric"])
     fit = leg["delay_law"]["symmetric"]
     assert fit["relative_difference"] <= 0.002  # tells the branch point from the fold 0.8 % later
     assert leg["landing"]["converged"] and leg["landing"]["stable"]
