@@ -37,7 +37,7 @@ import numpy as np
 from logs.jsonio import write_json
 from scenarios.spec import Scene
 from statics.cache import static_solution
-from statics.continuation import Branch, Continuer, Settings, stderr_progress
+from statics.continuation import Branch, Continuer, Settings, stderr_progress, switched_branch_name
 from statics.diagram import draw_diagram, scene_title
 
 if TYPE_CHECKING:
@@ -220,7 +220,7 @@ def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 
         for sgn in (1.0, -1.0):
             t0 = time.perf_counter()
             try:
-                b2 = cont.run(cont.branch_start(sp_.point, sgn), f"{br.name}:bp{i}{'+' if sgn > 0 else '-'}",
+                b2 = cont.run(cont.branch_start(sp_.point, sgn), switched_branch_name(br.name, i, sgn),
                               br.param, lam_bounds=bounds, max_steps=max_steps)
             except RuntimeError as err:
                 if progress:

@@ -21,6 +21,7 @@ from the last point before them. At a located branch point the second null vecto
 from __future__ import annotations
 
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from typing import Callable
@@ -583,6 +584,23 @@ class Continuer:
         phi = sign * phi
         return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
                      dict(bp.info, critical=True))
+
+
+def switched_branch_name(parent: str, index: int, sign: float) -> str:
+    """The name of the branch switched onto at ``parent``'s branch point ``index`` (0-based) on the side
+    of ``sign``: ``"circle:bp0+"``."""
+    return f"{parent}:bp{index}{'+' if sign > 0 else '-'}"
+
+
+def branch_name_parts(name: str) -> tuple[str, list[tuple[int, str] | str]]:
+    """(base, steps) of a branch name: a switch step as (branch point index, side "+" or "-"), any other
+    step (a route's leg, ``"inverted:gamma"``) as its text."""
+    base, *steps = name.split(":")
+    parts: list[tuple[int, str] | str] = []
+    for step in steps:
+        m = re.fullmatch(r"bp(\d+)([+-])", step)
+        parts.append((int(m.group(1)), m.group(2)) if m else step)
+    return base, parts
 
 
 def stderr_progress(msg: str) -> None:

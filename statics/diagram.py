@@ -9,10 +9,11 @@ a branch point at the same place both stay visible; each is numbered in the orde
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
+
+from statics.continuation import branch_name_parts
 
 PARAM_LABELS = {"overcurvature": "$O_c$", "crease_angle": r"$\gamma$ (deg)", "kappa20a": r"$\kappa_{20a}$",
                 "delta": r"$\delta$"}
@@ -22,13 +23,9 @@ PARAM_LABELS = {"overcurvature": "$O_c$", "crease_angle": r"$\gamma$ (deg)", "ka
 def branch_label(name: str) -> str:
     """A branch's legend entry: ``"folded"``, ``"circle → branch point 1 (+)"`` for ``"circle:bp0+"``;
     a parameter suffix (``"inverted:gamma"``, the route's leg) is dropped."""
-    base, *steps = name.split(":")
-    words = [base]
-    for step in steps:
-        m = re.fullmatch(r"bp(\d+)([+-])", step)
-        if m:
-            words.append(f"branch point {int(m.group(1)) + 1} ({m.group(2)})")
-    return " → ".join(words)
+    base, steps = branch_name_parts(name)
+    return " → ".join([base] + [f"branch point {step[0] + 1} ({step[1]})" for step in steps
+                                if isinstance(step, tuple)])
 
 
 def diagram_figure(branches: list, param: str, display: float = 1.0, title: str = ""):

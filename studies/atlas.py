@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from statics.continuation import Branch, Continuer, Point
+from statics.continuation import Branch, Continuer, Point, switched_branch_name
 from statics.route import RodStatics
 from studies.discovery import QUICK, DiscoverySettings, DiscreteStart, FoundState, discover, same_state, \
     statics_for
@@ -214,7 +214,7 @@ class NcAtlas:
             for sgn in (1.0, -1.0):
                 try:
                     start = br.cont.branch_start(sp["point"], sgn)
-                    half = self._run(br.cont, start, f"{br.name}:bp{k}{'+' if sgn > 0 else '-'}")
+                    half = self._run(br.cont, start, switched_branch_name(br.name, k, sgn))
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
                     self.log(f"switch at O_c = {sp['value']:.6g} ({'+' if sgn > 0 else '-'}) failed: {err}")
                     continue

@@ -11,9 +11,9 @@
 from __future__ import annotations
 
 import math
-import re
 
 from dersim.progress import ProgressBar
+from statics.continuation import branch_name_parts
 
 PARAMETER_UNITS = {"crease_angle": ("γ", "°"), "gamma": ("γ", "°"), "overcurvature": ("O_c", ""),
                    "kappa20a": ("κ20a", ""), "delta": ("δ", "")}
@@ -32,12 +32,11 @@ def parameter_in_user_units(param: str, value: float) -> str:
 def branch_in_words(name: str) -> str:
     """A branch name of the statics (``"inverted:gamma"``, ``"circle:bp0+"``) in words: ``"inverted
     (through the crease angle)"``, ``"circle, switched at its branch point 1 (+ side)"``."""
-    base, *steps = name.split(":")
+    base, steps = branch_name_parts(name)
     words = [base]
     for step in steps:
-        m = re.fullmatch(r"bp(\d+)([+-])", step)
-        if m:
-            words.append(f"switched at its branch point {int(m.group(1)) + 1} ({m.group(2)} side)")
+        if isinstance(step, tuple):
+            words.append(f"switched at its branch point {step[0] + 1} ({step[1]} side)")
         elif step in PARAMETER_UNITS:
             words.append(f"through {PARAMETER_UNITS[step][0]}")
         else:
