@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from dersim.gaps import ring_min_distance
+from scenarios.vocabulary import kabsch_distance
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(os.environ.get("DERSIM_BENCH_RESULTS") or ROOT / "benchmarks" / "results")
@@ -40,16 +41,7 @@ IMAGES = ROOT / "docs" / "images"
 def kabsch_rms(x: np.ndarray, y: np.ndarray) -> float:
     """RMS distance between the closed polygons x, y (N, 3) after the best rotation and translation of
     x and the best cyclic relabelling of its vertices (a looped state has no preferred layer)."""
-    yc = y - y.mean(0)
-    best = np.inf
-    for shift in range(len(x)):
-        xc = np.roll(x, shift, axis=0)
-        xc = xc - xc.mean(0)
-        u, _, vt = np.linalg.svd(xc.T @ yc)
-        d = np.sign(np.linalg.det(u @ vt))
-        R = u @ np.diag([1.0, 1.0, d]) @ vt
-        best = min(best, float(np.sqrt(np.mean(np.sum((xc @ R - yc) ** 2, axis=1)))))
-    return best
+    return min(kabsch_distance(y, np.roll(x, shift, axis=0)) for shift in range(len(x)))
 
 
 def stacking(x: np.ndarray, d1: np.ndarray, reach: float, min_separation: int = 3) -> float | None:

@@ -238,7 +238,7 @@ class ImplicitStepper:
         # Newton starts from q_n + h v_n, not from q̂: under generalized-α q̂ carries h² a_n, which in
         # unresolved stiff modes (stretch, twist with its small inertia) is (ωh)² times their amplitude.
         z = q_n + h * v_n
-        alpha = self._step_bound(q_n, z - q_n)  # contact: a start that no motion from q_n crosses to
+        alpha = self.system.step_bound(q_n, z - q_n)  # contact: a start that no motion from q_n crosses to
         if alpha < 1.0:
             z = q_n + alpha * (z - q_n)
         if self.fixed.size:
@@ -311,8 +311,8 @@ class ImplicitStepper:
 
     def _line_search(self, z, dz, phi, slope, potential_parts, it, h):
         """Backtracking (Armijo) along dz from z, starting at the largest step that continuous collision
-        detection allows (``_step_bound``): the accepted point and its (Φ, residual, evaluation)."""
-        t = self._step_bound(z, dz)
+        detection allows (the system's ``step_bound``): the accepted point and its (Φ, residual, evaluation)."""
+        t = self.system.step_bound(z, dz)
         for _ in range(self.options.max_line_search):
             z_try = z + t * dz
             parts = potential_parts(z_try, True)
@@ -320,12 +320,6 @@ class ImplicitStepper:
                 return z_try, parts
             t *= 0.5
         raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
-
-    def _step_bound(self, z: NDArray[np.float64], dz: NDArray[np.float64]) -> float:
-        """The largest fraction ≤ 1 of the move dz from z along which no contact gap closes (the system's
-        ``step_bound``, its continuous collision detection; 1 for a system without contact)."""
-        bound = getattr(self.system, "step_bound", None)
-        return 1.0 if bound is None else bound(z, dz)
 
     def _result(self, z, q_n, v_n, a_n, h, iterations, energy, residual, hessian) -> StepResult:
         if self.scheme == "implicit_euler":
