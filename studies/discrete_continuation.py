@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.linalg import eigsh, splu
 
+from dersim.convergence import extrapolate, observed_order
 from dersim.equilibrium import rigid_pins, static_scene
 from dersim.model import build_model
 from dersim.system import RodSystem
@@ -203,10 +204,13 @@ def locate_discrete_loss(branch: DiscreteBranch, kappa0: float, to: float, step:
 
 
 def mesh_order(kappas: list[float], ratio: float = 2.0) -> dict:
-    """Observed order and Richardson extrapolation of three values at meshes refined by ``ratio``."""
+    """Observed order and Richardson extrapolation (``dersim.convergence``) of the last three values, at
+    meshes refined by ``ratio``; both None when they do not converge monotonically."""
     k1, k2, k3 = kappas[-3:]
     d12, d23 = k1 - k2, k2 - k3
     if d12 == 0.0 or d23 == 0.0 or d12 / d23 <= 0.0:
         return {"order": None, "extrapolated": None, "note": "not monotone in the mesh"}
-    order = math.log(d12 / d23) / math.log(ratio)
-    return {"order": order, "extrapolated": k3 - d23 / (ratio ** order - 1.0)}
+    order = observed_order(k1, k2, k3, ratio)
+    if order <= 0.0:
+        return {"order": order, "extrapolated": None, "note": "the differences do not shrink"}
+    return {"order": order, "extrapolated": extrapolate(k2, k3, order, ratio)}
