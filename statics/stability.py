@@ -181,13 +181,18 @@ class _Transfer:
         L = self._lagrange(np.array([1.0]))[0]
         return symplectic_shift(np.einsum("i,jia->ja", L, self.m), np.einsum("i,jia->ja", L, self.n))
 
-    def dense(self, j: int, x: NDArray, Zj: NDArray) -> tuple[NDArray, NDArray]:
-        """Z(t_j + x h_j) (len(x), 12, 6) from Z(t_j) = Zj, and K(m, n) there (len(x), 6, 6)."""
+    def dense(self, j: NDArray | int, x: NDArray, Zj: NDArray) -> tuple[NDArray, NDArray]:
+        """Z(t_j + x h_j) (len(x), 12, 6) from Z(t_j) = Zj (12, 6), and K(m, n) there (len(x), 6, 6);
+        with j an array (one interval per x) Zj is (len(x), 12, 6), one start per x."""
+        j = np.asarray(j)
         W = self._integrated_lagrange(x)
-        Phi = np.eye(12) + self.h[j] * np.einsum("xi,iab->xab", W, self.K[j])
         L = self._lagrange(x)
-        Kx = symplectic_shift(L @ self.m[j], L @ self.n[j])
-        return Phi @ Zj, Kx
+        if j.ndim == 0:
+            Phi = np.eye(12) + self.h[j] * np.einsum("xi,iab->xab", W, self.K[j])
+            return Phi @ Zj, symplectic_shift(L @ self.m[j], L @ self.n[j])
+        Phi = np.eye(12) + self.h[j][:, None, None] * np.einsum("xi,xiab->xab", W, self.K[j])
+        return Phi @ Zj, symplectic_shift(np.einsum("xi,xia->xa", L, self.m[j]),
+                                          np.einsum("xi,xia->xa", L, self.n[j]))
 
 
 def _chain(Phi: NDArray, Z0: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -240,18 +245,22 @@ def signed_singular_values(Z: NDArray, K: NDArray, scale: NDArray) -> NDArray:
     return np.sort(sgn * np.sqrt(np.clip(s2, 0.0, None)), axis=-1)
 
 
-def _window_counts(sig: NDArray, w: float) -> tuple[NDArray, NDArray]:
-    """Numbers of ς in (−w, 0) and in [0, w)."""
+def _window_counts(sig: NDArray, w: float | NDArray) -> tuple[NDArray, NDArray]:
+    """Numbers of ς in (−w, 0) and in [0, w) (w a number, or one per row of sig)."""
+    w = np.asarray(w)[..., None]
     return (np.sum((sig > -w) & (sig < 0.0), axis=-1), np.sum((sig >= 0.0) & (sig < w), axis=-1))
 
 
-def _best_window(a: NDArray, b: NDArray) -> tuple[float, float]:
-    """The window half-width w ∈ [0.1, 0.9] farthest from every |ς| at both ends, and that distance."""
+def _best_window(a: NDArray, b: NDArray) -> tuple[float | NDArray, float | NDArray]:
+    """The window half-width w ∈ [0.1, 0.9] farthest from every |ς| at both ends, and that distance
+    (numbers for rows a, b (6,); arrays for stacks (..., 6))."""
     ws = np.linspace(0.1, 0.9, 41)
     mags = np.abs(np.concatenate([a, b], axis=-1))
-    gap = np.min(np.abs(mags[None, :] - ws[:, None]), axis=1)
-    i = int(np.argmax(gap))
-    return float(ws[i]), float(gap[i])
+    gap = np.min(np.abs(mags[..., None, :] - ws[:, None]), axis=-1)
+    i = np.argmax(gap, axis=-1)
+    if gap.ndim == 1:
+        return float(ws[i]), float(gap[i])
+    return ws[i], np.take_along_axis(gap, i[..., None], axis=-1)[..., 0]
 
 
 def _motion(a: NDArray, b: NDArray) -> NDArray:
@@ -292,35 +301,50 @@ def conjugate_point_test(col: Collocation, X: NDArray, body_state, merge_tol: fl
     det_changes = int(np.count_nonzero(signs[1:] * signs[:-1] < 0))
     lo, hi = _window_counts(sig, WINDOW)
     cand = np.nonzero((np.diff(lo) != 0) | (np.diff(hi) != 0) | (_motion(sig[:-1], sig[1:]) > 0.1))[0]
-    crossings: list[float] = []
-    backward = 0
-    for i in cand:  # interval j = i + 1 runs from t_j (row i) to t_{j+1} (row i + 1)
-        j = i + 1
-        up, down = _count(tr, j, Z[i], scale, 0.0, 1.0, sig[i], sig[i + 1], max_depth)
-        backward += down
-        crossings += [col.mesh.t[j] + x * tr.h[j] for x in up]
+    # interval j = i + 1 runs from t_j (row i) to t_{j+1} (row i + 1)
+    crossings, backward = _count(tr, cand + 1, Z[cand], scale, sig[cand], sig[cand + 1], max_depth)
+    crossings = [col.mesh.t[j] + x * tr.h[j] for j, x in crossings]
     cps, mult = _group(np.sort(np.array(crossings)), merge_tol)
     index = int(mult.sum())
     return ConjugateTest(t, signs, logs, cps, index, index == 0, mult, sig, det_changes, backward)
 
 
-def _count(tr: _Transfer, j: int, Zj: NDArray, scale: NDArray, x0: float, x1: float, a: NDArray,
-           b: NDArray, depth: int) -> tuple[list[float], int]:
-    """Up-crossings (located, as fractions of interval j) and the number of down-crossings of ς on the
-    part [x0, x1] of interval j, with ς a and b at its ends."""
-    w, gap = _best_window(a, b)
-    la, ha = _window_counts(a, w)
-    lb, hb = _window_counts(b, w)
-    if depth > 0 and ((la - lb) != (hb - ha) or float(_motion(a, b)) >= gap):
+def _count(tr: _Transfer, js: NDArray, Zs: NDArray, scale: NDArray, a: NDArray, b: NDArray, depth: int
+           ) -> tuple[list[tuple[int, float]], int]:
+    """Up-crossings of ς on the intervals js (Z at their starts Zs (I, 12, 6), ς a and b at their ends
+    (I, 6)), each located as (interval, fraction of it), and the number of down-crossings.
+
+    On a part [x0, x1] of an interval the count is (ς in (−w, 0) at x0) − (ς in (−w, 0) at x1) with the
+    window w of ``_best_window``; where the counts in (−w, 0) and [0, w) do not balance, or the ς moved
+    by more than w's distance to them, the part is halved (dense output), at most ``depth`` times. The
+    halving is breadth first: every part of one level is evaluated in one batch."""
+    js = np.asarray(js, dtype=int)
+    Zs = np.asarray(Zs)
+    x0, x1 = np.zeros(js.size), np.ones(js.size)
+    start = np.arange(js.size)  # row of Zs each part belongs to
+    ups: list[tuple[int, float]] = []
+    down = 0
+    while js.size:
+        w, gap = _best_window(a, b)
+        la, ha = _window_counts(a, w)
+        lb, hb = _window_counts(b, w)
+        split = (((la - lb) != (hb - ha)) | (_motion(a, b) >= gap)) if depth > 0 else np.zeros(js.size, bool)
+        for i in np.flatnonzero(~split):
+            net = int(la[i] - lb[i])
+            down += max(-net, 0)
+            ups += [(int(js[i]), _locate(tr, int(js[i]), Zs[start[i]], scale, float(x0[i]), float(x1[i]),
+                                         a[i], b[i], float(w[i]), r)) for r in range(max(net, 0))]
+        if not split.any():
+            break
+        js, x0, x1, a, b, start = js[split], x0[split], x1[split], a[split], b[split], start[split]
         xm = 0.5 * (x0 + x1)
-        Zm, Km = tr.dense(j, np.array([xm]), Zj)
-        mid = signed_singular_values(Zm, Km, scale)[0]
-        u1, d1 = _count(tr, j, Zj, scale, x0, xm, a, mid, depth - 1)
-        u2, d2 = _count(tr, j, Zj, scale, xm, x1, mid, b, depth - 1)
-        return u1 + u2, d1 + d2
-    net = int(la - lb)
-    ups = [_locate(tr, j, Zj, scale, x0, x1, a, b, w, r) for r in range(max(net, 0))]
-    return ups, max(-net, 0)
+        Zm, Km = tr.dense(js, xm, Zs[start])
+        mid = signed_singular_values(Zm, Km, scale)
+        js, start = np.concatenate([js, js]), np.concatenate([start, start])
+        x0, x1 = np.concatenate([x0, xm]), np.concatenate([xm, x1])
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+        depth -= 1
+    return ups, down
 
 
 def _locate(tr: _Transfer, j: int, Zj: NDArray, scale: NDArray, x0: float, x1: float, a: NDArray,
