@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from scenarios.arguments import finite_float, frame_index, rate_list
+from scenarios.arguments import finite_float, frame_index, rate_list, vertex_list
 
 
 class UserError(Exception):
@@ -158,7 +158,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     bar = StepProgress(None, f"check {scene.name}", unit="step", enabled=not args.quiet)
     try:
-        report = check_scene(scene, out, rates=args.rates, progress=None if args.quiet else bar.step)
+        report = check_scene(scene, out, rates=args.rates, mesh_study=args.mesh_study,
+                             progress=None if args.quiet else bar.step)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     finally:
@@ -169,15 +170,21 @@ def cmd_check(args: argparse.Namespace) -> int:
             print(f"{scene.name} leg {leg['leg']}: not checked: {leg['error']}")
             continue
         loss = leg["static_first_instability"]
-        fit = leg["delay_law"]["symmetric"]
-        onset = "none" if "kappa0" not in fit else (f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± "
-                                                    f"{fit['p_error']:.2f})")
-        dl = leg.get("discrete_loss", {})
-        discrete = ("" if "kappa20a" not in dl else f"; the discrete rod's own {dl['kind']} at {dl['kappa20a']:.6g} "
-                    f"({100 * dl['relative_to_continuum']:+.3g} % from the continuum's)")
+        dyn = leg["judgement"]["dynamics"]["symmetric"]
+        disc = leg["judgement"]["discretisation"]
+        fit = leg["delay_law_judged"]["symmetric"]
+        onset = "none" if "kappa0" not in fit else f"{fit['kappa0']:.6g} (p = {fit['p']:.2f} ± {fit['p_error']:.2f})"
+        against = ("" if "matched" not in dyn else f", {100 * dyn['relative_difference']:.3g} % from the discrete "
+                   f"{dyn['matched']['kind']} at {dyn['matched']['kappa20a']:.6g}")
+        mesh = ("" if "relative_difference_at_mesh" not in disc else
+                f"; that point {100 * disc['relative_difference_at_mesh']:.3g} % from the continuum "
+                f"{disc['continuum']['type']} at {disc['continuum']['kappa20a']:.6g}")
+        study = disc.get("mesh_study", {})
+        if "relative_difference" in study:
+            mesh += f" ({100 * study['relative_difference']:.3g} % extrapolated over {study['vertices']} vertices)"
         print(f"{scene.name} leg {leg['leg']}: {leg['start']['label_statics']} → "
               f"{leg['released']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
-              f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}{discrete}; "
+              f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}{against}{mesh}; "
               f"{'passed' if leg['passed'] else 'FAILED ' + str([k for k, v in leg['checks'].items() if not v])}")
     print(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'} ({out})")
     return 0 if report["passed"] else 1
@@ -314,6 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="κ20a ramp rates (per unit time), two or more, comma separated "
                         "(default 1,0.5,0.25,0.125,0.0625); a ramp that overshoots the static loss of "
                         "stability by more than 10 %% is replaced by one at half the slowest rate")
+    p.add_argument("--mesh-study", type=vertex_list, metavar="N1,N2,N3",
+                   help="also judge the discretisation by Richardson extrapolation of the discrete special "
+                        "point over these vertex counts (refined by one ratio, e.g. 200,400,800)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_check)
 

@@ -26,6 +26,22 @@ def finite_float(text: str) -> float:
     return value
 
 
+def vertex_list(text: str) -> tuple[int, ...]:
+    """Three or more vertex counts, comma separated, each at least 3 and refined by one ratio above 1
+    (e.g. 200,400,800): the meshes of a Richardson mesh study."""
+    allowed = "three or more vertex counts (integers ≥ 3) refined by one ratio, comma separated, e.g. 200,400,800"
+    try:
+        counts = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: {allowed}") from None
+    if len(counts) < 3 or min(counts) < 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: {allowed}")
+    ratios = [b / a for a, b in zip(counts, counts[1:])]
+    if ratios[0] <= 1.0 or any(abs(r - ratios[0]) > 1e-9 * ratios[0] for r in ratios):
+        raise argparse.ArgumentTypeError(f"{text!r}: the ratios are {', '.join(f'{r:.4g}' for r in ratios)}; {allowed}")
+    return counts
+
+
 def rate_list(text: str) -> tuple[float, ...]:
     """Two or more distinct ramp rates, comma separated, each in ``RATE_RANGE``."""
     lo, hi = RATE_RANGE

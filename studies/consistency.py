@@ -46,7 +46,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from dersim.initial import edge_tangents, orthonormalize
 from dersim.labels import state_label
+from dersim.model import build_model
 from dersim.ramps import Approach, RampResult, fit_delay_law, run_ramp
 from dersim.simulation import Simulation, SimulationError
 from logs.jsonio import write_json
@@ -55,8 +57,9 @@ from statics.cli import special_points
 from statics.continuation import Settings
 from statics.route import RodStatics
 from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
+from studies.consistency_judge import match_discretisation, match_dynamics, step_convergence
 from studies.consistency_plot import draw
-from studies.discrete_continuation import DiscreteBranch, locate_discrete_loss
+from studies.discrete_continuation import DiscreteBranch, locate_discrete_specials
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
@@ -70,17 +73,26 @@ mass damping (α = 2, amplitudes decay as e^(−t)) the ringing its start excite
 that started at 0.8 or 0.9 of the four-crease fold at rate 0.25 left 1 % apart."""
 MAX_EXTRA_RATES = 4
 """How many halvings below the requested slowest rate may replace ramps that were too fast."""
+SCHEME_ORDER = {"implicit_euler": 1.0, "implicit_midpoint": 2.0, "generalized_alpha": 2.0}
+"""The nominal order in h of each integrator, the order of the step study's Richardson extrapolations."""
+STEP_MARGIN = 0.02
+"""The step study's ramps end this fraction of the static loss past the onset at the scene's step, then
+hold: up to the onset they are the full ramp, and the onset moves by ~10⁻³ between steps."""
+STEP_HOLD = 3.0
+"""Time units the step study's ramps hold after their end (the snap's kinetic peak comes within it)."""
 
 
 @dataclass(frozen=True)
 class Tolerances:
-    """Agreement required: the extrapolated onset against the matched static special point (relative),
-    the landing's discrete-to-continuum distance (RMS, relative to l) and energy (relative to the larger
-    of the landing's and the leg's start energy)."""
+    """Agreement required: the extrapolated onset against the matched discrete special point, and that
+    point against its continuum counterpart (relative, both), the landing's discrete-to-continuum
+    distance (RMS, relative to l) and energy (relative to the larger of the landing's and the leg's start
+    energy), and an onset's step error (relative: the two Richardson onsets of h, h/2, h/4)."""
 
     onset: float = 0.002
     shape: float = 0.01
     energy: float = 0.05
+    step: float = 1e-4
 
 
 @dataclass
@@ -241,9 +253,15 @@ def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: floa
 def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625),
                 imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = True,
-                variants: tuple[str, ...] = ("symmetric", "imperfect"), progress=None) -> dict:
+                variants: tuple[str, ...] = ("symmetric", "imperfect"), mesh_study: tuple[int, ...] | None = None,
+                progress=None) -> dict:
     """Check every leg of ``scene``; write consistency.json and consistency.png; return the report.
-    ``variants`` are the ramps run at every rate ("symmetric" is always among them)."""
+    ``variants`` are the ramps run at every rate ("symmetric" is always among them); ``step_check``
+    reruns the symmetric fitted rates at h/2 and h/4; ``mesh_study`` (vertex counts refined by one
+    ratio, e.g. (200, 400, 800)) judges the discretisation by Richardson over those meshes as well as at
+    the scene's own."""
+    if mesh_study is not None and len(mesh_study) < 3:
+        raise ValueError(f"mesh_study = {mesh_study}: three or more vertex counts refined by one ratio")
     if "symmetric" not in variants or not set(variants) <= {"symmetric", "imperfect"}:
         raise ValueError(f"variants = {variants}: 'symmetric', optionally with 'imperfect'")
     say = progress or (lambda msg: None)
@@ -255,7 +273,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     for leg in legs:
         try:
             rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
-                                  tolerances, step_check, variants, say)
+                                  tolerances, step_check, variants, mesh_study, say)
         except ValueError as exc:  # this leg cannot be checked: said in the report, the rest is kept
             say(f"leg {leg.index}: {exc}")
             reports.append({"leg": leg.index, "scheduled_extreme": leg.extreme, "error": str(exc),
@@ -285,14 +303,18 @@ def _state(sim: Simulation) -> tuple[NDArray, NDArray]:
 class StaticPath:
     """Where the statics say a leg's switch must happen: the branches followed from the start (one
     more after each loss of stability the dynamics pass without leaving), the last one's first loss
-    of stability ``loss`` (a ``special_points`` entry) at κ20a = ``kappa_loss``, and the RodStatics
-    and bridged equilibrium of that last branch's start."""
+    of stability ``loss`` (a ``special_points`` entry) at κ20a = ``kappa_loss``, the RodStatics
+    and bridged equilibrium of that last branch's start, and the discrete state (q, d1) it was bridged
+    from at κ20a = ``start_kappa`` (the leg's start, or where the dynamics were after the last loss
+    they passed)."""
 
     branches: list[StaticBranch]
     loss: dict
     kappa_loss: float
     statics: RodStatics
     bridged: BridgeResult
+    start_kappa: float
+    start_state: tuple[NDArray, NDArray]
 
     @property
     def first(self) -> StaticBranch:
@@ -306,7 +328,8 @@ def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: Br
     dynamics are (at most ``MAX_HANDOVERS`` times). ``scene`` carries the ramps' step cap. ValueError
     when the branch shows no loss of stability or loses it beyond the leg's extreme."""
     sign = math.copysign(1.0, leg.extreme)
-    start_state = _state(sim)
+    start_state = branch_state = _state(sim)
+    branch_kappa = 0.0
     path: list[StaticBranch] = []
     for _ in range(MAX_HANDOVERS + 1):
         first = static_branch(rs, res, sign * 50.0, stop_after=2)
@@ -329,10 +352,11 @@ def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: Br
         # the rod went on quietly past this loss of stability (an exchange of stability with a branch
         # that crosses here): the statics continue from where the dynamics are
         rs, res, _ = bridge_sim(scene, handed)
+        branch_kappa, branch_state = 1.25 * k_loss, _state(handed)
         say(f"leg {leg.index}: the dynamics pass the static {loss['type']} at κ20a = {k_loss:.5g} without "
             f"leaving; continuing the statics from their state ({rs.label(res.X)}, ε = "
             f"{res.energy_continuum:.6g}) at κ20a = {res.p[2]:.5g}")
-    return StaticPath(path, loss, k_loss, rs, res)
+    return StaticPath(path, loss, k_loss, rs, res, branch_kappa, branch_state)
 
 
 def ramp_scene_of(scene: Scene) -> Scene:
@@ -343,7 +367,7 @@ def ramp_scene_of(scene: Scene) -> Scene:
 
 
 def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
-               step_check, variants, say) -> tuple[dict, dict]:
+               step_check, variants, mesh_study, say) -> tuple[dict, dict]:
     sign = math.copysign(1.0, leg.extreme)
     say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
     rs, res, start = bridge_sim(scene, sim)
@@ -396,23 +420,6 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
                 ladder.append(ladder[-1] / 2.0)
     if not runs["symmetric"]:
         raise ValueError(f"leg {leg.index}: every symmetric ramp failed ({failed[0]['error']})")
-    step = None
-    if step_check:
-        fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=0.5 * scene.time.dt,
-                                                                   dt_max=0.5 * scene.time.dt))
-        # the fastest ramp inside the delay law's window (the one the fit leans on most)
-        r_base = next((r for r in runs["symmetric"] if r.onset_kappa20a is not None
-                       and abs(r.onset_kappa20a) <= window), runs["symmetric"][0])
-        say(f"leg {leg.index}: rate {r_base.rate:g} again at half the step")
-        try:
-            k_fine = run_ramp(fine, r_base.rate, kappa_max, hold, settle=1.0,
-                              approach=approach(r_base.rate), start=start_state).onset_kappa20a
-        except SimulationError as exc:
-            failed.append({"variant": "half step", "rate": r_base.rate, "error": str(exc)})
-            k_fine = None
-        step = {"rate": r_base.rate, "onset": r_base.onset_kappa20a, "onset_half_step": k_fine,
-                "relative_change": None if None in (r_base.onset_kappa20a, k_fine) else
-                abs(k_fine - r_base.onset_kappa20a) / abs(r_base.onset_kappa20a)}
     slowest = runs["symmetric"][-1]
     land_sim = _holder(scene, kappa_end, slowest.q, slowest.d1)
     say(f"leg {leg.index}: bridging the landing state at κ20a = {kappa_end:.5g}")
@@ -431,9 +438,33 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in in_window.items()}
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
                  for br in path[:-1]]
-    discrete = _discrete_loss(scene, start_state, k_loss, fits["symmetric"], bool(handovers), say, leg.index)
+    # the onsets as h → 0: the rates the symmetric law was fitted over, again at h/2 and h/4
+    judged_fits = dict(fits)
+    steps = None
+    if step_check and "rates_fitted" in fits["symmetric"]:
+        steps = _step_study(scene, in_window["symmetric"], fits["symmetric"]["rates_fitted"], k_loss, approach,
+                            start_state, tol.step, say, leg.index, failed)
+        converged_runs = steps.pop("converged_runs")
+        if converged_runs:
+            judged_fits["symmetric"] = {**_fit(converged_runs, first.specials),
+                                        "onsets_from": "step-converged (Richardson in h)"}
+    judged_fits["symmetric"].setdefault("onsets_from", "the scene's step")
+    # (a) each variant's dynamics against the discrete equilibrium of its own scene at the check's mesh
+    discrete = {v: _discrete_specials(scenes[v], sp_path, k_loss, say, f"leg {leg.index} {v}") for v in variants}
+    dynamics = {v: match_dynamics(judged_fits[v], discrete[v], tol.onset) for v in variants}
+    # (b) the discrete point the symmetric dynamics tend to against the continuum's
+    matched = dynamics["symmetric"].get("matched")
+    if matched is None and isinstance(discrete["symmetric"], list) and discrete["symmetric"]:
+        matched = {k: discrete["symmetric"][0][k] for k in ("kind", "kappa20a")}
+    study = (None if not mesh_study or matched is None else
+             _mesh_study(scene, sp_path, mesh_study, matched["kind"], k_loss, say, leg.index))
+    discretisation = match_discretisation(None if matched is None else {**matched, "vertices": scene.rod.vertices},
+                                          first.specials, tol.onset, study)
     checks = {
-        "onset_symmetric": bool(fits["symmetric"].get("relative_difference", math.inf) <= tol.onset),
+        "dynamics_symmetric": dynamics["symmetric"]["passed"],
+        **({"dynamics_imperfect": dynamics["imperfect"]["passed"]} if "imperfect" in variants else {}),
+        "discretisation": discretisation["passed"],
+        **({"step_converged": bool(steps and steps["passed"])} if step_check else {}),
         "landing_converged": bool(res_l.converged),
         "landing_stable": bool(landing.get("stable")),
         "landing_shape": bool(res_l.converged and landing["distance_rms"] <= tol.shape),
@@ -444,6 +475,12 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
     }
+    judgement = {
+        "rule": JUDGEMENT_RULE, "dynamics": dynamics, "discretisation": discretisation,
+        # the former single judgement, kept as figures: κ0 against the nearest continuum special point
+        "continuum": {v: {k: judged_fits[v].get(k) for k in ("kappa0", "matched", "relative_difference")}
+                      for v in variants},
+    }
     report = {"leg": leg.index, "direction": sign, "scheduled_extreme": leg.extreme, "start": start,
               "static_first_instability": {"type": loss["type"], "kappa20a": k_loss,
                                            "energy": loss["energy"], "located": loss.get("located")},
@@ -451,7 +488,8 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
               "kappa_max": kappa_max, "kappa_end": kappa_end, "law_window_kappa20a": math.copysign(window, k_loss),
               "approach_kappa20a": [[r, approach(r).kappa] for r in ladders["symmetric"]],
               "runs": {v: [_run_entry(r) for r in rr] for v, rr in runs.items()}, "failed_runs": failed,
-              "delay_law": fits, "discrete_loss": discrete, "step_convergence": step, "landing": landing, "released": released,
+              "delay_law": fits, "delay_law_judged": judged_fits, "discrete_special_points": discrete,
+              "step_convergence": steps, "judgement": judgement, "landing": landing, "released": released,
               "static_wall_seconds": sum(br.wall_seconds for br in path)
               + (land_branch.wall_seconds if land_branch else 0.0),
               "checks": checks, "passed": all(checks.values())}
@@ -460,30 +498,117 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     return report, figure
 
 
+JUDGEMENT_RULE = (
+    "A leg's onset passes when (a) each variant's delay-law kappa0 lies within the onset tolerance of the "
+    "nearest special point of the discrete equilibrium of its own scene at the check's mesh (a ramp "
+    "integrates the discrete rod and can only tend to where it loses stability: a lambda_min crossing "
+    "or a fold; the imperfect scene's branch point is unfolded into a fold) and (b) the discrete point "
+    "the symmetric dynamics matched lies within the same tolerance of the continuum special point of "
+    "its kind (crossing: branch point, fold: fold), at the check's mesh or extrapolated over a mesh "
+    "study (Richardson, observed order of three meshes); the symmetric kappa0 is fitted to onsets "
+    "converged in the step (Richardson of h, h/2, h/4 at the scheme's order) whose step error must be "
+    "within the step tolerance. The continuum comparison of kappa0 is reported, not judged.")
+
+
 def _run_entry(r: RampResult) -> dict:
     return {"rate": r.rate, "onset_kappa20a": r.onset_kappa20a, "from": r.from_label, "to": r.to_label,
             "settled_energy": r.settled_elastic, "steps": r.steps, "rejected": r.rejected,
             "wall_seconds": r.wall_seconds}
 
 
-def _discrete_loss(scene: Scene, start: tuple[NDArray, NDArray], k_loss: float, fit: dict, handed_over: bool,
-                   say, index: int) -> dict:
-    """The discrete rod's own first loss of stability at the check's mesh, continued quasi-statically
-    from the leg's start (reported, not judged: it separates the dynamics' agreement with the discrete
-    statics from the discretisation error against the continuum). Not computed after a hand-over (the
-    discrete start would have to be ramped past the losses the dynamics pass)."""
-    if handed_over:
-        return {"error": "not computed: the leg passed a continuum loss of stability quietly"}
-    say(f"leg {index}: the discrete rod's own loss of stability at {scene.rod.vertices} vertices")
+def _loss_entry(dl) -> dict:
+    return {"vertices": dl.vertices, "kind": dl.kind, "kappa20a": dl.kappa20a, "bracket": list(dl.bracket),
+            "energy": dl.energy, "wall_seconds": dl.wall_seconds}
+
+
+def _discrete_specials(scene: Scene, sp_path: StaticPath, k_loss: float, say, what: str) -> list[dict] | dict:
+    """The special points of the discrete equilibrium of ``scene`` at its mesh, continued from the
+    discrete state the leg's last static branch was bridged from (``sp_path``): its first loss of
+    stability and, past a crossing, the fold (``locate_discrete_specials``); {"error"} when there is
+    none up to 1.6 × the continuum's loss."""
+    say(f"{what}: the discrete rod's special points at {scene.rod.vertices} vertices")
     try:
-        dl = locate_discrete_loss(DiscreteBranch(scene, *start), 0.0, 1.6 * k_loss)
+        found = locate_discrete_specials(DiscreteBranch(scene, *sp_path.start_state), sp_path.start_kappa,
+                                         1.6 * k_loss)
     except ValueError as exc:
         return {"error": str(exc)}
-    out = {"vertices": dl.vertices, "kind": dl.kind, "kappa20a": dl.kappa20a,
-           "relative_to_continuum": (dl.kappa20a - k_loss) / abs(k_loss), "wall_seconds": dl.wall_seconds}
-    if "kappa0" in fit:
-        out["onset_relative_to_discrete"] = (fit["kappa0"] - dl.kappa20a) / abs(dl.kappa20a)
+    return [_loss_entry(dl) for dl in found]
+
+
+def sampled_state(rs: RodStatics, X: NDArray, scene: Scene) -> tuple[NDArray, NDArray]:
+    """The continuum state X of ``rs`` on the discrete mesh of ``scene``: (q, d1) with the positions of
+    the collocation polynomials at the vertices, d1 at the edge midpoints (made normal to the edges),
+    twist angles 0."""
+    model = build_model(scene)
+    s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
+    _, x, d1, _ = rs.state_arrays(X, np.concatenate([model.s, s_mid]))
+    q = np.zeros(model.n_dof)
+    model.positions(q)[:] = x[:model.n_vertices]
+    return q, orthonormalize(d1[model.n_vertices:], edge_tangents(model, x[:model.n_vertices]))
+
+
+def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind: str, k_loss: float, say,
+                index: int) -> dict:
+    """The discrete special point of ``kind`` over ``meshes``: at each, the continuum start of the leg's
+    last static branch sampled on the mesh (``sampled_state``) and continued discretely from its κ20a.
+    Returns {vertices, kappa20a} of the meshes where that kind of point was found (all of them, or the
+    study carries a note), every mesh's points and the wall time."""
+    t0 = time.perf_counter()
+    rs, X, kappa0 = sp_path.statics, sp_path.bridged.X, float(sp_path.bridged.p[2])
+    points, found = [], []
+    for n in meshes:
+        say(f"leg {index}: mesh study, {n} vertices")
+        scene_n = dataclasses.replace(scene, rod=dataclasses.replace(scene.rod, vertices=n))
+        try:
+            dls = locate_discrete_specials(DiscreteBranch(scene_n, *sampled_state(rs, X, scene_n)), kappa0,
+                                           1.6 * k_loss)
+        except ValueError as exc:
+            points.append({"vertices": n, "error": str(exc)})
+            continue
+        points.append({"vertices": n, "points": [_loss_entry(dl) for dl in dls]})
+        same = [dl for dl in dls if dl.kind == kind]
+        if same:
+            found.append((n, same[0].kappa20a))
+    out = {"kind": kind, "meshes": list(meshes), "points": points, "wall_seconds": time.perf_counter() - t0}
+    if len(found) == len(meshes):
+        out.update(vertices=[n for n, _ in found], kappa20a=[k for _, k in found])
+    else:
+        out["note"] = f"a {kind} was found at {len(found)} of {len(meshes)} meshes"
     return out
+
+
+def _step_study(scene: Scene, runs: list[RampResult], rates: list[float], k_loss: float, approach, start,
+                tolerance: float, say, index: int, failed: list[dict]) -> dict:
+    """Each of ``rates`` (its run at the scene's step h among ``runs``) again at h/2 and h/4, the ramp
+    ending ``STEP_MARGIN`` × |k_loss| past the onset at h and held ``STEP_HOLD`` (up to the onset it is
+    the same ramp); per rate ``step_convergence`` at the integrator's nominal order. Returns the
+    per-rate entries, whether every one passed, the wall time, and ``converged_runs`` (copies of the
+    runs with the step-converged onsets, for the fit; empty unless every rate converged)."""
+    t0 = time.perf_counter()
+    order = SCHEME_ORDER[scene.time.integrator]
+    entries, converged = [], []
+    for rate in rates:
+        base = next(r for r in runs if r.rate == rate)
+        onsets: list[float | None] = [base.onset_kappa20a]
+        end = base.onset_kappa20a + math.copysign(STEP_MARGIN * abs(k_loss), k_loss)
+        for div in (2, 4):
+            h = scene.time.dt / div
+            fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=h, dt_max=h))
+            say(f"leg {index}: rate {rate:g} at h/{div}")
+            try:
+                onsets.append(run_ramp(fine, rate, end, STEP_HOLD, settle=1.0, approach=approach(rate),
+                                       start=start).onset_kappa20a)
+            except SimulationError as exc:
+                failed.append({"variant": f"h/{div}", "rate": rate, "error": str(exc)})
+                onsets.append(None)
+        entry = {"rate": rate, "h": scene.time.dt, **step_convergence(onsets, order, tolerance)}
+        entries.append(entry)
+        if "converged" in entry:
+            converged.append(dataclasses.replace(base, onset_kappa20a=entry["converged"]))
+    passed = bool(entries) and all(e["passed"] for e in entries)
+    return {"rates": entries, "passed": passed, "tolerance": tolerance,
+            "wall_seconds": time.perf_counter() - t0,
+            "converged_runs": converged if len(converged) == len(rates) else []}
 
 
 def _fit(runs: list[RampResult], specials: list[dict]) -> dict:

@@ -9,7 +9,9 @@ that point moves with the mesh. This locates it quasi-statically at the mesh of 
 * **stability**: λ_min, the lowest eigenvalue of the free-DoF Hessian (shift-invert at 0), positive on
   a stable equilibrium; the loss is a fold (the equilibrium ceases to exist: bisected on whether
   Newton from the last equilibrium finds one) or a sign change of λ_min on a continuing branch
-  (Illinois method, Newton from the nearer bracket end), to a bracket of relative width ``rtol``.
+  (Illinois method, Newton from the nearer bracket end), to a bracket of relative width ``rtol``;
+* **past a crossing** (:func:`locate_discrete_specials`) the same branch, now unstable, is continued
+  to its fold: a symmetric ramp that keeps its symmetry leaves there, not at the crossing.
 
 :func:`mesh_order` gives the observed order p of three losses at meshes refined by 2 each time and the
 Richardson extrapolation κ∞ = κ_3 + (κ_3 − κ_2)/(2^p − 1), to set against the continuum special point.
@@ -143,10 +145,22 @@ def locate_discrete_loss(branch: DiscreteBranch, kappa0: float, to: float, step:
     there), or a **crossing** where λ_min changes sign on a continuing branch
     (refined by the Illinois method). ValueError when the start is unstable or neither happens up to
     ``to``."""
+    return locate_discrete_specials(branch, kappa0, to, step, rtol, say, past_crossing=False)[0]
+
+
+def locate_discrete_specials(branch: DiscreteBranch, kappa0: float, to: float, step: float = 0.02,
+                             rtol: float = 1e-6, say=None, past_crossing: bool = True) -> list[DiscreteLoss]:
+    """The discrete branch's special points from (``kappa0``, the branch's q) towards ``to``: its first
+    loss of stability (as :func:`locate_discrete_loss`) and, when that is a crossing and
+    ``past_crossing``, the fold the same (now unstable) branch comes to after it (continued from the
+    crossing's far side; a symmetric start stays symmetric to round-off, so past a symmetry-breaking
+    branch point this is the symmetric branch's fold). A crossing with no fold before ``to`` comes
+    alone. ValueError when the start is unstable or no loss of stability happens up to ``to``."""
     say = say or (lambda msg: None)
     t0 = time.perf_counter()
     evaluations: list[tuple[float, float]] = []
     n = branch.model.n_vertices
+    direction = math.copysign(1.0, to - kappa0)
 
     def measure(kappa: float, state: tuple[NDArray, NDArray]) -> tuple[float, float, tuple[NDArray, NDArray]]:
         state = branch.solve(kappa, *state)
@@ -156,31 +170,42 @@ def locate_discrete_loss(branch: DiscreteBranch, kappa0: float, to: float, step:
 
     def done(kind: str, k_loss: float, a, b_kappa: float) -> DiscreteLoss:
         return DiscreteLoss(vertices=n, kind=kind, kappa20a=float(k_loss), bracket=(a[0], b_kappa),
-                            energy=branch.energy(a[0], a[2][0]), evaluations=evaluations,
+                            energy=branch.energy(a[0], a[2][0]), evaluations=list(evaluations),
                             wall_seconds=time.perf_counter() - t0)
+
+    def march(a, watch_crossing: bool):
+        """From point a in steps towards ``to``: ("fold", loss) or ("crossing", a, b) with λ_min(a) > 0 ≥
+        λ_min(b); None when ``to`` is reached first."""
+        h = step
+        while True:
+            k = a[0] + direction * h
+            if (k - to) * direction > 0.0:
+                return None
+            try:
+                b = measure(k, a[2])
+            except ValueError:  # too far for Newton from the last equilibrium, or past a fold: shorter
+                h *= 0.5
+                if h < rtol * abs(k):
+                    say(f"{n} vertices: no equilibrium beyond κ20a = {a[0]:.7g} (λ_min = {a[1]:.3g}): a fold")
+                    return ("fold", done("fold", a[0] + direction * h, a, a[0] + direction * 2.0 * h))
+                continue
+            if watch_crossing and b[1] <= 0.0:
+                return ("crossing", a, b)
+            a, h = b, min(step, 2.0 * h)
 
     a = measure(kappa0, (branch.q, branch.u))
     if a[1] <= 0.0:
         raise ValueError(f"the discrete state at {n} vertices is unstable at κ20a = {kappa0:.6g} "
                          f"(λ_min = {a[1]:.3g})")
-    direction, h = math.copysign(1.0, to - kappa0), step
-    while True:
-        k = a[0] + direction * h
-        if (k - to) * direction > 0.0:
-            raise ValueError(f"λ_min stays positive at {n} vertices from κ20a = {kappa0:.6g} to {to:.6g}: "
-                             "no discrete loss of stability")
-        try:
-            b = measure(k, a[2])
-        except ValueError:  # too far for Newton from the last equilibrium, or past a fold: shorter
-            h *= 0.5
-            if h < rtol * abs(k):
-                say(f"{n} vertices: no equilibrium beyond κ20a = {a[0]:.7g} (λ_min = {a[1]:.3g}): a fold")
-                return done("fold", a[0] + direction * h, a, a[0] + direction * 2.0 * h)
-            continue
-        if b[1] <= 0.0:
-            break
-        a, h = b, min(step, 2.0 * h)
+    found = march(a, True)
+    if found is None:
+        raise ValueError(f"λ_min stays positive at {n} vertices from κ20a = {kappa0:.6g} to {to:.6g}: "
+                         "no discrete loss of stability")
+    if found[0] == "fold":
+        return [found[1]]
+    a, b = found[1], found[2]
     say(f"{n} vertices: λ_min changes sign between κ20a = {a[0]:.6g} and {b[0]:.6g}")
+    far_side = b
     fa, fb, side = a[1], b[1], 0
     while abs(b[0] - a[0]) > rtol * abs(b[0]):  # (the bracket is reported, however far it got)
         # Illinois: regula falsi that halves the weight of an end kept twice in a row
@@ -200,7 +225,11 @@ def locate_discrete_loss(branch: DiscreteBranch, kappa0: float, to: float, step:
         else:
             b, fb = c, c[1]
             fa, side = (0.5 * fa if side == -1 else fa), -1
-    return done("crossing", a[0] - a[1] * (b[0] - a[0]) / (b[1] - a[1]), a, b[0])
+    crossing = done("crossing", a[0] - a[1] * (b[0] - a[0]) / (b[1] - a[1]), a, b[0])
+    if not past_crossing:
+        return [crossing]
+    beyond = march(far_side, False)
+    return [crossing] if beyond is None else [crossing, beyond[1]]
 
 
 def mesh_order(kappas: list[float], ratio: float = 2.0) -> dict:

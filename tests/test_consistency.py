@@ -12,6 +12,7 @@ import pytest
 from scenarios.loader import load_scene
 from scenarios.vocabulary import kabsch_distance
 from studies.consistency import check_scene, schedule_legs
+from studies.consistency_judge import match_discretisation, match_dynamics, mesh_extrapolation, step_convergence
 
 
 def test_kabsch_distance_removes_rigid_motion():
@@ -42,8 +43,13 @@ def _assert_leg_is_consistent(leg: dict) -> None:
     # a symmetric ramp overshoots the static loss of stability (an imperfect one may leave before a
     # branch point: the imperfect pitchfork folds at κ_bp − O(δ^(2/3)))
     assert all(abs(r["onset_kappa20a"]) > abs(loss) for r in leg["runs"]["symmetric"])
-    fit = leg["delay_law"]["symmetric"]
-    assert fit["relative_difference"] <= 0.002  # tells the branch point from the fold 0.8 % later
+    # (a) the dynamics tend to a special point of their own discrete equilibrium, (b) that point is the
+    # continuum's of the same kind, both within 0.2 % (which tells a branch point from a fold 0.8 % later)
+    judged = leg["judgement"]
+    assert judged["dynamics"]["symmetric"]["relative_difference"] <= 0.002
+    assert judged["discretisation"]["passed"] and judged["discretisation"]["same_kind"]
+    steps = leg["step_convergence"]  # the fitted onsets converged in the step to 10⁻⁴
+    assert steps["passed"] and all(e["relative_error"] <= 1e-4 for e in steps["rates"])
     assert leg["landing"]["converged"] and leg["landing"]["stable"]
     assert leg["released"]["label_statics"] != leg["start"]["label_statics"]
 
@@ -75,14 +81,83 @@ def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
     assert loss["type"] == "branch" and loss["located"]
     onsets = [r["onset_kappa20a"] for r in leg["runs"]["symmetric"]]
     assert onsets[0] > onsets[1] > loss["kappa20a"]
-    # the discrete rod at the check's mesh loses stability at its own branch point (a crossing of λ_min,
-    # not a fold), nearer the continuum's branch point than the fold 0.8 % later
-    dl = leg["discrete_loss"]
-    assert dl["vertices"] == 100 and dl["kind"] == "crossing"
+    # the discrete rod at the check's mesh loses stability at its own branch point (a crossing of λ_min)
+    # and, continued past it on the symmetric branch, folds: each nearer its continuum counterpart than
+    # the other continuum point
+    crossing, fold = leg["discrete_special_points"]["symmetric"]
+    assert crossing["vertices"] == 100 and (crossing["kind"], fold["kind"]) == ("crossing", "fold")
     specials = {sp["type"]: sp["value"] for sp in leg["static_special_points"]}
-    assert abs(dl["kappa20a"] - specials["branch"]) < abs(dl["kappa20a"] - specials["fold"])
+    assert crossing["kappa20a"] < fold["kappa20a"]
+    assert abs(crossing["kappa20a"] - specials["branch"]) < abs(crossing["kappa20a"] - specials["fold"])
+    assert abs(fold["kappa20a"] - specials["fold"]) < abs(fold["kappa20a"] - specials["branch"])
     assert "error" in leg["delay_law"]["symmetric"]  # two rates cannot fit a free exponent: said so
+    dyn = leg["judgement"]["dynamics"]["symmetric"]
+    assert not dyn["passed"] and "error" in dyn and not leg["checks"]["dynamics_symmetric"]
     assert not report["passed"]  # and the check does not pass without the fit
+
+
+# The judgement on synthetic inputs (the one-crease cycle's leg 0 figures at 100 vertices: continuum
+# branch point 7.01167 and fold 7.06997; discrete crossing 7.03624 and fold 7.08933).
+CONTINUUM = [{"type": "branch", "value": 7.01167}, {"type": "fold", "value": 7.06997}]
+DISCRETE = [{"kind": "crossing", "kappa20a": 7.03624}, {"kind": "fold", "kappa20a": 7.08933}]
+
+
+def test_the_dynamics_are_judged_against_the_nearest_discrete_point():
+    at_fold = match_dynamics({"kappa0": 7.0900}, DISCRETE, 0.002)
+    assert at_fold["passed"] and at_fold["matched"]["kind"] == "fold"
+    assert at_fold["relative_difference"] == pytest.approx(0.00067 / 7.08933, rel=1e-9)
+    at_crossing = match_dynamics({"kappa0": 7.0300}, DISCRETE, 0.002)
+    assert at_crossing["passed"] and at_crossing["matched"]["kind"] == "crossing"
+    between = match_dynamics({"kappa0": 7.0628}, DISCRETE, 0.002)  # 0.37 % from either: neither
+    assert not between["passed"]
+    # the continuum fold is within 0.2 % of this κ0, but the dynamics of this mesh cannot tend to it
+    assert abs(7.0628 - 7.06997) / 7.06997 < 0.002
+    assert not match_dynamics({"error": "2 ramps"}, DISCRETE, 0.002)["passed"]
+    assert not match_dynamics({"kappa0": 7.09}, {"error": "unstable start"}, 0.002)["passed"]
+
+
+def test_the_discretisation_compares_points_of_the_same_kind():
+    """A discrete crossing is a branch point: it is compared with the continuum branch point even where
+    the continuum fold lies nearer; at its mesh it misses by 0.48 %, and a mesh study whose points
+    converge at second order to the continuum's passes by its Richardson extrapolation."""
+    crossing = {"kind": "crossing", "kappa20a": 7.0455, "vertices": 100}
+    at_mesh = match_discretisation(crossing, CONTINUUM, 0.002)
+    assert at_mesh["continuum"]["type"] == "branch" and at_mesh["same_kind"]
+    assert at_mesh["relative_difference_at_mesh"] == pytest.approx((7.0455 - 7.01167) / 7.01167)
+    assert not at_mesh["passed"]
+    meshes = [100, 200, 400]
+    study = {"vertices": meshes, "kappa20a": [7.01167 + 0.03383 * (100 / n) ** 2 for n in meshes]}
+    judged = match_discretisation(crossing, CONTINUUM, 0.002, study)
+    assert judged["mesh_study"]["order"] == pytest.approx(2.0, rel=1e-9)
+    assert judged["mesh_study"]["extrapolated"] == pytest.approx(7.01167, rel=1e-12)
+    assert judged["passed"] and not judged["passed_at_mesh"]
+    # a study that stalls short of the continuum (the differences do not shrink) does not pass
+    stalled = {"vertices": meshes, "kappa20a": [7.0455, 7.0400, 7.0345]}
+    assert not match_discretisation(crossing, CONTINUUM, 0.002, stalled)["passed"]
+    fold = {"kind": "fold", "kappa20a": 7.0750, "vertices": 400}
+    assert match_discretisation(fold, CONTINUUM, 0.002)["passed"]  # 0.07 % from the continuum fold
+
+
+def test_a_mesh_study_needs_one_refinement_ratio():
+    assert mesh_extrapolation([200, 400, 600], [1.0, 0.5, 0.4])["extrapolated"] is None
+    assert mesh_extrapolation([200, 400], [1.0, 0.5])["extrapolated"] is None
+
+
+def test_step_convergence_by_richardson_at_the_scheme_order():
+    """Onsets k(h) = k0 + a h + b h² at h, h/2, h/4 (implicit Euler, order 1): the two order-1 Richardson
+    onsets differ by 3/8 b h², the step error; the measured one-crease onsets at rate 1 (h = 0.01)
+    converge to 3.5×10⁻⁶."""
+    k0, a, h = 7.10996, -0.49, 0.01
+    for b, passes in ((1.0, True), (30.0, False)):  # step errors 5.3×10⁻⁶ and 1.6×10⁻⁴
+        onsets = [k0 + a * x + b * x * x for x in (h, h / 2, h / 4)]
+        got = step_convergence(onsets, 1.0, 1e-4)
+        assert got["relative_error"] == pytest.approx(3.0 / 8.0 * b * h * h / abs(got["richardson"][1]), rel=1e-6)
+        assert got["passed"] is passes
+        assert got["converged"] == pytest.approx(k0 - b * h * h / 8.0, rel=1e-12)
+    measured = step_convergence([7.1050546197, 7.1075193040, 7.1087392161], 1.0, 1e-4)
+    assert measured["passed"] and measured["relative_error"] < 1e-5
+    assert measured["observed_order"] == pytest.approx(1.0, abs=0.05)
+    assert not step_convergence([7.105, None, 7.108], 1.0, 1e-4)["passed"]
 
 
 @pytest.mark.slow
