@@ -56,9 +56,12 @@ def test_the_engine_reproduces_the_shipped_recording():
     """The library scene with the README's overrides resolves to the scene the MCAP records (keys added
     since, absent from the record, at the values it ran with: dersim.scene_diff), and re-simulating
     it reproduces the recorded frames of the first 3 time units (the ramp towards the snap, 18
-    frames): the same frame times (to 1e-12) and the same q to 1e-9 (observed 2e-12: only the order
-    of floating-point sums may differ). Fails when the engine's dynamics change; then re-record the
-    example with the README's command."""
+    frames): the same frame times to 1e-10 and the same q to 1e-9. Only the order of floating-point
+    sums may differ (another Warp release or CPU): q then agrees to 5e-12, and the frame times to
+    2.4e-12, because the adaptive step of the first steps is set by an error estimate that is a
+    difference of nearly equal states (its relative rounding error is ~1e-10, not 1e-16). A change of
+    the dynamics moves both by orders of magnitude more. Fails when the engine's dynamics change; then
+    re-record the example with the README's command."""
     import dataclasses
 
     import studies.starts  # noqa: F401  (the static start)
@@ -80,5 +83,5 @@ def test_the_engine_reproduces_the_shipped_recording():
     expected = [f for f in run.frames if f.t <= horizon * (1 - 1e-12)]
     assert len(expected) >= 15
     for f, (t, q) in zip(expected, frames):
-        assert t == pytest.approx(f.t, abs=1e-12), "the step sequence changed: re-record the example"
+        assert t == pytest.approx(f.t, abs=1e-10), "the step sequence changed: re-record the example"
         assert np.max(np.abs(q - f.q)) < 1e-9, f"t = {f.t}: re-record the example (examples/README.md)"
