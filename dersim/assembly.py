@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
-from dersim.effects.base import Buffers, Effect
+from dersim.effects.base import Buffers, Effect, fused_terms
 
 
 class Assembly:
@@ -54,6 +54,7 @@ class Assembly:
         for slot, eff in enumerate(self.effects):
             eff.bind(self, slot)
         self._keys.clear()
+        self.fused = fused_terms(self.effects)
 
     def positions(self, effect: Effect) -> np.ndarray | None:
         """(n_stencils, n_local, n_local) int32 CSR data positions of effect's stencils (at bind)."""
@@ -71,10 +72,19 @@ class Assembly:
 
     def evaluate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool = True,
                  effects: list[Effect] | None = None) -> Buffers:
-        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``."""
+        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``; a fused
+        launcher (``dersim.effects.base.FUSED_EFFECTS``) runs in place of its members when all of them
+        are asked for."""
         self._zero(buffers)
-        for eff in self.effects if effects is None else effects:
-            eff.accumulate(geometry, rest_kappa, buffers, hessian)
+        active = self.effects if effects is None else effects
+        done: list[Effect] = []
+        for fused in self.fused:
+            if all(any(m is a for a in active) for m in fused.members):
+                fused.accumulate(geometry, rest_kappa, buffers, hessian)
+                done.extend(fused.members)
+        for eff in active:
+            if not any(eff is d for d in done):
+                eff.accumulate(geometry, rest_kappa, buffers, hessian)
         return buffers
 
     def _zero(self, buffers: Buffers) -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "step_reference.npz"
-SETTLE, STEP, STEPS = 0.02, 1e-3, 8
+STEPS = 8
 
 
 def annulus_scene(integrator: str, dt: float):
@@ -51,23 +51,27 @@ def strip_scene():
                             "output": {"logs": []}})
 
 
-def cases():
-    """name → scene of every stored run."""
-    return {"annulus_euler": annulus_scene("implicit_euler", 1e-2),
-            "annulus_alpha": annulus_scene("generalized_alpha", 1e-2),
-            "strip_midpoint": strip_scene()}
+def cases() -> dict[str, tuple]:
+    """name → (scene, settle, step) of every stored run. The generalized-α annulus is the shortest: its
+    twist angles are the most sensitive DoFs (stiff, with little rotary inertia), and round-off in them
+    grows about tenfold in ten steps (4·10⁻¹³ at the end of this run, 5·10⁻¹² after 0.02 time units),
+    which a longer run would have to tolerate."""
+    return {"annulus_euler": (annulus_scene("implicit_euler", 1e-2), 0.02, 1e-3),
+            "annulus_alpha": (annulus_scene("generalized_alpha", 1e-2), 0.003, 5e-4),
+            "strip_midpoint": (strip_scene(), 0.02, 1e-3)}
 
 
-def trajectory(scene) -> dict[str, np.ndarray]:
-    """The state after ``Simulation.run`` to t = SETTLE (adaptive steps, rejected ones included), then
-    q, v after each of STEPS fixed steps of STEP, and the Newton iterations of those steps."""
+def trajectory(scene, settle: float, step: float) -> dict[str, np.ndarray]:
+    """The state after ``Simulation.run`` to t = settle (adaptive steps, rejected ones included), then
+    q, v after each of STEPS fixed steps of ``step``, and the Newton iterations (of the whole run, then
+    of each step)."""
     from dersim.simulation import Simulation
 
     sim = Simulation(scene)
-    sim.run(until=SETTLE)
+    sim.run(until=settle)
     qs, vs, newton = [sim.q.copy()], [sim.v.copy()], [sim.stats.newton_iterations]
     for _ in range(STEPS):
-        sim.advance(STEP)
+        sim.advance(step)
         qs.append(sim.q.copy())
         vs.append(sim.v.copy())
         newton.append(sim.last_newton)
@@ -79,8 +83,8 @@ def main() -> None:
 
     print(f"dersim from {Path(dersim.__file__).parent}")
     arrays = {}
-    for name, scene in cases().items():
-        for key, value in trajectory(scene).items():
+    for name, case in cases().items():
+        for key, value in trajectory(*case).items():
             arrays[f"{name}_{key}"] = value
     FIXTURE.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(FIXTURE, **arrays)

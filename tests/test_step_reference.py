@@ -8,13 +8,14 @@ results by round-off (~1e-15), a change of the physics or of the Newton path by 
 import numpy as np
 import pytest
 
-from step_reference import FIXTURE, STEP, cases, trajectory
+from step_reference import FIXTURE, cases, trajectory
 
 
 @pytest.mark.parametrize("name", sorted(cases()))
 def test_trajectory_matches_the_stored_reference(name: str) -> None:
     ref = np.load(FIXTURE)
-    run = trajectory(cases()[name])
+    scene, settle, step = cases()[name]
+    run = trajectory(scene, settle, step)
     np.testing.assert_array_equal(run["newton"], ref[f"{name}_newton"])
     np.testing.assert_allclose(run["q"], ref[f"{name}_q"], rtol=0.0, atol=1e-12)
-    np.testing.assert_allclose(run["v"], ref[f"{name}_v"], rtol=0.0, atol=1e-12 / STEP)
+    np.testing.assert_allclose(run["v"], ref[f"{name}_v"], rtol=0.0, atol=1e-12 / step)

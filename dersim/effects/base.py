@@ -417,6 +417,24 @@ BUILTIN_EFFECTS = {
 }
 
 
+#: Effects that one kernel evaluates together when all are listed, and the module with that kernel's
+#: launcher (``fuse(effects)``, returning an object with ``members`` and ``accumulate``, or None);
+#: imported on first request only.
+FUSED_EFFECTS = {("bend", "twist"): "dersim.effects.stencil"}
+
+
+def fused_terms(effects: list[Effect]) -> list:
+    """The fused launchers (:data:`FUSED_EFFECTS`) that apply to the bound ``effects``."""
+    names = {e.name for e in effects}
+    out = []
+    for group, module in FUSED_EFFECTS.items():
+        if set(group) <= names:
+            fused = importlib.import_module(module).fuse(effects)
+            if fused is not None:
+                out.append(fused)
+    return out
+
+
 def register_effect(cls: type[Effect]) -> type[Effect]:
     """Class decorator: make ``cls`` available as ``effect_class(cls.name)``."""
     if not cls.name:

@@ -78,6 +78,29 @@ def add_curvature_hessian(o: StencilDiff, h: StencilDiff) -> StencilDiff:
     return o
 
 
+@wp.func
+def bend_stencil(te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64, b: wp.vec3d,
+                 d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d, k0: wp.vec2d, c: wp.vec2d,
+                 hessian: int) -> StencilDiff:
+    """One stencil's ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²]/l̄ (c = (a, b)/l̄, k0 = κ̄) and its derivatives
+    with frames transported from the current configuration (before :func:`regauge`)."""
+    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
+    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
+    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
+    r1 = k1.value - k0[0]
+    r2 = k2.value - k0[1]
+    o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
+    if hessian != 0:
+        # Σ_k c_k r_k ∇²k: every term of ∇²k is linear in (D, P) (k itself is), so the weighted sum
+        # is ∇² of the component with the combined director w1 d1 + w2 d2, computed once.
+        w1 = c[0] * r1
+        w2 = c[1] * r2
+        kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
+                            w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
+        o = add_curvature_hessian(o, kw)
+    return o
+
+
 @wp.kernel
 def bend_kernel(
     stencil_edges: wp.array2d(dtype=wp.int32),
@@ -101,31 +124,8 @@ def bend_kernel(
     s = wp.tid()
     e = stencil_edges[s, 0]
     f = stencil_edges[s, 1]
-    te = tangent[e]
-    tf = tangent[f]
-    ne = length[e]
-    nf = length[f]
-    b = kb[s]
-    c = coef[s]
-    k0 = rest_kappa[s]
-    d1e = d1[e]
-    d1f = d1[f]
-    d2e = d2[e]
-    d2f = d2[f]
-    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
-    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
-    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
-    r1 = k1.value - k0[0]
-    r2 = k2.value - k0[1]
-    o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
-    if hessian != 0:
-        # Σ_k c_k r_k ∇²k: every term of ∇²k is linear in (D, P) (k itself is), so the weighted sum
-        # is ∇² of the component with the combined director w1 d1 + w2 d2, computed once.
-        w1 = c[0] * r1
-        w2 = c[1] * r2
-        kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
-                            w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
-        o = add_curvature_hessian(o, kw)
+    o = bend_stencil(tangent[e], tangent[f], length[e], length[f], kb[s], d1[e], d1[f], d2[e], d2[f],
+                     rest_kappa[s], coef[s], hessian)
     o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)

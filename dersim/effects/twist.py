@@ -34,6 +34,14 @@ def twist_diff(kb: wp.vec3d, te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.
     return d
 
 
+@wp.func
+def twist_stencil(kb: wp.vec3d, te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64,
+                  m: wp.float64, rest: wp.float64, c: wp.float64) -> StencilDiff:
+    """One stencil's ½ c (m − m̄)² (c = k_t/l̄, m = θ_f − θ_e + m_ref) and its derivatives with frames
+    transported from the current configuration (before :func:`regauge`)."""
+    return square_law(twist_diff(kb, te, tf, ne, nf, m), m - rest, c)
+
+
 @wp.kernel
 def twist_kernel(
     q: wp.array(dtype=wp.float64),
@@ -57,9 +65,8 @@ def twist_kernel(
     s = wp.tid()
     e = stencil_edges[s, 0]
     f = stencil_edges[s, 1]
-    m = q[4 * f + 3] - q[4 * e + 3] + ref_twist[s]
-    d = twist_diff(kb[s], tangent[e], tangent[f], length[e], length[f], m)
-    o = square_law(d, m - rest_twist[s], coef[s])
+    o = twist_stencil(kb[s], tangent[e], tangent[f], length[e], length[f],
+                      q[4 * f + 3] - q[4 * e + 3] + ref_twist[s], rest_twist[s], coef[s])
     o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
