@@ -70,24 +70,28 @@ class Assembly:
                        grad=wp.zeros(self.n_dof, dtype=wp.float64, device=dev),
                        hess=wp.zeros(self.nnz, dtype=wp.float64, device=dev))
 
-    def evaluate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool = True,
-                 effects: list[Effect] | None = None) -> Buffers:
-        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``; a fused
-        launcher (``dersim.effects.base.FUSED_EFFECTS``) runs in place of its members when all of them
-        are asked for."""
-        self._zero(buffers)
+    def launchers(self, effects: list[Effect] | None = None) -> list:
+        """What evaluates ``effects`` (default: all), in order: each fused launcher
+        (``dersim.effects.base.FUSED_EFFECTS``) whose members are all asked for, in their place, then
+        the other effects. Each has ``accumulate(geometry, rest_kappa, buffers, hessian)`` and
+        ``capturable``."""
         active = self.effects if effects is None else effects
-        done: list[Effect] = []
+        out, done = [], []
         for fused in self.fused:
             if all(any(m is a for a in active) for m in fused.members):
-                fused.accumulate(geometry, rest_kappa, buffers, hessian)
+                out.append(fused)
                 done.extend(fused.members)
-        for eff in active:
-            if not any(eff is d for d in done):
-                eff.accumulate(geometry, rest_kappa, buffers, hessian)
+        return out + [e for e in active if not any(e is d for d in done)]
+
+    def evaluate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool = True,
+                 effects: list[Effect] | None = None) -> Buffers:
+        """Zero ``buffers`` and accumulate the given effects (default: all) at ``geometry``."""
+        self.zero(buffers)
+        for launcher in self.launchers(effects):
+            launcher.accumulate(geometry, rest_kappa, buffers, hessian)
         return buffers
 
-    def _zero(self, buffers: Buffers) -> None:
+    def zero(self, buffers: Buffers) -> None:
         """``buffers.zero()``; on the CPU through cached numpy views of the same memory (a numpy fill is
         a few hundred ns where each Warp ``zero_`` costs several µs of Python, three per evaluation)."""
         if not self.device.is_cpu:

@@ -78,7 +78,7 @@ class RodSystem:
     """
 
     def __init__(self, model: Model, q0: NDArray[np.float64], d1: NDArray[np.float64],
-                 solver: str = "auto") -> None:
+                 solver: str = "auto", capture: bool = True) -> None:
         self.model = model
         self.rod = rod_arrays(model)
         names = [n for n in model.effects if n in ENERGY_EFFECTS]
@@ -101,6 +101,11 @@ class RodSystem:
         self._energy = self.buffers.energy.numpy()
         self._grad = self.buffers.grad.numpy()
         self._hess = self.buffers.hess.numpy()
+        launchers = self.assembly.launchers()
+        self._captured = [x for x in launchers if x.capturable]
+        self._launched = [x for x in launchers if not x.capturable]
+        self._capture = bool(capture) and self.frames.device.is_cpu
+        self._graphs: dict[tuple, tuple] = {}
         self.contact = None
         if self.rod.contact is not None:
             from dersim.contact_solve import ContactCoupling
@@ -117,9 +122,38 @@ class RodSystem:
     def evaluate(self, q: NDArray[np.float64], hessian: bool) -> SystemEvaluation:
         """Energy, gradient and (when ``hessian``) Hessian at q, frames transported from the step start."""
         self._q_host[:] = q
-        geometry = self.frames.update(self._q)
-        self.assembly.evaluate(geometry, self._rest_kappa, self.buffers, hessian)
+        self.assembly.zero(self.buffers)
+        if self._capture:
+            wp.capture_launch(self._graph(hessian))
+            geometry = self.frames.geometry
+        else:
+            geometry = self._frames_and_captured(hessian)
+        for launcher in self._launched:
+            launcher.accumulate(geometry, self._rest_kappa, self.buffers, hessian)
         return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
+
+    def _frames_and_captured(self, hessian: bool):
+        """The frames' update and the capturable launchers' kernels (what a recorded graph replays)."""
+        geometry = self.frames.update(self._q)
+        for launcher in self._captured:
+            launcher.accumulate(geometry, self._rest_kappa, self.buffers, hessian)
+        return geometry
+
+    def _graph(self, hessian: bool):
+        """The recorded launch sequence of :meth:`_frames_and_captured` (Warp's CPU graph capture: one
+        call replays every kernel without Python's per-launch argument packing). A graph holds the
+        arrays' addresses, so it is keyed by the step-start frames' arrays, which a caller may replace;
+        every other array it reads lives as long as this system."""
+        ref = self.frames.reference
+        key = (bool(hessian), self.frames.exact, id(ref.tangent), id(ref.u), id(ref.twist))
+        hit = self._graphs.get(key)
+        if hit is None:
+            self._frames_and_captured(hessian)  # modules loaded and launches recorded before the capture
+            with wp.ScopedCapture(device=self.frames.device) as capture:
+                self._frames_and_captured(hessian)
+            hit = self._graphs[key] = (capture.graph, ref.tangent, ref.u, ref.twist)  # ids kept unique
+            self.assembly.zero(self.buffers)
+        return hit[0]
 
     def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Positive-definite solve on the fixed pattern (None when the matrix is not PD), plus the

@@ -374,6 +374,10 @@ class Effect(ABC):
     """
 
     name: ClassVar[str] = ""
+    #: Whether ``accumulate`` only launches kernels on arrays that live as long as the effect (no host
+    #: work, no array replaced between calls), so that a recorded graph may replay it
+    #: (``dersim.system.RodSystem``).
+    capturable: ClassVar[bool] = False
 
     def __init__(self, rod: RodArrays, device: str | None = None):
         self.rod = rod

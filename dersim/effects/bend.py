@@ -140,6 +140,7 @@ class BendEffect(Effect):
     """
 
     name = "bend"
+    capturable = True
 
     def __init__(self, rod, device=None):
         super().__init__(rod, device)

@@ -38,6 +38,7 @@ class GravityEffect(Effect):
     """Uniform gravity g on lumped vertex masses (``RodArrays.gravity``, default (0, 0, −1))."""
 
     name = "gravity"
+    capturable = True
 
     def __init__(self, rod, device=None):
         super().__init__(rod, device)

@@ -102,6 +102,8 @@ class StencilTerms:
     """One launch for a bound bend and twist effect (and stretch, when every edge is in a stencil):
     ``members`` are the effects it replaces in :meth:`dersim.assembly.Assembly.evaluate`."""
 
+    capturable = True
+
     def __init__(self, bend: Effect, twist: Effect, stretch: Effect | None) -> None:
         rod, dev = bend.rod, bend.device
         owns = edge_owners(np.asarray(rod.stencil_edges).reshape(-1, 2), rod.n_edges) if stretch else None

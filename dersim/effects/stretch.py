@@ -64,6 +64,7 @@ class StretchEffect(Effect):
     """Axial stretching of every edge; local DoFs [x_a(3), x_b(3)]."""
 
     name = "stretch"
+    capturable = True
 
     def __init__(self, rod, device=None):
         super().__init__(rod, device)

@@ -77,6 +77,7 @@ class TwistEffect(Effect):
     """Twist of every stencil, stiffness ``twist_stiffness / voronoi_length``."""
 
     name = "twist"
+    capturable = True
 
     def __init__(self, rod, device=None):
         super().__init__(rod, device)
