@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from dersim.equilibrium import relax_state
 from dersim.initial import edge_tangents, orthonormalize
 from dersim.labels import state_label
 from dersim.model import build_model
@@ -535,16 +536,20 @@ def _discrete_specials(scene: Scene, sp_path: StaticPath, k_loss: float, say, wh
     return [_loss_entry(dl) for dl in found]
 
 
-def sampled_state(rs: RodStatics, X: NDArray, scene: Scene) -> tuple[NDArray, NDArray]:
-    """The continuum state X of ``rs`` on the discrete mesh of ``scene``: (q, d1) with the positions of
-    the collocation polynomials at the vertices, d1 at the edge midpoints (made normal to the edges),
-    twist angles 0."""
-    model = build_model(scene)
+def sampled_state(rs: RodStatics, X: NDArray, scene: Scene, kappa: float = 0.0) -> tuple[NDArray, NDArray]:
+    """The continuum state X of ``rs`` (at κ20a = ``kappa``) as a discrete equilibrium of ``scene``'s
+    mesh: (q, d1) with the positions of the collocation polynomials at the vertices and d1 at the edge
+    midpoints (made normal to the edges), relaxed by Newton at that κ20a (``relax_state``; the sampled
+    state is not yet one: the discrete crease is not the continuum's kink, and its forces there are
+    ~10³), twist angles 0 from the relaxed material directors."""
+    held = tuple(dataclasses.replace(seg, kappa20a=ScheduleSpec(times=(0.0,), values=(kappa,)))
+                 for seg in scene.actuation)
+    model = build_model(dataclasses.replace(scene, actuation=held))
     s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
     _, x, d1, _ = rs.state_arrays(X, np.concatenate([model.s, s_mid]))
     q = np.zeros(model.n_dof)
     model.positions(q)[:] = x[:model.n_vertices]
-    return q, orthonormalize(d1[model.n_vertices:], edge_tangents(model, x[:model.n_vertices]))
+    return relax_state(model, q, orthonormalize(d1[model.n_vertices:], edge_tangents(model, x[:model.n_vertices])))
 
 
 def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind: str, k_loss: float, say,
@@ -560,7 +565,7 @@ def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind
         say(f"leg {index}: mesh study, {n} vertices")
         scene_n = dataclasses.replace(scene, rod=dataclasses.replace(scene.rod, vertices=n))
         try:
-            dls = locate_discrete_specials(DiscreteBranch(scene_n, *sampled_state(rs, X, scene_n)), kappa0,
+            dls = locate_discrete_specials(DiscreteBranch(scene_n, *sampled_state(rs, X, scene_n, kappa0)), kappa0,
                                            1.6 * k_loss)
         except ValueError as exc:
             points.append({"vertices": n, "error": str(exc)})

@@ -26,11 +26,15 @@ def _delay(ax, f: dict) -> None:
     """Onset against ramp rate (log scale) for both variants, the fitted laws, the static points."""
     rep = f["report"]
     for variant, colour in (("symmetric", "tab:blue"), ("imperfect", "tab:red")):
-        fit = rep["delay_law"].get(variant)
-        if not fit or not fit.get("rates"):
+        raw = rep["delay_law"].get(variant)
+        if not raw or not raw.get("rates"):
             continue
-        r, k = np.array(fit["rates"]), np.array(fit["onsets"])
-        ax.plot(r, k, "o", color=colour, ms=4, label=f"{variant} onsets")
+        ax.plot(raw["rates"], raw["onsets"], "o", color=colour, ms=4, label=f"{variant} onsets at the scene's step")
+        # the judged law: for the symmetric ramps over the onsets converged in the step, when computed
+        fit = rep.get("delay_law_judged", {}).get(variant, raw)
+        r, k = np.array(fit.get("rates", raw["rates"])), np.array(fit.get("onsets", raw["onsets"]))
+        if fit is not raw and fit.get("onsets_from", "").startswith("step-converged"):
+            ax.plot(r, k, "x", color=colour, ms=6, label=f"{variant} onsets, h → 0 (Richardson)")
         if "kappa0" in fit:
             rr = np.geomspace(r.min() / 4, r.max(), 100)
             ax.plot(rr, fit["kappa0"] + fit["c"] * rr ** fit["p"], "-", color=colour, lw=1,
@@ -38,7 +42,12 @@ def _delay(ax, f: dict) -> None:
                           f"p = {fit['p']:.2f} ± {fit['p_error']:.2f}")
     for sp in rep["static_special_points"]:
         ax.axhline(sp["value"], color="black" if sp["type"] == "branch" else "0.5", ls=":", lw=1,
-                   label=f"static {sp['type']} {sp['value']:.5g}")
+                   label=f"continuum {sp['type']} {sp['value']:.5g}")
+    for variant, colour in (("symmetric", "tab:blue"), ("imperfect", "tab:red")):
+        points = rep.get("discrete_special_points", {}).get(variant)
+        for dp in points if isinstance(points, list) else []:
+            ax.axhline(dp["kappa20a"], color=colour, ls="-." if dp["kind"] == "fold" else "--", lw=0.8,
+                       label=f"discrete {dp['kind']} ({variant}, {dp['vertices']} vertices) {dp['kappa20a']:.5g}")
     ax.set_xscale("log")
     ax.set_xlabel("ramp rate r (rad per time unit)")
     ax.set_ylabel("onset κ20a")
@@ -71,7 +80,9 @@ def figure(scene, figures: list[dict], report: dict):
     and any branch the dynamics went on along past a static loss of stability), the landing
     branch (from κ_max back to 0), the runs (colour: ramp rate, ``rate_colour``; solid symmetric,
     dashed imperfect), the static special points (black: branch point, grey: fold) and the
-    extrapolated onsets; below, the onsets against the rate with the fitted delay laws."""
+    extrapolated onsets; below, the onsets against the rate with the fitted delay laws, the continuum
+    special points (dotted) and each variant's discrete special points at the check's mesh (its colour;
+    dashed: a λ_min crossing, dash-dotted: a fold)."""
     n = max(len(figures), 1)
     fig, axes = plt.subplots(2, n, figsize=(6.0 * n, 8.4), squeeze=False,
                              gridspec_kw={"height_ratios": [1.3, 1.0]})
@@ -89,7 +100,7 @@ def figure(scene, figures: list[dict], report: dict):
                 if r.trace.size:
                     ax.plot(r.trace[:, 0], r.trace[:, 1], style, lw=0.9, color=rate_colour(i, len(runs)),
                             label=f"{variant}, rate {r.rate:g}", zorder=1)
-            fit = rep["delay_law"].get(variant, {})
+            fit = rep.get("delay_law_judged", rep["delay_law"]).get(variant, {})
             if "kappa0" in fit:
                 ax.axvline(fit["kappa0"], color="tab:red", ls=style, lw=1,
                            label=f"{variant} κ0 = {fit['kappa0']:.5g}, p = {fit['p']:.2f}")

@@ -51,3 +51,29 @@ def test_the_discrete_loss_converges_to_the_continuum_branch_point():
         distances.append(abs(loss.kappa20a - k_c))
     assert distances[1] <= 0.5 * distances[0]
     assert distances[1] < 0.01 * math.fabs(k_c)  # a resolved strip: within a percent at 200 vertices
+
+
+def test_a_sampled_continuum_state_starts_the_discrete_branch_of_the_static_start():
+    """The mesh study's start (``sampled_state``: the continuum equilibrium sampled on a discrete mesh and
+    relaxed at its κ20a) is the engine's own static start of that state, the discrete continuation's
+    Newton keeps it, and its energy is the continuum's to the discretisation error."""
+    from dersim.simulation import Simulation
+    from scenarios.loader import load_scene
+    from scenarios.vocabulary import kabsch_distance
+    from statics.cache import static_solution
+    from studies.consistency import sampled_state
+    from studies.discrete_continuation import DiscreteBranch
+    import studies.starts  # noqa: F401  (the static start of the discrete runs)
+
+    scene = load_scene("annulus_1crease_switch", ["rod.vertices=100"])
+    rs, X, p = static_solution(scene, "inverted")
+    sim = Simulation(scene)
+    converged = []
+    for q, d1 in (sampled_state(rs, X, scene, 0.0), (sim.q, sim.system.frames.reference.u.numpy())):
+        branch = DiscreteBranch(scene, q, d1)
+        q_eq, _ = branch.solve(0.0, branch.q, branch.u)
+        converged.append((branch.model.positions(q_eq).copy(), branch.energy(0.0, q_eq)))
+    (x_a, e_a), (x_b, e_b) = converged
+    assert kabsch_distance(x_a, x_b) < 1e-7 * scene.rod.length
+    assert e_a == pytest.approx(e_b, rel=1e-9)
+    assert e_a == pytest.approx(rs.energy(X, p), rel=0.02)  # 13.175 at 150 vertices against 13.104
