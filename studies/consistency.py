@@ -440,7 +440,7 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
                  for br in path[:-1]]
     # the onsets as h → 0: the rates the symmetric law was fitted over, again at h/2 and h/4
-    judged_fits = dict(fits)
+    judged_fits = {v: dict(fit) for v, fit in fits.items()}
     steps = None
     if step_check and "rates_fitted" in fits["symmetric"]:
         steps = _step_study(scene, in_window["symmetric"], fits["symmetric"]["rates_fitted"], k_loss, approach,
@@ -601,7 +601,8 @@ def _step_study(scene: Scene, runs: list[RampResult], rates: list[float], k_loss
             fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=h, dt_max=h))
             say(f"leg {index}: rate {rate:g} at h/{div}")
             try:
-                onsets.append(run_ramp(fine, rate, end, STEP_HOLD, settle=1.0, approach=approach(rate),
+                onsets.append(run_ramp(fine, rate, end, STEP_HOLD, settle=1.0,
+                                       approach=dataclasses.replace(approach(rate), finish=None),
                                        start=start).onset_kappa20a)
             except SimulationError as exc:
                 failed.append({"variant": f"h/{div}", "rate": rate, "error": str(exc)})

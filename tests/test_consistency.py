@@ -167,11 +167,13 @@ def test_step_convergence_by_richardson_at_the_scheme_order():
     # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
     ("annulus_4crease_switch", []),
     pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
-        "at 200 vertices the discrete rod does not lose stability at the continuum's double branch "
-        "point (−2.318): it goes on to a fold at −2.620, where the onsets extrapolate (12 % off the "
-        "statics); from 400 vertices on it does, but the noise-seeded delay carries the ramps past "
-        "κ_max (no fit), and leg 1 lands 3.7 % before its branch point on meshes without the scene's "
-        "D3 symmetry: docs/consistency.md"))),
+        "leg 0 at the library's 200 vertices: the creases sit off the D3 symmetry, the discrete rod does "
+        "not lose stability at the continuum's double branch point (−2.318) but folds at −2.620; the "
+        "dynamics' κ0 −2.5985 ± 0.015 is 0.83 % from that fold ((a) fails) and the fold has no continuum "
+        "counterpart, 13 % from the branch point ((b) fails); from 400 vertices on the discrete loss is "
+        "the branch point (+0.33 %, +0.15 % at 800) but the noise-seeded delay carries the fast ramps past "
+        "κ_max (no fit); leg 1 lands 3.7 % before its branch point on meshes without the scene's D3 "
+        "symmetry: docs/consistency.md"))),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
     report = check_scene(load_scene(name, overrides), tmp_path)
