@@ -251,6 +251,7 @@ class FrameTracker:
         self.stencil_edges = wp.array(rod.stencil_edges.reshape(-1, 2), dtype=wp.int32, device=dev)
         self.reference = ReferenceFrames.empty(E, S, dev)
         self._launches = LaunchCache()
+        self._views: dict[int, tuple] = {}
         z3 = lambda n: wp.zeros(n, dtype=wp.vec3d, device=dev)  # noqa: E731
         self.geometry = Geometry(
             q=wp.zeros(rod.n_dof, dtype=wp.float64, device=dev),
@@ -275,9 +276,18 @@ class FrameTracker:
     def commit(self) -> None:
         """Make the frames of the last ``update`` the new step-start frames."""
         g, r = self.geometry, self.reference
-        wp.copy(r.tangent, g.tangent)
-        wp.copy(r.u, g.u)
-        wp.copy(r.twist, g.ref_twist)
+        for dst, src in ((r.tangent, g.tangent), (r.u, g.u), (r.twist, g.ref_twist)):
+            if self.device.is_cpu:  # a NumPy copy of the shared memory: a few µs where wp.copy takes ~15
+                np.copyto(self._host(dst), self._host(src))
+            else:
+                wp.copy(dst, src)
+
+    def _host(self, array: wp.array) -> np.ndarray:
+        """The NumPy view of a CPU array, cached (the array is kept with it, so its id is not reused)."""
+        hit = self._views.get(id(array))
+        if hit is None or hit[0] is not array:
+            hit = self._views[id(array)] = (array, array.numpy())
+        return hit[1]
 
     def initialize(self, q, d1=None) -> Geometry:
         """Reference frames for a new rod at configuration q (numpy or wp array, (n_dof,)).

@@ -180,8 +180,10 @@ class ImplicitStepper:
         self.alpha_parameters = AlphaParameters.from_rho(self.rho_inf)
         self._free = np.ones(self.system.n_dof, dtype=bool)
         self._free[self.fixed] = False
+        self._prescribed = np.nonzero(~self._free)[0]  # the fixed DoFs, sorted and unique
         self._fixed_entries = self._entries_touching(self.fixed)
         self._fixed_diagonal = self.system.diagonal_index[self.fixed]
+        self._matrix = np.empty(len(self.system.indices))  # the Newton matrix's CSR values, reused
 
     def _entries_touching(self, dofs: NDArray[np.int64]) -> NDArray[np.int64]:
         """CSR data positions in the rows or columns of ``dofs``."""
@@ -244,21 +246,28 @@ class ImplicitStepper:
         if self.fixed.size:
             z[self.fixed] = q_n[self.fixed] if q_fixed_next is None else q_fixed_next
 
+        inertia = c * M
+        diagonal = inertia + damping_diag  # added to the diagonal of w K in every Newton matrix
+        prescribed = self._prescribed
+
         def potential_parts(z_: NDArray[np.float64], want_hessian: bool):
-            q_eval = q_n + w * (z_ - q_n)
-            ev = self.system.evaluate(q_eval, want_hessian)
-            dz = z_ - q_hat
             dq = z_ - q_n
-            phi = 0.5 * c * float(dz @ (M * dz)) + ev.energy / w + 0.5 * float(dq @ (damping_diag * dq))
-            r = c * M * dz + ev.gradient + damping_diag * dq
+            ev = self.system.evaluate(q_n + dq if w == 1.0 else q_n + w * dq, want_hessian)
+            dz = z_ - q_hat
+            damping_force = damping_diag * dq
+            phi = 0.5 * c * float(dz @ (M * dz)) + ev.energy / w + 0.5 * float(dq @ damping_force)
+            r = inertia * dz
+            r += ev.gradient
+            r += damping_force
             if offset_force is not None:
                 phi += float(offset_force @ dq)
-                r = r + offset_force
+                r += offset_force
             if damping_data is not None:
                 Ddq = self._csr_matvec(damping_data, dq)
                 phi += 0.5 * float(dq @ Ddq)
-                r = r + Ddq
-            r[~self._free] = 0.0
+                r += Ddq
+            if prescribed.size:
+                r[prescribed] = 0.0
             return phi, r, ev
 
         phi, r, ev = potential_parts(z, True)
@@ -272,13 +281,16 @@ class ImplicitStepper:
         for it in range(1, opts.max_iterations + 1):
             if self.on_iteration is not None:
                 self.on_iteration()
-            data = w * ev.hessian_data  # a new array: the system's buffer is left untouched
-            data[self.system.diagonal_index] += c * M + damping_diag
+            data = self._matrix  # the system's buffer is left untouched
+            if w == 1.0:
+                np.copyto(data, ev.hessian_data)
+            else:
+                np.multiply(ev.hessian_data, w, out=data)
+            data[self.system.diagonal_index] += diagonal
             if damping_data is not None:
                 data += damping_data
-            dz, shifted = self._descent_direction(data, r)
+            dz, shifted, slope = self._descent_direction(data, r)
             history.append((phi, res, shifted))
-            slope = float(r @ dz)
             if -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy) / w):
                 # Φ cannot resolve this step's decrease: judge the full Newton step by the residual.
                 z_try = z + dz
@@ -396,27 +408,34 @@ class ImplicitStepper:
         return sp.csr_matrix((data, sys.indices, sys.indptr), shape=(sys.n_dof, sys.n_dof)) @ x
 
     def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64]
-                           ) -> tuple[NDArray[np.float64], bool]:
-        """Newton direction −J⁻¹r with prescribed DoFs eliminated, and whether J had to be shifted.
+                           ) -> tuple[NDArray[np.float64], bool, float]:
+        """Newton direction −J⁻¹r with prescribed DoFs eliminated, whether J had to be shifted, and the
+        slope rᵀ dz.
 
         When J is not positive definite (an unstable configuration and a step long against its growth
         time), the diagonal is shifted by τ·|J_ii| with τ = 10⁻⁸, 10⁻⁶, … until the banded Cholesky
         succeeds and the direction descends (Levenberg–Marquardt on the incremental potential).
         """
-        data[self._fixed_entries] = 0.0
-        data[self._fixed_diagonal] = 1.0
-        diag_free = self.system.diagonal_index[self._free]
-        scale = np.abs(data[diag_free]) + 1e-12
+        prescribed = self._prescribed
+        if prescribed.size:
+            data[self._fixed_entries] = 0.0
+            data[self._fixed_diagonal] = 1.0
+        diag_free = scale = None
         tau = 0.0
         for _ in range(14):
             trial = data
             if tau > 0.0:
+                if diag_free is None:
+                    diag_free = self.system.diagonal_index[self._free]
+                    scale = np.abs(data[diag_free]) + 1e-12
                 trial = data.copy()
                 trial[diag_free] += tau * scale
             dz = self.system.solve_pd(trial, -r)
             if dz is not None:
-                dz[~self._free] = 0.0
-                if np.all(np.isfinite(dz)) and float(r @ dz) <= 0.0:
-                    return dz, tau > 0.0
+                if prescribed.size:
+                    dz[prescribed] = 0.0
+                slope = float(r @ dz)
+                if np.all(np.isfinite(dz)) and slope <= 0.0:
+                    return dz, tau > 0.0, slope
             tau = 1e-8 if tau == 0.0 else 100.0 * tau
         raise StepFailure("no descent direction found")

@@ -132,20 +132,23 @@ class RodSystem:
             launcher.accumulate(geometry, self._rest_kappa, self.buffers, hessian)
         return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
 
-    def _frames_and_captured(self, hessian: bool):
-        """The frames' update and the capturable launchers' kernels (what a recorded graph replays)."""
+    def _frames_and_captured(self, hessian: bool | None):
+        """The frames' update and the capturable launchers' kernels, with or without the Hessian, or
+        (``hessian`` None) the frames only: what a recorded graph replays."""
         geometry = self.frames.update(self._q)
-        for launcher in self._captured:
-            launcher.accumulate(geometry, self._rest_kappa, self.buffers, hessian)
+        if hessian is not None:
+            for launcher in self._captured:
+                launcher.accumulate(geometry, self._rest_kappa, self.buffers, hessian)
         return geometry
 
-    def _graph(self, hessian: bool):
+    def _graph(self, hessian: bool | None):
         """The recorded launch sequence of :meth:`_frames_and_captured` (Warp's CPU graph capture: one
         call replays every kernel without Python's per-launch argument packing). A graph holds the
         arrays' addresses, so it is keyed by the step-start frames' arrays, which a caller may replace;
         every other array it reads lives as long as this system."""
         ref = self.frames.reference
-        key = (bool(hessian), self.frames.exact, id(ref.tangent), id(ref.u), id(ref.twist))
+        key = (None if hessian is None else bool(hessian), self.frames.exact, id(ref.tangent), id(ref.u),
+               id(ref.twist))
         hit = self._graphs.get(key)
         if hit is None:
             self._frames_and_captured(hessian)  # modules loaded and launches recorded before the capture
@@ -170,7 +173,10 @@ class RodSystem:
     def commit(self, q: NDArray[np.float64]) -> None:
         """Transport the frames to the accepted configuration q and make them the new step start."""
         self._q_host[:] = q
-        self.frames.update(self._q)
+        if self._capture:
+            wp.capture_launch(self._graph(None))
+        else:
+            self._frames_and_captured(None)
         self.frames.commit()
 
     def reinitialize(self, q: NDArray[np.float64], d1: NDArray[np.float64]) -> None:

@@ -47,4 +47,4 @@ def test_recorded_evaluation_is_bitwise_the_launched_one(scene) -> None:
         s.frames.reference = fresh
     q3 = q2 + 1e-3 * rng.standard_normal(q0.size)
     same(captured, launched, q3, True)
-    assert len(captured._graphs) == 3
+    assert len(captured._graphs) == 4  # with and without the Hessian, the frames alone (commit), anew
