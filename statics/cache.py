@@ -66,7 +66,7 @@ def compute_states(scene: Scene, ms: MeshSettings = MeshSettings(), directory=No
                    ) -> dict[str, tuple[RodStatics, NDArray, NDArray]]:
     """Run the paper's route for ``scene`` and cache the states at the scene's parameters."""
     rs = RodStatics(scene, ms, progress=progress)
-    res = paper_route(rs)
+    res = paper_route(rs, states_only=True)
     target = rs.rod.scene_params()
     out = {}
     for name, (X, p) in _vocabulary_names(rs, res.states).items():

@@ -142,11 +142,17 @@ class StageSolver:
                 S = (A[None, :, None, :, None] * -d[:, None]).reshape(N, m * r, m * r)
                 S[:, np.arange(m * r), np.arange(m * r)] += 1.0
             self.plan.append((I, D, hJ[:, :, I][:, :, :, D] if D is not None else None, S))
+        self._inverses: list[NDArray | None] | None = None
 
     def solve(self, R: NDArray) -> NDArray:
+        """X with S_j X_j = R_j for every interval. A single column (the solves after the
+        factorization: chord corrections, tangents) is multiplied by the stage blocks' inverses, formed
+        on the first such call; several columns are solved by LU."""
         N, m, n, W = R.shape
         X = np.empty_like(R)
-        for I, D, hJID, S in self.plan:
+        if W == 1 and self._inverses is None:
+            self._inverses = [None if S is None else np.linalg.inv(S) for *_, S in self.plan]
+        for g, (I, D, hJID, S) in enumerate(self.plan):
             rhs = R[:, :, I]
             if hJID is not None:  # rhs_I + Σ_l A_kl h J_l[I, D] X_l[D]
                 T = hJID @ X[:, :, D]                                        # (N, l, r, W)
@@ -155,6 +161,9 @@ class StageSolver:
                 X[:, :, I] = rhs
                 continue
             r = rhs.shape[2]
+            if W == 1:
+                X[:, :, I] = (self._inverses[g] @ rhs.reshape(N, m * r, 1)).reshape(N, m, r, 1)
+                continue
             live = np.flatnonzero(np.any(rhs != 0.0, axis=(0, 1, 2)))  # columns that are not all zero
             if live.size == W:
                 X[:, :, I] = np.linalg.solve(S, rhs.reshape(N, m * r, W)).reshape(N, m, r, W)
@@ -279,7 +288,9 @@ class CondensedLU:
             if growth.max() <= MAX_GROWTH or seg.L == 1:
                 break
             L = max(1, seg.L // 2)
-        self.seg, self.Gp, self.Fp, self.Wp = seg, Gp, Fp, Wp
+        self.seg, self.Fp = seg, Fp
+        self.minusG = np.ascontiguousarray(-Gp.transpose(1, 0, 2, 3))   # (L, K, n, n): step k of every segment
+        self.Wp = np.ascontiguousarray(Wp.transpose(1, 0, 2))            # (L, K, n)
         nbc = Ba.shape[0]
         size = n * (K + 1) + nw
         M = np.zeros((size, size))
@@ -302,23 +313,27 @@ class CondensedLU:
         """Mesh values (N+1, n) and w from the block-row right-hand sides c (N, n) and the boundary
         (and border) right-hand sides cb."""
         seg, n, N = self.seg, self.col.n, self.col.N
-        cp = np.where(seg.valid[..., None], c[seg.interval], 0.0)
-        phi = np.zeros((seg.K, n))
+        cp = np.where(seg.valid[..., None], c[seg.interval], 0.0).transpose(1, 0, 2)[..., None]  # (L, K, n, 1)
+        phi = np.zeros((seg.K, n, 1))
         cb = cb.copy()
+        border = 0.0
         for k in range(seg.L):
             if k and self.n_b:
-                cb[-1] -= float(np.einsum("ka,ka->", self.Wp[:, k], phi))
-            phi = -np.einsum("kab,kb->ka", self.Gp[:, k], phi) + cp[:, k]
+                border += float(np.vdot(self.Wp[k], phi))
+            phi = self.minusG[k] @ phi + cp[k]
+        if self.n_b:
+            cb[-1] -= border
         v = lu_solve(self.lu, np.concatenate([phi.ravel(), cb]), check_finite=False)
         yc = v[:n * (seg.K + 1)].reshape(seg.K + 1, n)
         w = v[n * (seg.K + 1):]
         y = np.empty((N + 1, n))
         y[seg.nodes] = yc
-        cur = yc[:-1].copy()
+        cur = yc[:-1, :, None]
+        drive = cp - (self.Fp @ w).transpose(1, 0, 2)[..., None]                    # (L, K, n, 1)
         for k in range(seg.L - 1):
-            cur = -np.einsum("kab,kb->ka", self.Gp[:, k], cur) - self.Fp[:, k] @ w + cp[:, k]
+            cur = self.minusG[k] @ cur + drive[k]
             inner = seg.interior[:, k + 1]
-            y[seg.interval[inner, k + 1]] = cur[inner]
+            y[seg.interval[inner, k + 1]] = cur[inner, :, 0]
         return y, w
 
     # ---- layout ---------------------------------------------------------------------------------

@@ -4,7 +4,7 @@ u = (X, λ) with X the collocation unknowns and λ one parameter. Tangent and co
 inner product ⟨u, v⟩ = Σ w_i u_i v_i + u_λ v_λ (w from the problem's variable scales, averaged over the
 collocation points, so ‖·‖ is an RMS over the rod). A step predicts along the parabola through the
 previous point tangent to t0 at u0 (u0 + ds t0 + ½ds² c; u0 + ds t0 on a branch's first step) and
-corrects with Newton on
+corrects (a chord iteration on ordinary steps, Newton where a special point is located) on
 
     G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
 
@@ -88,6 +88,10 @@ class Settings:
     multiple_tol: float = 1e-4
 
 
+CHORD_REFACTOR = 0.2  # chord contraction above which the corrector refactorizes at its iterate
+TURN_AIM = 0.7  # the next step aims at this fraction of max_turn, from the last step's turn per length
+
+
 def adapt_step(ds: float, newton_iterations: int, ds_max: float) -> float:
     """The next pseudo-arclength step after a corrector that took ``newton_iterations``: longer after an
     easy step (×1.6 for ≤ 2, ×1.25 for 3, capped at ds_max), shorter after a hard one (×0.7 for ≥ 6)."""
@@ -159,22 +163,32 @@ class Continuer:
     def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None,
                 strict: bool = True) -> tuple[NDArray, bool, int]:
         """Newton on (G, arclength) from ``u_guess`` (default the tangent predictor u0 + ds t0); the
-        factors of the last iterate are kept in ``self.last_lu``.
+        factors used last are kept in ``self.last_lu``.
 
-        Converged when the last correction is below ``newton_tol`` (relative); then the kept factors
-        are those of a point within that tolerance. With ``strict`` false it also stops one iteration
-        earlier when the contraction θ = |Δu_k| / |Δu_(k−1)| predicts the remaining error θ|Δu_k| below
-        the tolerance (the kept factors are then a converged step away: good for the next tangent, not
-        for locating a special point)."""
+        With ``strict`` (the special-point locator) every iteration factorizes at its iterate, and it is
+        converged when the last correction is below ``newton_tol`` (relative): the kept factors are those
+        of a point within that tolerance. Without it (ordinary steps) it is a chord iteration: the bordered
+        matrix is factorized once, at the predictor, and every further correction is a residual and a
+        solve with those factors (about a fifth of a factorization); it contracts at a rate θ of the
+        order of the predictor's error, stops when the correction is below the tolerance or when θ
+        predicts the remaining error θ|Δu| below it, and refactorizes at the iterate where θ ≥
+        ``CHORD_REFACTOR`` (a chord solve costs about a fifth of a factorization, so a slower contraction
+        is cheaper to restart than to iterate out). The
+        kept factors are then those of the predictor, within the predictor's error of the solution:
+        good for the next tangent and the det sign, not for locating a special point."""
         u = (u0 + ds * t0) if u_guess is None else u_guess.copy()
         row = self.W * t0
         self.last_lu = None
         tol = self.set.newton_tol
         prev = math.inf
+        lu = None
         for it in range(1, self.set.max_newton + 1):
             r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
-            lu = self.factor(u, row, rhs=-r)
-            du = lu.x
+            if strict or lu is None:
+                lu = self.factor(u, row, rhs=-r)
+                du = lu.x
+            else:
+                du = lu.solve(-r)
             u += du
             if not np.all(np.isfinite(u)):
                 return u, False, it
@@ -185,6 +199,8 @@ class Continuer:
                 res = np.max(np.abs(self.G(u)))
                 self.last_lu = lu
                 return u, bool(res < 1e-8 * scale), it
+            if theta >= CHORD_REFACTOR:
+                lu = None
             prev = size
         return u, False, self.set.max_newton
 
@@ -194,8 +210,9 @@ class Continuer:
 
     def make_point(self, u: NDArray, t_prev: NDArray, lu: CondensedLU | None = None,
                    analyse: bool = True) -> Point:
-        """The point at u with its tangent and det sign (from ``lu``, the factors of the last corrector
-        iterate, |Δu| < tol, when given) and, if ``analyse``, its analysis."""
+        """The point at u with its tangent and det sign (from ``lu`` when given: the factors the corrector
+        used last, at its predictor or a later iterate, with the border row of the step) and, if
+        ``analyse``, its analysis."""
         if lu is None:
             t, sgn = self.tangent(u, t_prev)
         else:
@@ -250,6 +267,7 @@ class Continuer:
                 d = u - (u0 + ds * cur.t)
                 ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
             if ok:
+                ds_taken = ds
                 new = self.make_point(u, cur.t, self.last_lu, analyse=False)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
@@ -295,7 +313,9 @@ class Continuer:
             if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
                 br.stop_reason = "bounds"
                 break
-            ds = adapt_step(ds, it, st.ds_max)
+            ds = adapt_step(ds, it - 1, st.ds_max)  # a chord corrector takes one correction more than Newton
+            if turn > 0.0:  # the tangent turns about in proportion to the step: aim below max_turn
+                ds = min(ds, ds_taken * TURN_AIM * st.max_turn / turn)
         else:
             br.stop_reason = "max steps"
         return br

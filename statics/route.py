@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -61,6 +61,9 @@ def scene_mesh(scene: Scene, ms: MeshSettings = MeshSettings()) -> Mesh:
     return mesh
 
 
+STATES_ONLY_STEPS = 4.0  # longer steps where only a branch's end is kept (the route to a static start)
+
+
 @dataclass
 class RodStatics:
     """The continuum problem of one Scene on one mesh, with the analysis attached to every point."""
@@ -83,9 +86,18 @@ class RodStatics:
         a = self.rod.a
         self.scales = np.array([a] * 6 + [1.0] * 4 + [self.rod.l] * 3)
 
-    def continuer(self, param: str, p: NDArray) -> Continuer:
-        return Continuer(self.col, p, self.rod.param_names.index(param), self.scales, self.settings,
-                         analyse=self.analyse, progress=self.progress)
+    def continuer(self, param: str, p: NDArray, states_only: bool = False) -> Continuer:
+        """A continuer in ``param`` about p whose points carry ``analyse``; with ``states_only`` (a caller
+        that keeps only where a branch ends) they carry ``shape_info`` alone, without the conjugate-point
+        test, and the steps are ``STATES_ONLY_STEPS`` times longer (the first, ds_max and dlam_max)."""
+        if not states_only:
+            return Continuer(self.col, p, self.rod.param_names.index(param), self.scales, self.settings,
+                             analyse=self.analyse, progress=self.progress)
+        k = STATES_ONLY_STEPS
+        st = replace(self.settings, ds=k * self.settings.ds, ds_max=k * self.settings.ds_max,
+                     dlam_max=k * self.settings.dlam_max)
+        return Continuer(self.col, p, self.rod.param_names.index(param), self.scales, st,
+                         analyse=self.shape_info, progress=self.progress)
 
     def energy(self, X: NDArray, p: NDArray | None = None) -> float:
         """ε of the collocation solution X: Gauss quadrature of ½[M1²/a + M2²/b + M3²] (a, b at the
@@ -94,18 +106,22 @@ class RodStatics:
         rod = self.rod if p is None else self.rod.at(p)
         return self.col.quadrature(rod.energy_density(Y.reshape(-1, self.rod.n)).reshape(self.col.N, self.col.m))
 
-    def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
+    def shape_info(self, cont: Continuer, X: NDArray, lam: float) -> dict:
+        """ε, μ, the mean κ2 and max |z| of the point (no stability)."""
         p = cont.params(lam)
-        _, Y, z = self.col.split(X)
+        y, Y, z = self.col.split(X)
         Yf = Y.reshape(-1, self.rod.n)
-        energy = self.energy(X, p)
-        test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
-        y = self.col.split(X)[0]
-        return {"energy": energy, "mu": float(z[0]), "stable": test.stable, "index": test.index,
-                "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
-                "backward": test.backward,
+        return {"energy": self.energy(X, p), "mu": float(z[0]),
                 "kappa2_mean": float(np.mean(Yf[:, 4]) / self.rod.at(p).b),
                 "z_max": float(np.max(np.abs(y[:, 12])))}
+
+    def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
+        """``shape_info`` and the conjugate-point test: stable, index, det P(l), ς(l)."""
+        p = cont.params(lam)
+        test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
+        return {**self.shape_info(cont, X, lam), "stable": test.stable, "index": test.index,
+                "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
+                "backward": test.backward}
 
     def circle_X(self, overcurvature: float) -> NDArray:
         p = np.array([overcurvature, math.pi, 0.0])
@@ -146,15 +162,24 @@ def route_overcurvatures(rs: RodStatics, target: float) -> list[float]:
     return first + [o for o in ROUTE_OVERCURVATURES if o not in first]
 
 
-def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> RouteResult:
-    """Run the route to the scene's parameters (or ``targets``: overcurvature, crease_angle, kappa20a)."""
+def paper_route(rs: RodStatics, targets: dict[str, float] | None = None, states_only: bool = False
+                ) -> RouteResult:
+    """Run the route to the scene's parameters (or ``targets``: overcurvature, crease_angle, kappa20a).
+
+    With ``states_only`` (a caller that wants only the end states: the static start) the route's points
+    carry no conjugate-point test (``RodStatics.shape_info``) and take longer steps: the route itself
+    needs only the planar branch point (det A), the cones' κ2 and the folds in γ (t_λ), and every end
+    state is a Newton solution at its target. What it gives up is what the test adds to a branch: the
+    stability labels and the halving of steps where the index changes by more than det A and t_λ
+    explain, which keeps special points apart for locating them; the route locates none but the first
+    branch point of the planar circle, alone on its branch."""
     tgt = dict(zip(PARAMS, rs.rod.scene_params()))
     tgt.update(targets or {})
     ocs = rs.rod.cone_branch_point()
     branches, states, wall = [], {}, {}
     t0 = time.perf_counter()
     base = np.array([1.0, math.pi, 0.0])
-    cont = rs.continuer("overcurvature", base)
+    cont = rs.continuer("overcurvature", base, states_only)
     start = cont.start_point(rs.circle_X(1.0), 1.0, direction=-1.0)
     planar = cont.run(start, "planar", "overcurvature", to=ocs - 0.003)
     branches.append(planar)
@@ -167,7 +192,7 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> Rout
     crease_sign = rs.rod.signs[0] if len(rs.rod.signs) else 1.0
     for sgn in (1.0, -1.0):
         t1 = time.perf_counter()
-        c_o = rs.continuer("overcurvature", base)
+        c_o = rs.continuer("overcurvature", base, states_only)
         cur = c_o.branch_start(bp, sgn)
         p = base.copy()
         state = None
@@ -189,7 +214,7 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> Rout
             if len(rs.rod.signs) and abs(tgt["crease_angle"] - math.pi) > 0:
                 try:
                     X, p, br = _continue_to(rs, "crease_angle", X, p, tgt["crease_angle"],
-                                            f"{state}:gamma", bounds=(0.05, math.pi + 1e-6))
+                                            f"{state}:gamma", (0.05, math.pi + 1e-6), states_only)
                 except RuntimeError as err:
                     if rs.progress:
                         rs.progress(f"{state}: crease angle not reached at O_c = {o_route}: {err}")
@@ -201,10 +226,11 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> Rout
                                f"route overcurvature")
         if abs(tgt["overcurvature"] - p[0]) > 0:
             X, p, br = _continue_to(rs, "overcurvature", X, p, tgt["overcurvature"], f"{state}:Oc",
-                                    bounds=(0.01, 10.0))
+                                    (0.01, 10.0), states_only)
             branches.append(br)
         if abs(tgt["kappa20a"] - p[2]) > 0:
-            X, p, br = _continue_to(rs, "kappa20a", X, p, tgt["kappa20a"], f"{state}:kappa20a")
+            X, p, br = _continue_to(rs, "kappa20a", X, p, tgt["kappa20a"], f"{state}:kappa20a",
+                                    states_only=states_only)
             branches.append(br)
         states[state] = (X, p.copy())
         wall[state] = time.perf_counter() - t1
@@ -212,9 +238,10 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None) -> Rout
 
 
 def _continue_to(rs: RodStatics, param: str, X: NDArray, p: NDArray, to: float, name: str,
-                 bounds: tuple[float, float] = (-math.inf, math.inf)) -> tuple[NDArray, NDArray, Branch]:
+                 bounds: tuple[float, float] = (-math.inf, math.inf), states_only: bool = False
+                 ) -> tuple[NDArray, NDArray, Branch]:
     k = PARAMS.index(param)
-    cont = rs.continuer(param, p)
+    cont = rs.continuer(param, p, states_only)
     start = cont.start_point(X, p[k], direction=np.sign(to - p[k]))
     br = cont.run(start, name, param, to=to, lam_bounds=bounds)
     if br.stop_reason != "target":

@@ -46,6 +46,7 @@ already positive.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,10 +163,7 @@ class _Transfer:
         K[:, :, 6:9] = KP1
         K[:, :, 9:12] = KP2
         self.K = K
-        # Lagrange basis on the nodes and its integral from 0, as polynomial coefficients (highest first)
-        self._L = np.array([np.poly(np.delete(self.c_nodes, i)) / np.prod(self.c_nodes[i] - np.delete(
-            self.c_nodes, i)) for i in range(k)])
-        self._IL = np.array([np.polyint(row) for row in self._L])
+        self._L, self._IL = _lagrange_coefficients(tuple(self.c_nodes))
         self.Phi = np.eye(12) + h[:, None, None] * np.einsum("i,jiab->jab", bw, K)
 
     def _lagrange(self, x: NDArray) -> NDArray:
@@ -193,6 +191,15 @@ class _Transfer:
         Phi = np.eye(12) + self.h[j][:, None, None] * np.einsum("xi,xiab->xab", W, self.K[j])
         return Phi @ Zj, symplectic_shift(np.einsum("xi,xia->xa", L, self.m[j]),
                                           np.einsum("xi,xia->xa", L, self.n[j]))
+
+
+@lru_cache(maxsize=8)
+def _lagrange_coefficients(nodes: tuple[float, ...]) -> tuple[NDArray, NDArray]:
+    """The Lagrange basis on ``nodes`` and its integral from 0, as polynomial coefficients (highest
+    first), one row per node."""
+    c = np.array(nodes)
+    L = np.array([np.poly(np.delete(c, i)) / np.prod(c[i] - np.delete(c, i)) for i in range(c.size)])
+    return L, np.array([np.polyint(row) for row in L])
 
 
 def _chain(Phi: NDArray, Z0: NDArray) -> tuple[NDArray, NDArray, NDArray]:
