@@ -3,12 +3,14 @@
     python benchmarks/statics_cost.py [--quick] [--repeats R]      (or: dersim bench statics_cost)
 
 Writes benchmarks/results/statics_cost.json. The "before" code is the last commit before the condensed
-solver (``BEFORE``), checked out with ``git worktree`` into a temporary directory and timed in a
-subprocess; "after" is this checkout (or, with ``--after REV``, that commit in a second worktree, which keeps
-other uncommitted work out of the measurement), timed the same way by the same worker code,
-alternately with "before" repeat by repeat (the machine is shared; ratios are taken within this one run). Without
-``--quick`` the old code is timed a second time with OpenBLAS limited to one thread (the new code sets
-that limit itself), to show how much of the gain that limit alone explains.
+solver (``BEFORE``) and "previous" the condensed solver before the chord corrector, the batched
+conjugate-point test and the states-only route (``PREVIOUS``), each checked out with ``git worktree``
+into a temporary directory and timed in a subprocess; "after" is this checkout (or, with ``--after REV``,
+that commit in a further worktree, which keeps other uncommitted work out of the measurement), timed the
+same way by the same worker code, alternately with the others repeat by repeat (the machine is shared;
+ratios are taken within this one run). Without ``--quick`` the old code is timed a second time with
+OpenBLAS limited to one thread (the new code sets that limit itself), to show how much of the gain that
+limit alone explains.
 
 Cases (n_c = 2: γ = 90°, C = 0.002, default mesh, 143 intervals; the state is computed once by the
 route at O_c = 0.3 and given to every run):
@@ -38,6 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("DERSIM_BENCH_RESULTS") or ROOT / "benchmarks" / "results") / "statics_cost.json"
 BEFORE = "3c13bdffea37c50dea386d9031870a27b51bdd37"  # the last commit before statics/condensed.py
+PREVIOUS = "3003129910f210107bf80107afa49f729e9375f7"  # condensed, before the chord corrector
 TARGETS = {"point_ms": 30.0, "inverted_Oc_s": 5.0, "static_start_s": 5.0}
 
 
@@ -156,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         state = Path(tmp) / "nc2_Oc0.3.npz"
         old = checkout(BEFORE, Path(tempfile.gettempdir()) / "statics_before")
+        prev = checkout(PREVIOUS, Path(tempfile.gettempdir()) / "statics_previous")
         new = ROOT
         if args.after:
             rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", args.after], capture_output=True,
@@ -163,12 +167,13 @@ def main(argv: list[str] | None = None) -> int:
             new = checkout(rev, Path(tempfile.gettempdir()) / f"statics_after_{rev[:10]}")
         run_version(new, state, flag="--make-state")  # one common start for both codes
         load = [os.getloadavg()[0]]
-        runs: dict[str, list[dict]] = {"before": [], "after": []}
+        runs: dict[str, list[dict]] = {"before": [], "previous": [], "after": []}
         if not args.quick:
             runs["before_blas1"] = []
         for _ in range(repeats):
             runs["after"].append(run_version(new, state))
             runs["before"].append(run_version(old, state))
+            runs["previous"].append(run_version(prev, state))
             if not args.quick:
                 runs["before_blas1"].append(run_version(old, state, {"OPENBLAS_NUM_THREADS": "1"}))
             load.append(os.getloadavg()[0])
@@ -179,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
                    for case in a})
     ratios["point_without_analyse"] = (b["inverted_Oc"]["point_without_analyse_ms"]
                                        / a["inverted_Oc"]["point_without_analyse_ms"])
+    pr = res["previous"]
+    ratios_previous = {case: pr[case]["wall_s"] / a[case]["wall_s"] for case in a}
+    ratios_previous["point"] = pr["inverted_Oc"]["point_ms"] / a["inverted_Oc"]["point_ms"]
     met = {"point_ms (without the conjugate-point test)": a["inverted_Oc"]["point_without_analyse_ms"]
            <= TARGETS["point_ms"],
            "point_ms (with it)": a["inverted_Oc"]["point_ms"] <= TARGETS["point_ms"],
@@ -190,13 +198,16 @@ def main(argv: list[str] | None = None) -> int:
                                 capture_output=True, text=True).stdout.strip())
     result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                           "load_average_during": load},
-              "before_commit": BEFORE, "after_commit": head, "after_uncommitted_changes": dirty, "repeats": repeats,
-              "results": res, "ratios_before_over_after": ratios, "targets": TARGETS, "targets_met": met}
+              "before_commit": BEFORE, "previous_commit": PREVIOUS, "after_commit": head,
+              "after_uncommitted_changes": dirty, "repeats": repeats, "results": res,
+              "ratios_before_over_after": ratios, "ratios_previous_over_after": ratios_previous,
+              "targets": TARGETS, "targets_met": met}
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=1))
     for case in ("inverted_Oc", "folded_Oc", "static_start"):
         line = f"{case:13s} before {b[case]['wall_s']:7.2f} s  after {a[case]['wall_s']:6.2f} s  ×{ratios[case]:.1f}"
         line += f"   (without the conjugate-point test: ×{ratios[case + '_without_analyse']:.1f})"
+        line += f"   previous {pr[case]['wall_s']:6.2f} s  ×{ratios_previous[case]:.1f}"
         print(line)
     print(f"point (inverted_Oc): before {b['inverted_Oc']['point_ms']:.0f} ms "
           f"({b['inverted_Oc']['point_without_analyse_ms']:.0f} without the test), after "
