@@ -42,6 +42,29 @@ def vertex_list(text: str) -> tuple[int, ...]:
     return counts
 
 
+def positive_int(text: str) -> int:
+    """An integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer ≥ 1")
+    return value
+
+
+def vertex_count(text: str) -> int:
+    """A discrete rod's vertex count: an integer in [3, 5000] (the discrete Hessian's eigenvalues are
+    computed densely, in time ∝ vertices³)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; a vertex count in [3, 5000]") from None
+    if not 3 <= value <= 5000:
+        raise argparse.ArgumentTypeError(f"{text!r}: a vertex count in [3, 5000]")
+    return value
+
+
 def rate_list(text: str) -> tuple[float, ...]:
     """Two or more distinct ramp rates, comma separated, each in ``RATE_RANGE``."""
     lo, hi = RATE_RANGE

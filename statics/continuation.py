@@ -588,12 +588,18 @@ class Continuer:
             out.append(self.normalize(z))
         return np.column_stack(out)
 
-    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0, mode: int | None = None) -> Point:
+    def branch_start(self, bp: Point, sign: float = 1.0, seed: int = 0, mode: int | None = None,
+                     direction: NDArray | None = None) -> Point:
         """bp with the tangent replaced by ±φ, ready for ``run`` onto the bifurcating branch. At a point
         of multiplicity k, φ is the ``mode``-th of the k directions of ``switch_directions``, and
-        ``mode`` must be given (without it: RuntimeError, as callers that switch at every branch point
-        expect at a point where the direction is not unique)."""
+        ``mode`` (or ``direction``) must be given (without: RuntimeError, as callers that switch at every
+        branch point expect at a point where the direction is not unique). ``direction`` (unit,
+        ⟨φ, t⟩ = 0) gives φ itself: a symmetry class's direction (``statics.symmetry.classify``)."""
         k = int(bp.info.get("multiplicity", 1))
+        if direction is not None:
+            phi = sign * np.asarray(direction, dtype=float)
+            return Point(bp.X.copy(), bp.lam, phi, self.tangent(np.concatenate([bp.X, [bp.lam]]), phi)[1],
+                         dict(bp.info, critical=True))
         if k > 1 and mode is None:
             raise RuntimeError(f"branch point at λ = {bp.lam} has multiplicity {k}: a single switching "
                                f"direction is undefined there (give mode = 0…{k - 1})")
@@ -606,19 +612,21 @@ class Continuer:
                      dict(bp.info, critical=True))
 
 
-def switched_branch_name(parent: str, index: int, sign: float) -> str:
+def switched_branch_name(parent: str, index: int, sign: float, mode_class: int = 0) -> str:
     """The name of the branch switched onto at ``parent``'s branch point ``index`` (0-based) on the side
-    of ``sign``: ``"circle:bp0+"``."""
-    return f"{parent}:bp{index}{'+' if sign > 0 else '-'}"
+    of ``sign``: ``"circle:bp0+"``; at a double point the symmetry class ``mode_class`` > 0 (of
+    ``statics.symmetry.classify``) adds ``c1``…: ``"folded:bp0c1+"``."""
+    return f"{parent}:bp{index}{f'c{mode_class}' if mode_class else ''}{'+' if sign > 0 else '-'}"
 
 
 def branch_name_parts(name: str) -> tuple[str, list[tuple[int, str] | str]]:
-    """(base, steps) of a branch name: a switch step as (branch point index, side "+" or "-"), any other
-    step (a route's leg, ``"inverted:gamma"``) as its text."""
+    """(base, steps) of a branch name: a switch step as (branch point index, side "+" or "-", or
+    "c1+"… for a double point's further symmetry class), any other step (a route's leg,
+    ``"inverted:gamma"``) as its text."""
     base, *steps = name.split(":")
     parts: list[tuple[int, str] | str] = []
     for step in steps:
-        m = re.fullmatch(r"bp(\d+)([+-])", step)
+        m = re.fullmatch(r"bp(\d+)((?:c\d+)?[+-])", step)
         parts.append((int(m.group(1)), m.group(2)) if m else step)
     return base, parts
 
