@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Sequence
 
 from scenarios.arguments import finite_float, frame_index, rate_list, vertex_list
+from scenarios.arguments import positive_int, vertex_count
 
 
 class UserError(Exception):
@@ -127,6 +128,18 @@ def cmd_statics(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UserError(str(exc)) from None
         writes += REGION_FILES
+    judge = None
+    if args.discrete_index is not None:
+        from studies.discrete_stability import discrete_judge
+
+        if args.from_run is not None:
+            raise UserError(f"--discrete-index {args.discrete_index}: not with --from-run")
+        if not scene.rod.closed:
+            raise UserError(f"--discrete-index {args.discrete_index}: the discrete judge is for closed "
+                            f"annuli; scene {scene.name!r} is open")
+        judge = discrete_judge(args.discrete_index, args.discrete_every)
+    elif args.discrete_every != 1 or args.fail_on_disagreement:
+        raise UserError("--discrete-every and --fail-on-disagreement: only with --discrete-index")
     target = _output_dir("--out", out, writes, force=args.force)
     from studies.progress import StaticsProgress
 
@@ -140,12 +153,21 @@ def cmd_statics(args: argparse.Namespace) -> int:
         else:
             result = run_statics(scene, args.param, args.to, out, curve=args.curve, to2=args.to2,
                                  progress=bar if not args.quiet else None, source=args.scene,
-                                 overrides=args.set or [])
+                                 overrides=args.set or [], judge=judge)
     finally:
         bar.close()
         target.cleanup()
     print(dumps(result))
-    return 0
+    failures = [d for d in result.get("disagreements", []) if not d["near_special"]]
+    for d in result.get("disagreements", []):
+        print(f"dersim statics: disagreement: {d['branch']} point {d['point']} at {result['param']} = "
+              f"{d['value']:.9g}: continuum index {d['continuum_index']}, discrete index {d['discrete_index']}"
+              + (" (near a special point, where the two discretizations place it differently)"
+                 if d["near_special"] else ""), file=sys.stderr)
+    if result.get("unconverged"):
+        print(f"dersim statics: the discrete Newton did not converge at {len(result['unconverged'])} "
+              f"point(s) (discrete_index 'unconverged')", file=sys.stderr)
+    return 1 if failures and args.fail_on_disagreement else 0
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -309,6 +331,17 @@ def build_parser() -> argparse.ArgumentParser:
                                    "it goes to --to2; writes fold_curves.csv and region.png")
     p.add_argument("--to2", type=finite_float,
                    help="target value of --curve, in its units (crease_angle in degrees)")
+    p.add_argument("--discrete-index", type=vertex_count, metavar="VERTICES",
+                   help="put the discrete rod's index (negative eigenvalues of its Hessian at the converged "
+                        "discrete equilibrium with VERTICES vertices; 1-10 s a point) beside the continuum "
+                        "index: a discrete_index column in branches.csv, on both sides of every special "
+                        "point, and a disagreements list (each also a line on stderr)")
+    p.add_argument("--discrete-every", type=positive_int, default=1, metavar="K",
+                   help="with --discrete-index: judge every K-th point (and the last, and both neighbours "
+                        "of every special point; default 1)")
+    p.add_argument("--fail-on-disagreement", action="store_true",
+                   help="with --discrete-index: exit 1 when the two indices differ at a point farther than "
+                        "3e-3 (parameter units) from every special point")
     p.set_defaults(func=cmd_statics)
 
     p = sub.add_parser("check", help="static-vs-dynamic consistency of an actuated scene")

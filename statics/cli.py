@@ -1,17 +1,20 @@
 """``dersim statics SCENE --param P --to X [--out DIR]``: continue a scene's equilibria in one parameter.
 
-With ``--curve Q --to2 Y`` the folds found are then followed in two parameters (``statics.region``).
+With ``--curve Q --to2 Y`` the folds and simple branch points found are then followed in two parameters
+(``statics.region``).
 
 ``run_statics`` obtains the scene's static states (folded and inverted for a creased annulus, the cones
 or the circle for an uncreased one) by the paper's route (through the cache), continues each in the
 parameter from the scene's value to ``to`` (folds are passed; the run stops where the branch leaves the
 interval), switches at every simple branch point found onto the bifurcating branch (both directions,
-same interval), and writes
+same interval) and at every double point of a D_n-symmetric annulus onto one branch per symmetry class
+of its modes, and writes
 
     branches.csv          one row per computed point: branch, state, param, value, energy, mu, stable,
                           index (number of conjugate points), and the other parameters;
     special_points.json   every fold and branch point: branch, type, param, value, energy, stability and
-                          index on each side, whether it was located precisely;
+                          index on each side, whether it was located precisely, multiplicity (and at a
+                          double point the symmetry classes of its modes, ``statics.symmetry``);
     diagram.png           ε against the parameter, stable black, unstable grey, branch points black
                           dots, folds grey dots (the paper's Figure 4).
 
@@ -39,6 +42,8 @@ from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.continuation import Branch, Continuer, Settings, stderr_progress, switched_branch_name
 from statics.diagram import draw_diagram, scene_title
+from statics.judge import Judge, unconverged
+from statics.symmetry import classify
 
 if TYPE_CHECKING:
     from statics.scene_key import SceneKey
@@ -119,15 +124,20 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
                 mesh: MeshSettings = MeshSettings(), settings: Settings | None = None,
                 progress=stderr_progress, cache=None, starts: list | None = None,
                 curve: str | None = None, to2: float | None = None, source: str | None = None,
-                overrides: list[str] | tuple[str, ...] = ()) -> dict:
+                overrides: list[str] | tuple[str, ...] = (), judge: Judge | None = None) -> dict:
     """Continue ``scene``'s equilibria in ``param`` to ``to``; write the three files; return a summary
     {"param", "to", "max_abs_mu", "branches": [{name, state, points, stop, wall_s}],
     "special_points": [...], "files": {...}}. The starting states are the scene's static states (the
     paper's route, cached) unless ``starts`` gives them as [(name, RodStatics, X, p)] (for instance a
-    dynamic state converged by the bridge). With ``curve`` (and its target ``to2``) every fold found is
-    then followed in that second parameter (``statics.region``: fold_curves.csv, region.png; the
-    summary gains "fold_curves"). A scene key as ``param`` needs ``source`` (the scene's file or library
-    name) and the ``overrides`` it was loaded with, and is continued in the file's units."""
+    dynamic state converged by the bridge). With ``curve`` (and its target ``to2``) every fold and simple
+    branch point found is then followed in that second parameter (``statics.region``: fold_curves.csv,
+    region.png; the summary gains "fold_curves"). A scene key as ``param`` needs ``source`` (the
+    scene's file or library
+    name) and the ``overrides`` it was loaded with, and is continued in the file's units. With ``judge``
+    (a ``Judge``: a second stability judge, the discrete Hessian of ``studies.discrete_stability``) its
+    index is put beside the continuum index (``discrete_index`` in branches.csv and on both sides of
+    every special point) and the summary gains "disagreements" (``Judge.disagreements``) and
+    "unconverged" (the points where it could not decide)."""
     param = canonical_param(param)
     key = _scene_key(param, to, source, overrides) if is_scene_key(param) else None
     if key is not None and curve is not None:
@@ -144,7 +154,7 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
         if key is not None:
             starts = [(name, RodStatics(rs.scene, rs.mesh_settings, rs.settings, rs.progress, key=key),
                        X, np.append(p, key.value)) for name, rs, X, p in starts]
-        branches = _rod_branches(starts, param, to, switch, settings, progress)
+        branches = _rod_branches(starts, param, to, switch, settings, progress, judge)
         display = 180.0 / math.pi if param == "crease_angle" else 1.0
     specials = special_points(branches, display)
     _write_csv(out / "branches.csv", branches, display)
@@ -164,6 +174,9 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
                              "stop": b.stop_reason, "wall_s": getattr(b, "wall_s", None)} for b in branches],
                "special_points": specials,
                "files": {k: str(out / k) for k in STATICS_FILES}}
+    if judge is not None:
+        summary["disagreements"] = judge.disagreements(branches, display)
+        summary["unconverged"] = unconverged(branches, display)
     if region is not None:
         summary["fold_curves"] = region
         summary["files"].update({k: str(out / k) for k in ("fold_curves.csv", "region.png")})
@@ -183,7 +196,7 @@ def _static_starts(scene, mesh, cache, progress) -> list:
     return starts
 
 
-def _rod_branches(starts, param, to, switch, settings, progress) -> list[Branch]:
+def _rod_branches(starts, param, to, switch, settings, progress, judge=None) -> list[Branch]:
     if param == "crease_angle":
         to = math.radians(to)
     branches = []
@@ -198,12 +211,14 @@ def _rod_branches(starts, param, to, switch, settings, progress) -> list[Branch]
         start = cont.start_point(X, p[k], np.sign(to - p[k]) or 1.0)
         br = cont.run(start, name, param, lam_bounds=bounds, to=to)
         br.wall_s = time.perf_counter() - t0
-        branches.append(br)
         if progress:
             progress(f"{name}: {len(br.points)} points in {br.wall_s:.1f} s, "
                      f"{[(s.kind, round(s.point.lam, 6)) for s in br.specials]}")
-        if switch:
-            branches += _switch_all(cont, br, bounds, progress)
+        switched = _switch_all(cont, br, bounds, progress) if switch else []
+        if judge is not None:
+            for b in [br] + switched:
+                judge.judge_branch(rs, cont, b, progress)
+        branches += [br] + switched
     return branches
 
 
@@ -212,21 +227,33 @@ def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 
     for i, sp_ in enumerate(s for s in br.specials if s.kind == "branch"):
         if not sp_.point.info.get("located", True):
             continue
+        starts = [(sgn, 0, None) for sgn in (1.0, -1.0)]
         if sp_.point.info.get("multiplicity", 1) > 1:
-            if progress:
-                progress(f"{br.name}: branch point of multiplicity {sp_.point.info['multiplicity']} at "
-                         f"{sp_.point.lam:.9g} not switched (Continuer.branch_start(bp, sign, mode=…))")
-            continue
-        for sgn in (1.0, -1.0):
+            try:
+                ks = classify(cont, sp_.point)
+            except ValueError as err:
+                if progress:
+                    progress(f"{br.name}: branch point of multiplicity {sp_.point.info['multiplicity']} at "
+                             f"{sp_.point.lam:.9g} not switched ({err})")
+                continue
+            sym = ks.summary()
+            sp_.point.info["symmetry"] = sym
+            starts = [(sgn, line, (ks.classes[line].direction, sym["classes"][cls]))
+                      for line, sgn, cls in ks.starts()]
+        for sgn, line, by_class in starts:
+            name = switched_branch_name(br.name, i, sgn, line)
             t0 = time.perf_counter()
             try:
-                b2 = cont.run(cont.branch_start(sp_.point, sgn), switched_branch_name(br.name, i, sgn),
-                              br.param, lam_bounds=bounds, max_steps=max_steps)
+                start = (cont.branch_start(sp_.point, sgn) if by_class is None else
+                         cont.branch_start(sp_.point, sgn, direction=by_class[0]))
+                b2 = cont.run(start, name, br.param, lam_bounds=bounds, max_steps=max_steps)
             except RuntimeError as err:
                 if progress:
                     progress(f"switch at {sp_.point.lam}: {err}")
                 continue
             b2.wall_s = time.perf_counter() - t0
+            if by_class is not None:
+                by_class[1].setdefault("branches", []).append(name)
             new.append(b2)
     return new
 
@@ -271,16 +298,25 @@ def special_points(branches: list[Branch], display: float = 1.0) -> list[dict]:
         for sp_ in br.specials:
             before = br.points[sp_.index - 1].info if sp_.index >= 1 else {}
             after = br.points[sp_.index].info if sp_.index < len(br.points) else {}
-            out.append({"branch": br.name, "type": sp_.kind, "param": br.param,
-                        "value": sp_.point.lam * display, "energy": sp_.point.info.get("energy"),
-                        "stable_before": before.get("stable"), "stable_after": after.get("stable"),
-                        "index_before": before.get("index"), "index_after": after.get("index"),
-                        "mu": sp_.point.info.get("mu"), "located": sp_.point.info.get("located", True)})
+            row = {"branch": br.name, "type": sp_.kind, "param": br.param,
+                   "value": sp_.point.lam * display, "energy": sp_.point.info.get("energy"),
+                   "stable_before": before.get("stable"), "stable_after": after.get("stable"),
+                   "index_before": before.get("index"), "index_after": after.get("index"),
+                   "mu": sp_.point.info.get("mu"), "located": sp_.point.info.get("located", True),
+                   "multiplicity": int(sp_.multiplicity)}
+            if "symmetry" in sp_.point.info:
+                row["symmetry"] = sp_.point.info["symmetry"]
+            if "discrete_index" in before or "discrete_index" in after:
+                row["discrete_index_before"] = before.get("discrete_index")
+                row["discrete_index_after"] = after.get("discrete_index")
+            out.append(row)
     return out
 
 
 def _write_csv(path: Path, branches: list[Branch], display: float) -> None:
     keys = ["energy", "mu", "stable", "index", "logdetP_end", "kappa2_mean", "P"]
+    if any("discrete_index" in pt.info for br in branches for pt in br.points):
+        keys.append("discrete_index")
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["branch", "state", "point", "param", "value"] + keys)
@@ -316,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--refine", type=int, choices=range(0, 7), default=0, metavar="{0..6}",
                     help="mesh halvings on top of the default mesh (default 0)")
     ap.add_argument("--no-switch", action="store_true", help="do not switch branches at branch points")
-    ap.add_argument("--curve", help="second parameter: follow every fold found in --param as it goes to --to2")
+    ap.add_argument("--curve", help="second parameter: follow every fold and simple branch point found in "
+                    "--param as it goes to --to2")
     ap.add_argument("--to2", type=finite_float, help="target value of --curve, in its units (degrees for "
                     "crease_angle)")
     return ap

@@ -46,6 +46,7 @@ from dersim.model import Model, build_model
 from dersim.system import RodSystem
 from scenarios.spec import EffectsSpec, InitialSpec, Scene, ScheduleSpec
 from statics.cache import static_solution
+from statics.judge import Judge
 from statics.rod import crease_weights, frames
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
@@ -230,3 +231,15 @@ def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, 
                      "energy": float(res.energy), "continuum_energy": float(pt.info["energy"]),
                      "eigenvalues": res.eigenvalues[:3].tolist()})
     return rows
+
+
+def discrete_judge(vertices: int, every: int = 1, near: float = 3e-3) -> Judge:
+    """The discrete Hessian as the statics' second judge (``dersim statics --discrete-index``): the index
+    of ``discrete_stability_of`` with ``vertices`` vertices at every ``every``-th point, None where its
+    Newton did not converge."""
+
+    def index_of(rs, X: NDArray, p: NDArray) -> int | None:
+        res = discrete_stability_of(rs, X, p, vertices=vertices)
+        return res.index if res.converged else None
+
+    return Judge(index_of, every, near)
