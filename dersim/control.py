@@ -1,6 +1,10 @@
-"""The Control: what a scene drives in time — the actuation κ20a(t) and the prescribed clamp DoFs.
+"""The Control: what a scene drives in time — the actuation κ20a(t), the [[load]] schedules' factors
+and the prescribed clamp DoFs.
 
 Nothing here is integrated; the stepper asks for the values at the time it evaluates the energy.
+``drive(system, t)`` hands the energy terms their time inputs: the rest curvature of κ20a(t) to the
+bending term and the loads' factors to the load effect (a scene without loads sets the rest curvature
+only).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.model import Model, position_dofs, theta_dof
+from dersim.system import RodSystem
 from scenarios.schedule import evaluate
 from scenarios.spec import Scene
 
@@ -49,6 +54,23 @@ class Control:
     def rest_kappa(self, t: float) -> NDArray[np.float64]:
         """The discrete rest curvature (S, 2) at time t."""
         return self.model.rest.discrete(self.kappa20a(t))
+
+    def load_factors(self, t: float) -> NDArray[np.float64]:
+        """The factor of each [[load]] (force and moment) at time t, (L,)."""
+        return np.array([evaluate(load.schedule, t) for load in self.scene.loads], dtype=np.float64)
+
+    @property
+    def time_dependent_energy(self) -> bool:
+        """Whether the energy at a fixed configuration changes with time (an actuation, or a load whose
+        schedule is not constant): what the driven work of a step is booked for."""
+        return bool(self.scene.actuation) or any(len(set(load.schedule.values)) > 1
+                                                 for load in self.scene.loads)
+
+    def drive(self, system: RodSystem, t: float) -> None:
+        """Set the system's time inputs for time t: the rest curvature and the loads' factors."""
+        system.set_rest_kappa(self.rest_kappa(t))
+        if self.scene.loads:
+            system.set_load_factors(self.load_factors(t))
 
     def fixed_values(self, t: float) -> NDArray[np.float64]:
         """Prescribed values of ``model.fixed_dofs`` at time t."""

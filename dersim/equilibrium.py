@@ -95,13 +95,13 @@ def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
 def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,
                        q0: NDArray[np.float64] | None = None) -> Equilibrium:
     """Newton's method on ε from the scene's initial state (or ``q0``) to a discrete equilibrium at
-    the scene's rest curvature at t = 0."""
+    the scene's rest curvature and loads at t = 0."""
     from dersim.simulation import Simulation
 
     sim = Simulation(static_scene(scene))
     if q0 is not None:
         sim.reset_state(q0)
-    sim.system.set_rest_kappa(sim.control.rest_kappa(0.0))
+    sim.control.drive(sim.system, 0.0)
     result = newton_on_energy(sim.system, sim.model, sim.q, sim.model.fixed_dofs, tolerance,
                               max_iterations)
     sim.system.commit(result.q)

@@ -31,8 +31,8 @@ class Model:
     twist_stiffness: (S,) GJ (= 1); stretch_stiffness: (E,) EA; vertex_mass: (N,);
     edge_inertia: (E,) rotational inertia of each edge about its axis; mass_diagonal: (n_dof,);
     rest: the rest-curvature fields; fixed_dofs: (F,) indices held by clamps, pins, sliders or
-    rigid-mode pins; effects: the energy terms simulated ("load" added when the scene has [[load]]);
-    point_force: (N, 3) the constant point forces of the scene's loads (None without loads).
+    rigid-mode pins; effects: the energy terms simulated ("load" added when the scene has [[load]],
+    whose forces and moments ``dersim.effects.load.LoadArrays`` reads from ``scene.loads``).
     """
 
     scene: Scene
@@ -52,7 +52,6 @@ class Model:
     rest: RestCurvature
     fixed_dofs: NDArray[np.int64]
     effects: tuple[str, ...]
-    point_force: NDArray[np.float64] | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -145,18 +144,7 @@ def build_model(scene: Scene) -> Model:
                  twist_stiffness=twist_stiffness, stretch_stiffness=stretch_stiffness,
                  vertex_mass=vertex_mass, edge_inertia=edge_inertia, mass_diagonal=mass_diagonal,
                  rest=rest, fixed_dofs=_fixed_dofs(scene, n, n_edges),
-                 effects=tuple(scene.effects.enabled) + (("load",) if scene.loads else ()),
-                 point_force=_point_forces(scene, n))
-
-
-def _point_forces(scene: Scene, n: int) -> NDArray[np.float64] | None:
-    """(N, 3) sum of the scene's point loads at each vertex, or None when it has none."""
-    if not scene.loads:
-        return None
-    force = np.zeros((n, 3))
-    for load in scene.loads:
-        force[load.vertex] += load.force
-    return force
+                 effects=tuple(scene.effects.enabled) + (("load",) if scene.loads else ()))
 
 
 def _fixed_dofs(scene: Scene, n: int, n_edges: int) -> NDArray[np.int64]:

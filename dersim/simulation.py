@@ -192,7 +192,7 @@ class Simulation:
         self.h = ts.dt
         self.backoff = StepBackoff()
         self.last_newton = 0
-        self.system.set_rest_kappa(self.control.rest_kappa(0.0))
+        self.control.drive(self.system, 0.0)
         self.energy_start, self.work_done = self.mechanical_energy(), 0.0
         self.steps: deque[HermiteStep] = deque(maxlen=2)
         self._accel: tuple | None = None  # (q, v, t, a) of the current state
@@ -218,7 +218,7 @@ class Simulation:
 
     def energies(self) -> dict[str, float]:
         """Energy per term at the current state (ε = bend + twist is the paper's normalized energy)."""
-        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        self.control.drive(self.system, self.t)
         terms = self.system.energy_terms(self.q)
         terms["elastic"] = terms.get("bend", 0.0) + terms.get("twist", 0.0)
         terms["kinetic"] = self.kinetic_energy()
@@ -227,7 +227,7 @@ class Simulation:
     def dense_energies(self, step: HermiteStep, t: float) -> tuple[float, float]:
         """Elastic ε (bend + twist, at the rest curvature of time t) and kinetic energy of the dense
         output of ``step`` (one of ``self.steps``) at t ∈ [step.t0, step.t1]."""
-        self.system.set_rest_kappa(self.control.rest_kappa(t))
+        self.control.drive(self.system, t)
         terms = self.system.energy_terms(step.q(t))
         v = step.v(t)
         return (terms.get("bend", 0.0) + terms.get("twist", 0.0),
@@ -240,7 +240,7 @@ class Simulation:
         """a = M⁻¹(−∇E(q; κ̄(t)) − D v) on the free DoFs, 0 on the prescribed ones (1/time² · DoF
         units), and ∇E(q; κ̄(t)). ``hessian``: CSR data of K for the stiffness-proportional damping
         (K(q) when None)."""
-        self.system.set_rest_kappa(self.control.rest_kappa(t))
+        self.control.drive(self.system, t)
         st = self.stepper
         ev = self.system.evaluate(q, st.beta > 0.0 and hessian is None)
         gradient = ev.gradient.copy()
@@ -289,11 +289,11 @@ class Simulation:
         scheme = ts.integrator
         hessian_n = None
         if self.stepper.beta > 0.0:
-            self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+            self.control.drive(self.system, self.t)
             hessian_n = self.system.evaluate(self.q, True).hessian_data.copy()
         a_n = self._start_acceleration(hessian_n, h) if scheme != "implicit_euler" else None
         t_eval = self.t + (0.5 * h if scheme == "implicit_midpoint" else h)
-        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
+        self.control.drive(self.system, t_eval)
         fixed_next = self.control.fixed_values(self.t + h) if self.model.fixed_dofs.size else None
         guard = self._energy_guarded(fixed_next)
         work = self._rest_work(h, t_eval) if guard else 0.0
@@ -311,7 +311,7 @@ class Simulation:
         if ts.adaptive and err > ts.error_tolerance:
             raise ErrorTooLarge(err, ts.error_tolerance)
         if guard:
-            self.system.set_rest_kappa(self.control.rest_kappa(self.t + h))
+            self.control.drive(self.system, self.t + h)
             energy = (self.system.evaluate(result.q, False).energy
                       + 0.5 * float(result.v @ (self.model.mass_diagonal * result.v)))
             start, done = self.energy_start, self.work_done + work
@@ -337,20 +337,20 @@ class Simulation:
                 and (fixed_next is None or np.array_equal(fixed_next, self.q[self.model.fixed_dofs])))
 
     def _rest_work(self, h: float, t_eval: float) -> float:
-        """Work of the driven rest curvature over a step from t to t + h, at the step-start q; leaves
-        the rest curvature set for t_eval."""
-        if not self.scene.actuation:
+        """Work of what is driven (the rest curvature, scheduled loads) over a step from t to t + h, at
+        the step-start q; leaves the time inputs set for t_eval."""
+        if not self.control.time_dependent_energy:
             return 0.0
-        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        self.control.drive(self.system, self.t)
         before = self.system.evaluate(self.q, False).energy
-        self.system.set_rest_kappa(self.control.rest_kappa(self.t + h))
+        self.control.drive(self.system, self.t + h)
         after = self.system.evaluate(self.q, False).energy
-        self.system.set_rest_kappa(self.control.rest_kappa(t_eval))
+        self.control.drive(self.system, t_eval)
         return after - before
 
     def mechanical_energy(self) -> float:
         """E (every active energy term) + kinetic at the current state and time."""
-        self.system.set_rest_kappa(self.control.rest_kappa(self.t))
+        self.control.drive(self.system, self.t)
         return self.system.evaluate(self.q, False).energy + self.kinetic_energy()
 
     def run(self, until: float | None = None) -> RunStats:

@@ -32,8 +32,10 @@ ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane", "lo
 CONTACT_EFFECTS = ("contact", "plane")
 
 
-def rod_arrays(model: Model) -> RodArrays:
-    """The effects' view of a Model."""
+def rod_arrays(model: Model, q0: NDArray[np.float64] | None = None,
+               d1: NDArray[np.float64] | None = None) -> RodArrays:
+    """The effects' view of a Model; the loads' moments are anchored to the material frames of the
+    initial state (q0, d1: see ``RodSystem``), which a scene with [[load]] moments needs."""
     eff = model.scene.effects
     return RodArrays(
         n_vertices=model.n_vertices, closed=model.closed,
@@ -46,7 +48,14 @@ def rod_arrays(model: Model) -> RodArrays:
         vertex_mass=model.vertex_mass,
         gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None,
         contact=contact_parameters(model) if any(n in eff for n in CONTACT_EFFECTS) else None,
-        point_force=model.point_force)
+        loads=load_arrays(model, q0, d1) if model.scene.loads else None)
+
+
+def load_arrays(model: Model, q0: NDArray[np.float64] | None, d1: NDArray[np.float64] | None):
+    """The [[load]] entries as the load effect reads them (imported only for a scene with loads)."""
+    from dersim.effects.load import LoadArrays
+
+    return LoadArrays.build(model.scene.loads, model.n_vertices, model.closed, model.edge_vertices, q0, d1)
 
 
 def contact_parameters(model: Model):
@@ -80,9 +89,10 @@ class RodSystem:
     def __init__(self, model: Model, q0: NDArray[np.float64], d1: NDArray[np.float64],
                  solver: str = "auto", capture: bool = True) -> None:
         self.model = model
-        self.rod = rod_arrays(model)
+        self.rod = rod_arrays(model, q0, d1)
         names = [n for n in model.effects if n in ENERGY_EFFECTS]
         self.effects = make_effects(names, self.rod)
+        self._loads = next((e for e in self.effects if e.name == "load"), None)
         self.assembly = Assembly(model.n_dof, self.effects)
         self.buffers = self.assembly.new_buffers()
         self.frames = FrameTracker(self.rod)
@@ -118,6 +128,12 @@ class RodSystem:
     def set_rest_kappa(self, rest_kappa: NDArray[np.float64]) -> None:
         """Set the discrete rest curvature (S, 2) used by the bending term."""
         self._rest_host[:] = rest_kappa
+
+    def set_load_factors(self, factors: NDArray[np.float64]) -> None:
+        """Set the [[load]] schedules' factors (L,) at the time of the next evaluations (the load effect's
+        time input, as the rest curvature is the bending term's)."""
+        if self._loads is not None:
+            self._loads.set_factors(factors)
 
     def evaluate(self, q: NDArray[np.float64], hessian: bool) -> SystemEvaluation:
         """Energy, gradient and (when ``hessian``) Hessian at q, frames transported from the step start."""

@@ -403,7 +403,8 @@ def _loads(raw: Any, rod: RodSpec) -> tuple[LoadSpec, ...]:
         if not -n <= t["vertex"] < n:
             raise SceneError(f"load[{i}].vertex", t["vertex"], f"must lie in [-{n}, {n - 1}] (the rod has "
                              f"{n} vertices)")
-        loads.append(LoadSpec(vertex=t["vertex"] % n, force=t["force"]))
+        loads.append(LoadSpec(vertex=t["vertex"] % n, force=t["force"], torque=t["torque"],
+                              schedule=_schedule(f"load[{i}]", {k: t[k] for k in SCHEDULE})))
     return tuple(loads)
 
 

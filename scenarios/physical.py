@@ -132,7 +132,8 @@ def units_factor(units_text: str, units: UnitsSpec) -> float:
     ell, time, mass = units.length, units.time, units.mass
     factors = {"": 1.0, "radians": 1.0, "degrees": 1.0, "turns": 1.0, "bytes": 1.0, "thickness": 1.0,
                "length": ell, "time": time, "1/time": 1.0 / time, "length/time²": ell / time ** 2,
-               "1/length²": 1.0 / ell ** 2, "mass·length": mass * ell, "force": mass * ell / time ** 2}
+               "1/length²": 1.0 / ell ** 2, "mass·length": mass * ell, "force": mass * ell / time ** 2,
+               "force·length": mass * ell ** 2 / time ** 2}
     if units_text not in factors:
         raise AssertionError(f"no SI conversion for the units {units_text!r}")
     return factors[units_text]

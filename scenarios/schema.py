@@ -318,8 +318,16 @@ TABLES: dict[str, dict[str, Key]] = {
     "load": {
         "vertex": Key("int", REQUIRED, "the loaded vertex, 0 … N − 1; negative counts from the end "
                        "(−1 the last)", low=-1_000_000, high=1_000_000),
-        "force": Key("floats", (0.0, 0.0, 0.0), "constant point force on it (world axes)", "force",
-                      size=3),
+        "force": Key("floats", (0.0, 0.0, 0.0), "point force on it (world axes), times the schedule",
+                      "force", size=3),
+        "torque": Key("floats", (0.0, 0.0, 0.0), "point moment on it (world axes, right-handed), times "
+                       "the schedule; acts on the material frame of the adjacent edge(s)", "force·length",
+                       size=3),
+        "times": Key("floats", (0.0,), "schedule knot times, strictly increasing", "time"),
+        "values": Key("floats", (1.0,), "the factor on force and torque at the knots", ""),
+        "smooth": Key("bool", False, "C¹ smoothstep between knots instead of linear"),
+        "period": Key("float", 0.0, "repeat the schedule with this period (0: no repeat)", "time",
+                      low=0.0),
     },
     "time": {
         "duration": Key("float", 1.0, "simulated time", "time", low=0.0, open_low=True),

@@ -216,10 +216,13 @@ class ClampSpec:
 
 @dataclass(frozen=True)
 class LoadSpec:
-    """A constant point force (force units, world axes) on vertex ``vertex`` (0 … N − 1)."""
+    """A point force (force units) and a point moment (force × length) on vertex ``vertex``
+    (0 … N − 1), world axes, both times the dimensionless ``schedule`` (constant 1 by default)."""
 
     vertex: int
     force: tuple[float, float, float]
+    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    schedule: ScheduleSpec = field(default_factory=lambda: ScheduleSpec(values=(1.0,)))
 
 
 @dataclass(frozen=True)

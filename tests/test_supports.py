@@ -1,6 +1,7 @@
 """Supports (clamp, pin, slider) and point loads against beam theory: a tip-loaded cantilever, a
 simply supported beam whose slider end draws in by the arc-length it gives up, and the pinned–pinned
-Euler load from the Hessian of the compressed straight rod."""
+Euler load from the Hessian of the compressed straight rod; point moments (a cantilever rolled into a
+circular arc, a twisted rod), their exact derivatives, and a ramped load's quasi-static response."""
 
 import math
 
@@ -9,7 +10,8 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import brentq
 
-from dersim.equilibrium import static_equilibrium
+from dersim import finite_diff as fd
+from dersim.equilibrium import newton_on_energy, static_equilibrium, static_scene
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
 from scenarios.errors import SceneError
@@ -17,11 +19,11 @@ from scenarios.errors import SceneError
 B, EA = 1.0, 1e4  # soft bending stiffness and stretch stiffness of the strips (a = 50)
 
 
-def strip(n: int, clamps: list, loads: list = (), stretch: float = 1e6):
+def strip(n: int, clamps: list, loads: list = (), stretch: float = 1e6, a: float = 50.0, **tables):
     return scene_from_dict({"rod": {"closed": False, "length": 1.0, "vertices": n},
-                            "section": {"a": 50.0, "b": B, "stretch_stiffness": stretch},
+                            "section": {"a": a, "b": B, "stretch_stiffness": stretch},
                             "boundary": {"clamp": clamps}, "load": list(loads),
-                            "output": {"logs": []}})
+                            "output": {"logs": []}, **tables})
 
 
 def test_tip_loaded_cantilever() -> None:
@@ -105,6 +107,11 @@ def test_support_keys_are_checked(clamp: dict, key: str, fragment: str) -> None:
     ({"vertex": 11, "force": [1.0, 0.0, 0.0]}, "load[0].vertex", "[-11, 10]"),
     ({"force": [1.0, 0.0, 0.0]}, "load[0].vertex", "is required"),
     ({"vertex": 0, "force": [1.0, 0.0]}, "load[0].force", "a list of 3 finite numbers"),
+    ({"vertex": 0, "torque": [1.0, 0.0]}, "load[0].torque", "a list of 3 finite numbers"),
+    ({"vertex": 0, "force": [1.0, 0.0, 0.0], "times": [0.0, 1.0], "values": [1.0]}, "load[0].values",
+     "as many entries as load[0].times"),
+    ({"vertex": 0, "force": [1.0, 0.0, 0.0], "times": [1.0, 0.5], "values": [0.0, 1.0]}, "load[0].times[1]",
+     "strictly increasing"),
 ])
 def test_load_keys_are_checked(load: dict, key: str, fragment: str) -> None:
     with pytest.raises(SceneError) as err:
@@ -192,3 +199,128 @@ def test_vertex_supports_are_checked(support: dict, key: str, fragment: str) -> 
     with pytest.raises(SceneError) as err:
         strip(11, [{"vertex": 0, "kind": "pin"}, support])
     assert err.value.key == key and fragment in str(err.value)
+
+
+# -- point moments ----------------------------------------------------------------------------------
+
+def test_moment_derivatives_match_finite_differences() -> None:
+    """The load effect alone (moments on an end edge, an interior vertex's two edges and the other end,
+    a force) at a configuration away from the initial one and from the step start (swing, twist and
+    the frames' holonomy all non-zero): gradient and Hessian against central differences, Hessian
+    symmetric (the moment is conservative)."""
+    sim = Simulation(strip(6, [], [{"vertex": 0, "torque": [0.3, -0.2, 0.5]},
+                                   {"vertex": 2, "torque": [0.1, 0.7, -0.4], "force": [0.1, 0.2, 0.3]},
+                                   {"vertex": -1, "torque": [-0.6, 0.2, 0.9]}],
+                           stretch=1e2, a=2.0, effects={"enabled": []}))
+    assert sim.model.effects == ("load",)
+    system, n = sim.system, sim.model.n_dof
+    rng = np.random.default_rng(3)
+    system.commit(sim.q + 0.3 * rng.standard_normal(n))
+    q = sim.system.frames.geometry.q.numpy().copy() + 0.05 * rng.standard_normal(n)
+
+    def hessian(x):
+        ev = system.evaluate(x, True)
+        return sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr), shape=(n, n))
+
+    fd.check_gradient(lambda x: system.evaluate(x, False).energy,
+                      lambda x: system.evaluate(x, False).gradient.copy(), q, n_dirs=4)
+    fd.check_hessian(lambda x: system.evaluate(x, False).gradient.copy(), hessian, q, n_dirs=4)
+    dense = hessian(q).toarray()
+    assert np.abs(dense - dense.T).max() < 1e-12 * np.abs(dense).max()
+
+
+def polygon_radius(moment: float, n: int) -> tuple[float, float]:
+    """The discrete cantilever under an end moment M about its soft axis: every free vertex turns by
+    the same φ, b·2 tan(φ/2)/cos²(φ/2) = M h (∂/∂φ of ½ b (2 tan(φ/2))²/h), so the vertices lie on a
+    circle of radius h/(2 sin(φ/2)); (that radius, φ)."""
+    h = 1.0 / (n - 1)
+    phi = brentq(lambda p: 2 * B * math.tan(p / 2) / math.cos(p / 2) ** 2 - moment * h, 0.0, 3.0)
+    return h / (2 * math.sin(phi / 2)), phi
+
+
+@pytest.mark.parametrize("tip", [1.5, 3.0])
+def test_an_end_moment_rolls_a_cantilever_into_a_circle(tip: float) -> None:
+    """A moment M about the width axis at the tip of a cantilever (N = 41) bends it into an arc of
+    radius b/M (constant curvature M/b), to any tip angle below π: here 1.5 and 3.0 rad. The
+    discrete equilibrium is the regular polygon of ``polygon_radius`` to the solver's tolerance, and
+    its radius is b/M to O(h²): r M/b = cos⁻³(φ/2) (1 + 5.5×10⁻⁴ at tip angle 1.5, 1 + 2.2×10⁻³ at 3). Found by continuation in the load's
+    schedule (four equal increments of the factor, static solves at t = ¼, ½, ¾, 1): the schedule's
+    factor reaches the effect through the Control. EA = 10⁴: a pure moment stretches nothing."""
+    n = 41
+    moment = tip * B * (n - 1) / (n - 2)
+    scene = strip(n, [{"end": "start"}], [{"vertex": -1, "torque": [0.0, moment, 0.0],
+                                            "times": [0.0, 1.0], "values": [0.0, 1.0]}], stretch=1e4)
+    sim = Simulation(static_scene(scene))
+    q = sim.q
+    for t in (0.25, 0.5, 0.75, 1.0):
+        sim.control.drive(sim.system, t)
+        q = newton_on_energy(sim.system, sim.model, q, sim.model.fixed_dofs, 1e-10, 200).q
+        sim.system.commit(q)
+    x = sim.model.positions(q)
+    assert np.abs(x[:, 1]).max() == 0.0
+    xz = x[1:, [0, 2]]  # the free vertices (vertex 0 and 1 are clamped; 1 starts the arc)
+    design = np.c_[2 * xz, np.ones(len(xz))]
+    cx, cz, c = np.linalg.lstsq(design, (xz ** 2).sum(axis=1), rcond=None)[0]
+    radius = math.sqrt(c + cx * cx + cz * cz)
+    assert np.abs(np.hypot(xz[:, 0] - cx, xz[:, 1] - cz) - radius).max() < 1e-9 * radius
+    discrete, phi = polygon_radius(moment, n)
+    assert radius == pytest.approx(discrete, rel=1e-8)
+    end = x[-1] - x[-2]
+    assert math.atan2(-end[2], end[0]) == pytest.approx((n - 2) * phi, rel=1e-8)
+    # r M/b = cos⁻³(φ/2) = 1 + 3φ²/8 + …: the arc of radius b/M as h → 0 (φ = Mh/b + O(h³))
+    assert radius * moment / B == pytest.approx(math.cos(phi / 2) ** -3, rel=1e-8)
+    assert 0.37 * phi ** 2 < radius * moment / B - 1 < 0.38 * phi ** 2
+
+
+def test_a_twisting_moment_turns_the_end_by_tl_over_gj() -> None:
+    """A moment T along the axis of a straight cantilever (a = b, N = 21): the end's material frame
+    turns by θ = T L/GJ, L = 1 − h the distance from the clamped edge to the loaded one (GJ = 1), the
+    rod stays straight, ε_twist = ½ T θ and the moment's potential is −T θ; up to 2.4 rad."""
+    n = 21
+    for torque in (0.5, 2.5):
+        eq = static_equilibrium(strip(n, [{"end": "start"}], [{"vertex": -1, "torque": [torque, 0.0, 0.0]}],
+                                      stretch=1e4, a=B))
+        model, q = eq.sim.model, eq.sim.q
+        theta = q[4 * np.arange(model.n_edges) + 3]
+        turn = torque * (1.0 - 1.0 / (n - 1))
+        assert theta[-1] - theta[0] == pytest.approx(turn, rel=1e-12)
+        d1, _ = eq.sim.material_frames()
+        assert math.atan2(np.cross(d1[0], d1[-1])[0], d1[0] @ d1[-1]) == pytest.approx(turn, rel=1e-12)
+        assert np.abs(model.positions(q)[:, 1:]).max() < 1e-12
+        assert eq.energies["twist"] == pytest.approx(0.5 * torque * turn, rel=1e-12)
+        assert eq.energies["load"] == pytest.approx(-torque * turn, rel=1e-12)
+
+
+def test_a_ramped_load_tracks_the_static_response() -> None:
+    """A tip force ramped 0 → P over T = 8, then held, on a mass-damped cantilever (α = 2, N = 21,
+    generalized-α, h = 0.02; linear regime, δ/L = 3×10⁻⁴). The quasi-static response of
+    M ẍ + αM ẋ + K x = F t/T is x = K⁻¹F t/T − α K⁻¹ M K⁻¹ F/T (exact for the linear ramp): the run
+    follows it to 3×10⁻³ of the static deflection once the start's transient has decayed (t ≥ 4; the
+    lag itself is 3.6 % of it at t = 4), and after the hold sits at the static deflection to 10⁻³."""
+    n, p, ramp, alpha = 21, 1e-3, 8.0, 2.0
+    load = {"vertex": -1, "force": [0.0, 0.0, -p]}
+    dynamics = {"effects": {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": alpha},
+                "time": {"duration": 12.0, "dt": 0.02, "integrator": "generalized_alpha", "adaptive": False}}
+    scene = strip(n, [{"end": "start"}], [{**load, "times": [0.0, ramp], "values": [0.0, 1.0]}],
+                  stretch=1e4, **dynamics)
+    sim = Simulation(scene)
+    model, tip = sim.model, 4 * (n - 1) + 2
+    ev = sim.system.evaluate(sim.q, True)
+    free = np.setdiff1d(np.arange(model.n_dof), model.fixed_dofs)
+    K = sp.csr_matrix((ev.hessian_data.copy(), sim.system.indices, sim.system.indptr),
+                      shape=(model.n_dof, model.n_dof)).toarray()[np.ix_(free, free)]
+    force = np.zeros(model.n_dof)
+    force[tip] = -p
+    static = np.linalg.solve(K, force[free])
+    lag = alpha * np.linalg.solve(K, model.mass_diagonal[free] * static)
+    at = list(free).index(tip)
+    static_tip = static_equilibrium(strip(n, [{"end": "start"}], [load], stretch=1e4)).sim.q[tip]
+    assert static_tip == pytest.approx(static[at], rel=1e-6)
+    frames = []
+    sim.on_frame = lambda s: frames.append((s.t, s.q[tip]))
+    sim.run()
+    for t, z in frames:
+        if 4.0 <= t <= ramp:
+            assert abs(z - (static[at] * t - lag[at]) / ramp) < 3e-3 * abs(static[at]), (t, z)
+    assert abs(lag[at]) / (4.0 * abs(static[at])) > 0.03  # the lag matters at the 3×10⁻³ checked
+    assert frames[-1][0] == pytest.approx(12.0) and abs(frames[-1][1] / static[at] - 1) < 1e-3

@@ -58,7 +58,8 @@ class RodArrays:
         gravity: (3,) float64 acceleration g, or None.
         contact: the contact effects' constants (``dersim.effects.contact_params.ContactParameters``),
             or None when neither ``contact`` nor ``plane`` is simulated.
-        point_force: (N, 3) float64 constant point forces of the ``load`` effect, or None.
+        loads: the ``load`` effect's forces and moments (``dersim.effects.load.LoadArrays``), or None
+            when the scene has no [[load]].
     """
 
     n_vertices: int
@@ -75,7 +76,7 @@ class RodArrays:
     vertex_mass: np.ndarray
     gravity: np.ndarray | None = None
     contact: object | None = None
-    point_force: np.ndarray | None = None
+    loads: object | None = None
 
     @property
     def n_edges(self) -> int:
