@@ -1,23 +1,30 @@
-"""The two fold-curve figures of docs/statics.md ("Two-parameter continuation"), with their timings.
+"""The three region figures of docs/statics.md ("Two-parameter continuation"), with their timings.
 
-    python benchmarks/fold_curve_figures.py
+    python benchmarks/fold_curve_figures.py [nc1 nc2 switch] [--redraw]
 
-Scene annulus_1crease_switch (n_c = 1, γ = 90°, C = 0.002, O_c = 0.7, default mesh), its inverted state:
+(``--redraw``: only the figures, from the curves stored in the results file.)
 
-* ``gamma_oc``: the fold of the inverted branch in O_c (at γ = 90°) followed in γ down to 60° and up to
-  120° → docs/images/fold_curve_gamma_oc.png;
-* ``oc_kappa20a``: the first fold of the inverted branch in κ20a (at O_c = 0.7) followed in O_c down to
-  0.6 and up to 0.9 → docs/images/fold_curve_oc_kappa20a.png; the branch point that precedes it on
-  the κ20a branch is marked at O_c = 0.7.
+Each chart continues the scene's states in P (no branch switching), follows every located fold and
+simple branch point in Q both ways from the scene's value (``statics.region.follow_specials``) and
+shades the bistability region (``statics.region.bistable_band``: from the start P0 to the first loss of
+stability of either state):
 
-Writes benchmarks/results/fold_curves.json: per curve the number of points, wall seconds (this machine,
-one run) and the end values.
+* ``nc1``: annulus_1crease_bistable at O_c = 0.3 (γ = 90°), P = O_c to 1.3, Q = γ from 60° to 120°
+  → docs/images/region_nc1_gamma_oc.png;
+* ``nc2``: annulus_2crease at O_c = 0.3 (γ = 90°), P = O_c to 1.0, Q = γ from 60° to 120°
+  → docs/images/region_nc2_gamma_oc.png;
+* ``switch``: annulus_1crease_switch (O_c = 0.7), P = κ20a from 0 to 10, Q = O_c from 0.6 to 0.9: the
+  switching threshold of the inverted → folded snap → docs/images/region_switch_oc_kappa20a.png.
+
+Writes benchmarks/results/fold_curves.json: per chart the one-parameter special points, per curve its
+type, points, wall seconds (this machine, one run), stop reasons, end values, the largest |β| and |G|.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -25,82 +32,134 @@ import numpy as np
 
 from scenarios.loader import load_scene
 from statics.cache import static_solution
-from statics.fold_curves import follow_fold
+from statics.continuation import Branch
+from statics.region import _display, bistable_band, draw_region, follow_specials, polylines
 
 ROOT = Path(__file__).resolve().parents[1]
 
-
-def first(br, kind):
-    return next(s for s in br.specials if s.kind == kind)
-
-
-def two_ways(rs, fold, q, lam, mu, lo, hi):
-    """The fold curve from q[mu] down to ``lo`` and up to ``hi``, joined in increasing μ."""
-    out, info = [], []
-    for to in (lo, hi):
-        fc = follow_fold(rs, fold, q, lam, mu, to)
-        info.append({"to": to, "points": len(fc.points), "wall_s": fc.wall_s, "stop": fc.stop_reason,
-                     "lam_end": fc.points[-1].lam, "mu_end": fc.points[-1].mu})
-        pts = [(pt.mu, pt.lam) for pt in fc.points]
-        out = pts[::-1] + out[1:] if to == lo else out + pts[1:]
-    return np.array(out), info
+CHARTS = {
+    "nc1": dict(scene="annulus_1crease_bistable", overrides=["rest.overcurvature=0.3"], param="overcurvature",
+                to=1.3, curve="crease_angle", targets=(60.0, 120.0), stop_after=2,
+                title="n$_c$ = 1: bistability region in ($\\gamma$, $O_c$)", png="region_nc1_gamma_oc.png"),
+    "nc2": dict(scene="annulus_2crease", overrides=["rest.overcurvature=0.3"], param="overcurvature", to=1.0,
+                curve="crease_angle", targets=(60.0, 120.0), stop_after=1,
+                title="n$_c$ = 2: bistability region in ($\\gamma$, $O_c$)", png="region_nc2_gamma_oc.png"),
+    "switch": dict(scene="annulus_1crease_switch", overrides=[], param="kappa20a", to=10.0,
+                   curve="overcurvature", targets=(0.6, 0.9), stop_after=2,
+                   title="one-crease switch: threshold of the inverted → folded snap",
+                   png="region_switch_oc_kappa20a.png"),
+}
 
 
-def main() -> None:
+def state_branches(scene, param: str, to: float, stop_after: int | None) -> tuple[list[Branch], list]:
+    """The scene's folded and inverted states continued in ``param`` from the scene's value to ``to``
+    (the first ``stop_after`` special points at most), and the starts [(name, RodStatics, X, p)]."""
+    starts, branches = [], []
+    for name in ("folded", "inverted"):
+        rs, X, p = static_solution(scene, name)
+        k = rs.rod.param_names.index(param)
+        lo, hi = sorted((p[k], to))
+        t0 = time.perf_counter()
+        cont = rs.continuer(param, p)
+        br = cont.run(cont.start_point(X, p[k], math.copysign(1.0, to - p[k])), name, param, to=to,
+                      lam_bounds=(lo - 1e-9, hi + 1e-9), stop_after=stop_after)
+        br.wall_s = time.perf_counter() - t0
+        starts.append((name, rs, X, p))
+        branches.append(br)
+    return branches, starts
+
+
+def chart(key: str) -> dict:
+    """Compute chart ``key``: its results, with the curves' polylines and the band for ``draw``."""
+    c = CHARTS[key]
+    scene = load_scene(c["scene"], c["overrides"])
+    branches, starts = state_branches(scene, c["param"], c["to"], c["stop_after"])
+    rs_of = {name: rs for name, rs, _, _ in starts}
+    targets = [math.radians(t) if c["curve"] == "crease_angle" else t for t in c["targets"]]
+    t0 = time.perf_counter()
+    curves = follow_specials(branches, starts, c["param"], c["curve"], targets,
+                             progress=lambda m: print(m, file=sys.stderr, flush=True))
+    two = time.perf_counter() - t0
+    band = bistable_band(curves, {br.name: br for br in branches})
+    out = {"scene": c["scene"], "overrides": c["overrides"], "param": c["param"], "to": c["to"],
+           "curve": c["curve"], "targets": list(c["targets"]), "intervals": starts[0][1].col.N,
+           "one_parameter": [{"branch": br.name, "points": len(br.points), "stop": br.stop_reason,
+                              "wall_s": br.wall_s, "stable_at_start": br.points[0].info.get("stable"),
+                              "start": _display(br.param, br.points[0].lam),
+                              "specials": [{"type": s.kind, "value": _display(br.param, s.point.lam),
+                                            "multiplicity": s.multiplicity,
+                                            "located": s.point.info.get("located", True)}
+                                           for s in br.specials]} for br in branches],
+           "two_parameter_s": two, "curves": [], "lines": polylines(curves)}
+    for rc in curves:
+        fc = rc.curve
+        rs = rs_of[rc.state]
+        G = [float(np.max(np.abs(rs.col.residual(pt.X, _params(starts, rc.state, fc, pt)))))
+             for pt in fc.points]
+        out["curves"].append({"curve": fc.curve, "type": fc.kind, "branch": rc.branch, "bounds": rc.bounds,
+                              "points": len(fc.points), "wall_s": fc.wall_s, "stop": fc.stop_reason,
+                              "origin": list(rc.origin),
+                              "ends": [[_display(fc.mu_param, pt.mu), _display(fc.lam_param, pt.lam)]
+                                       for pt in (fc.points[0], fc.points[-1])],
+                              "max_abs_beta": max(abs(pt.beta) for pt in fc.points), "max_abs_G": max(G)})
+    if band is not None:
+        q, lo, hi = band
+        out["band"] = {"Q": q.tolist(), "P_lo": [None if math.isnan(x) else x for x in lo.tolist()],
+                       "P_hi": [None if math.isnan(x) else x for x in hi.tolist()]}
+    return out
+
+
+def draw(key: str, res: dict) -> None:
+    """The chart's figure from its results: the whole computed interval, and a zoom on the curves."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rs, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted")
-    results = {"scene": "annulus_1crease_switch", "state": "inverted", "intervals": rs.col.N}
-    # (γ, O_c)
-    t0 = time.perf_counter()
-    cont = rs.continuer("overcurvature", p)
-    br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", to=1.2,
-                  lam_bounds=(p[0], 1.2), stop_after=1)
-    fold = first(br, "fold").point
-    one = time.perf_counter() - t0
+    c = CHARTS[key]
+    band = None
+    if "band" in res:
+        b = res["band"]
+        band = tuple(np.array([np.nan if x is None else x for x in b[k]], dtype=float)
+                     for k in ("Q", "P_lo", "P_hi"))
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.2))
+    for ax, zoom in zip(axes, (False, True)):
+        draw_region(Path(), res["lines"], c["param"], c["curve"], band=band, ax=ax, legend=not zoom,
+                    title=c["title"] if not zoom else "zoom on the curves")
+        if zoom:
+            P = np.concatenate([ln["P"] for ln in res["lines"]])
+            pad = 0.08 * (P.max() - P.min())
+            ax.set_ylim(P.min() - pad, P.max() + pad)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/images" / c["png"], dpi=120)
+    plt.close(fig)
+
+
+def _params(starts, state: str, fc, pt) -> np.ndarray:
+    rs, p = next((rs, p) for name, rs, _, p in starts if name == state)
     q = p.copy()
-    q[0] = fold.lam
-    curve, info = two_ways(rs, fold, q, "overcurvature", "crease_angle", math.radians(60), math.radians(120))
-    results["gamma_oc"] = {"fold_Oc_at_90deg": fold.lam, "one_parameter_s": one, "curves": info}
-    fig, ax = plt.subplots(figsize=(5.6, 4.2))
-    ax.plot(np.degrees(curve[:, 0]), curve[:, 1], "k-", lw=1.8)
-    ax.plot([90.0], [fold.lam], "o", color="0.4", ms=6, label=f"one-parameter fold, $O_c$ = {fold.lam:.6f}")
-    ax.fill_between(np.degrees(curve[:, 0]), curve[:, 1], curve[:, 1].min() - 0.02, color="0.9")
-    ax.set_xlabel(r"$\gamma$ (deg)")
-    ax.set_ylabel(r"$O_c$")
-    ax.set_title("n$_c$ = 1: fold of the inverted branch (inverted state exists below)", fontsize=9)
-    ax.legend(fontsize=8, frameon=False)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs/images/fold_curve_gamma_oc.png", dpi=130)
-    plt.close(fig)
-    # (O_c, κ20a)
-    t0 = time.perf_counter()
-    cont = rs.continuer("kappa20a", p)
-    br = cont.run(cont.start_point(X, p[2], 1.0), "inverted", "kappa20a", to=30.0, lam_bounds=(-1.0, 30.0),
-                  stop_after=2)
-    fold, bp = first(br, "fold").point, first(br, "branch").point
-    one = time.perf_counter() - t0
-    curve, info = two_ways(rs, fold, p, "kappa20a", "overcurvature", 0.6, 0.9)
-    results["oc_kappa20a"] = {"fold_kappa20a_at_0.7": fold.lam, "branch_kappa20a_at_0.7": bp.lam,
-                              "one_parameter_s": one, "curves": info}
-    fig, ax = plt.subplots(figsize=(5.6, 4.2))
-    ax.plot(curve[:, 0], curve[:, 1], "k-", lw=1.8, label="fold of the inverted branch")
-    ax.plot([0.7], [fold.lam], "o", color="0.4", ms=6, label=rf"one-parameter fold, $\kappa_{{20a}}$ = {fold.lam:.4f}")
-    ax.plot([0.7], [bp.lam], "kx", ms=7, label=rf"branch point before it, $\kappa_{{20a}}$ = {bp.lam:.4f}")
-    ax.set_xlabel(r"$O_c$")
-    ax.set_ylabel(r"$\kappa_{20a}$")
-    ax.set_title("one-crease switch: switching threshold of the inverted state", fontsize=9)
-    ax.legend(fontsize=8, frameon=False)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs/images/fold_curve_oc_kappa20a.png", dpi=130)
-    plt.close(fig)
-    out = ROOT / "benchmarks/results/fold_curves.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps(results, indent=2))
+    names = rs.rod.param_names
+    q[names.index(fc.lam_param)] = pt.lam
+    q[names.index(fc.mu_param)] = pt.mu
+    return q
+
+
+def main(keys: list[str], redraw: bool = False) -> None:
+    """Compute (or with ``redraw`` only draw, from the results file) the charts ``keys`` (all when
+    empty)."""
+    path = ROOT / "benchmarks/results/fold_curves.json"
+    results = json.loads(path.read_text()) if path.exists() else {}
+    results = {k: v for k, v in results.items() if k in CHARTS}
+    for key in keys or list(CHARTS):
+        if not redraw:
+            t0 = time.perf_counter()
+            results[key] = chart(key)
+            results[key]["total_s"] = time.perf_counter() - t0
+            path.write_text(json.dumps(results, indent=1) + "\n")
+            print(json.dumps({k: v for k, v in results[key].items() if k not in ("lines", "band")}, indent=1))
+        draw(key, results[key])
 
 
 if __name__ == "__main__":
-    main()
+    args = sys.argv[1:]
+    main([a for a in args if a != "--redraw"], redraw="--redraw" in args)

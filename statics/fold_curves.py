@@ -73,8 +73,10 @@ class CurveSettings:
 
 @dataclass
 class CurvePoint:
-    """One fold on the curve: X the collocation unknowns, lam and mu the two parameters, t the unit
-    tangent (len(X) + 2,), v the null vector of G_X (cᵀ v = 1), g the test function (≈ 0), energy ε."""
+    """One point of a curve of special points: X the collocation unknowns, lam and mu the two
+    parameters, t the unit tangent (len(X) + 2,), v the null vector of G_X (cᵀ v = 1), g the test
+    function (≈ 0), energy ε; beta the unfolding unknown of a branch-point curve
+    (``statics.branch_curves``; 0 on a fold curve)."""
 
     X: NDArray
     lam: float
@@ -83,11 +85,12 @@ class CurvePoint:
     v: NDArray
     g: float
     energy: float
+    beta: float = 0.0
 
 
 @dataclass
 class FoldCurve:
-    """The folds of one branch as μ changes; ``kind`` is "fold"."""
+    """The folds (``kind`` "fold") or branch points ("branch") of one branch as μ changes."""
 
     curve: int
     kind: str
@@ -102,6 +105,8 @@ class FoldSystem:
     """The extended system (G, g) of ``col``'s problem in parameters p[k_lam] = λ, p[k_mu] = μ about the
     base parameters ``p``; ``weights`` (len col.size) is the X part of the continuation's inner product
     and ``energy`` (X → ε) is attached to every point."""
+
+    kind = "fold"
 
     def __init__(self, col: Collocation, p: NDArray, k_lam: int, k_mu: int, weights: NDArray,
                  energy: Callable[[NDArray], float], settings: CurveSettings | None = None,
@@ -155,9 +160,9 @@ class FoldSystem:
         wg = lu.solve(e, trans="T")
         return float(vg[-1]), vg[:-1], wg[:-1], lu
 
-    def _linear(self, u: NDArray, row: NDArray):
-        """Residual function pieces and a solver for the Newton matrix [[G_X, G_λ, G_μ], [g_X, g_λ, g_μ],
-        [rowᵀ]] at u: returns (G, g, v, w, solve) with solve(f1, f2, f3) → du."""
+    def _pieces(self, u: NDArray) -> tuple:
+        """At u = (X, λ, μ): (G, g, v, w, LU of M, G_λ, G_μ, g_X, g_λ, g_μ, D), the residual, the test
+        function with its null vectors, every derivative the Newton matrices need and D = G_XX[v, ·]."""
         X, lam, mu = u[:-2], u[-2], u[-1]
         p = self.params(lam, mu)
         col = self.col
@@ -174,6 +179,12 @@ class FoldSystem:
                          - col.param_derivative(X - h * v, p, self.k_lam))) / (2.0 * h)
         gm = -float(w @ (col.param_derivative(X + h * v, p, self.k_mu)
                          - col.param_derivative(X - h * v, p, self.k_mu))) / (2.0 * h)
+        return G, g, v, w, lu, Gl, Gm, gX, gl, gm, D
+
+    def _linear(self, u: NDArray, row: NDArray):
+        """Residual function pieces and a solver for the Newton matrix [[G_X, G_λ, G_μ], [g_X, g_λ, g_μ],
+        [rowᵀ]] at u: returns (G, g, v, w, solve) with solve(f1, f2, f3) → du."""
+        G, g, v, w, lu, Gl, Gm, gX, gl, gm, _ = self._pieces(u)
         n = self.n
         # M⁻¹ applied to [f; 0], [0; 1], [−G_λ; 0], [−G_μ; 0]: dX = a0 + σ a1 + dλ a2 + dμ a3, where
         # σ = cᵀ dX is free and the bordered unknown ζ must vanish.
@@ -252,7 +263,7 @@ class FoldSystem:
         ``lam_bounds``, the step falls below ds_min or max_steps points are computed."""
         st = self.set
         names = self.col.problem.param_names
-        fc = FoldCurve(curve, "fold", names[self.k_lam], names[self.k_mu], [start])
+        fc = FoldCurve(curve, self.kind, names[self.k_lam], names[self.k_mu], [start])
         t0 = time.perf_counter()
         ds = st.ds
         cur = start
@@ -292,7 +303,7 @@ class FoldSystem:
             fc.points.append(new)
             cur = new
             if self.progress and len(fc.points) % 10 == 0:
-                self.progress(f"fold curve {curve}: {len(fc.points)} points, {names[self.k_mu]} = "
+                self.progress(f"{self.kind} curve {curve}: {len(fc.points)} points, {names[self.k_mu]} = "
                               f"{cur.mu:.6g}, {names[self.k_lam]} = {cur.lam:.6g}, ds = {ds:.3g}")
             if not lam_bounds[0] <= cur.lam <= lam_bounds[1]:
                 fc.stop_reason = "bounds"
@@ -306,16 +317,18 @@ class FoldSystem:
 
 def rod_fold_system(rs: "RodStatics", p: NDArray, lam_param: str, mu_param: str,
                     settings: CurveSettings | None = None,
-                    progress: Callable[[str], None] | None = None) -> FoldSystem:
-    """The fold system of a scene's annulus (``statics.route.RodStatics``) in λ = ``lam_param`` and
-    μ = ``mu_param`` (names of ``statics.rod.PARAMS``) about the parameters ``p``."""
+                    progress: Callable[[str], None] | None = None,
+                    system: type[FoldSystem] = FoldSystem) -> FoldSystem:
+    """The fold system (or another ``system`` built the same way, such as
+    ``statics.branch_curves.BranchSystem``) of a scene's annulus (``statics.route.RodStatics``) in
+    λ = ``lam_param`` and μ = ``mu_param`` (names of ``statics.rod.PARAMS``) about the parameters ``p``."""
     names = rs.rod.param_names
     for key, name in (("param", lam_param), ("curve", mu_param)):
         if name not in names:
             raise ValueError(f"--{key} {name!r}: one of {', '.join(names)}")
     k_lam = names.index(lam_param)
     weights = rs.continuer(lam_param, p).W[:-1]
-    return FoldSystem(rs.col, p, k_lam, names.index(mu_param), weights, rs.energy, settings, progress)
+    return system(rs.col, p, k_lam, names.index(mu_param), weights, rs.energy, settings, progress)
 
 
 def follow_fold(rs: "RodStatics", fold: "Point", p: NDArray, lam_param: str, mu_param: str, to: float,
