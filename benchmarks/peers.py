@@ -11,20 +11,22 @@ PyElastica's shear and rotary inertia (Timoshenko terms, absent in DER) move the
   ring       — a free closed ring of circumference 1 (R = 1/2π), stress free, started with the velocity
                of its inextensible in-plane n = 2 mode (v_r = A cos 2φ, v_φ = −(A/2) sin 2φ, A = 10⁻³).
                ω₂² = (EI/(μ R⁴)) n²(n² − 1)²/(n² + 1). Accuracy: the error of the fitted ω₂.
-Each code runs a ladder of resolutions (edges, step), coarse to fine, over two periods; for each target
-accuracy (``--targets``, default 1 % and 0.3 %) the first rung whose errors are all below it is the code's
-matched-accuracy result, and its wall time per simulated second (after a warm-up run, so JIT compilation
-is not counted) is compared with ours at the same target.
-
-PyElastica is explicit (position Verlet): its step is bounded by the stretch wave and the shear-rotation
-mode, dt = ¼ min(h, r)/√(EA/μ) (r the section radius; larger steps diverged here).
-dismech-newton (``DiSMechSolver``, strain-space ADMM, float32, θ = ½: implicit midpoint) runs on the CPU
-device. Its 0.1.0.post4 release does not import on Python 3.11 (``Slots | None`` on a Warp struct is
-evaluated at class creation); :func:`import_dismech` gives Warp's ``Struct`` an ``__or__`` for the length of
-the import only. A peer that is not installed is reported as such and the rest still runs.
+The comparison is made fair in four ways (issue 15, item 2):
+  (a) the step: every code's step on every mesh is the largest found by one search — start from a step
+      at which the code is accurate in time (the implicit codes: a hundredth of the period; PyElastica,
+      explicit: ¼ min(h, r)/√(EA/μ), the stretch wave's and the shear-rotation mode's crossing time),
+      double it until the run diverges or misses the target, then back off to the last step that met it
+      and try once more at √2 times that;
+  (b) the timed runs of the matched configurations are interleaved, the order rotated every repeat, so
+      the machine's load falls on every code alike (the search's runs are not timed);
+  (c) a matched result must hold under refinement: for each target the matched mesh is the first of the
+      ladder from which every finer mesh also meets the target (each at its own searched step; on every
+      mesh the search's smaller steps met it too); a match on the ladder's finest mesh is flagged, its
+      refinement not checked;
+  (d) each code's precision and device are recorded next to its ratios (:data:`CODE_FACTS`).
 
 Writes benchmarks/results/peers.json and peers.png. Usage:
-    pip install -e '.[peers]'; python benchmarks/peers.py [--quick] [--target 0.01]
+    pip install -e '.[peers]'; python benchmarks/peers.py [--quick] [--targets 0.01,0.003] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -55,16 +57,30 @@ def stretch_rigidity(problem: str) -> float:
     return 4.0 * EI / SECTION_RADIUS[problem] ** 2
 
 
-LADDERS = {  # (edges, steps per period), coarse to fine
-    "cantilever": [(10, 25), (20, 25), (20, 50), (40, 50), (40, 100), (80, 100), (160, 200)],
-    "ring": [(24, 25), (24, 50), (48, 50), (48, 100), (96, 100), (192, 200)],
+MESHES = {  # edges, coarse to fine
+    "cantilever": [10, 20, 40, 80],
+    "ring": [24, 48, 96, 192],
 }
-#: PyElastica's step is set by stability, not by the ladder: its rungs refine the mesh only
-#: (50 samples per period for the fit).
-EXPLICIT_LADDERS = {
-    "cantilever": [(10, 50), (20, 50), (40, 50), (80, 50), (160, 50)],
-    "ring": [(24, 50), (48, 50), (96, 50), (192, 50)],
+QUICK_MESHES = {"cantilever": [10, 20, 40], "ring": [24, 48, 96]}
+IMPLICIT_START = 100
+"""The implicit codes' search starts at this many steps per period (the implicit midpoint rule's period
+error there is (2π/100)²/12 = 3.3×10⁻⁴, below every target)."""
+MIN_STEPS_PER_PERIOD = 4.0
+"""The search stops doubling below this many steps per period (the harmonic fit needs samples)."""
+SAMPLES_PER_PERIOD = 50
+"""PyElastica's recorded samples per period (its steps are far finer)."""
+DIVERGED = 1.0
+"""A measured displacement beyond this (length units) is a diverged run: it is stopped."""
+
+CODE_FACTS = {
+    "dersim": {"precision": "float64", "device": "CPU (its target)",
+               "method": "DER, implicit midpoint (Newton, sparse direct solve)"},
+    "dismech-newton": {"precision": "float32", "device": "CPU (a GPU-oriented Warp/Newton code)",
+                       "method": "DiSMech strain-space ADMM, 10 iterations a step, θ = ½"},
+    "PyElastica": {"precision": "float64", "device": "CPU (numba; its target)",
+                   "method": "Cosserat rod, position Verlet (explicit)"},
 }
+"""What each code's ratio is measured with: its arithmetic precision, the device it ran on and its method."""
 
 
 # -- the problems' analytic answers and the fits ---------------------------------------------------
@@ -78,6 +94,11 @@ def ring_reference() -> dict:
     n = 2
     omega = math.sqrt(EI / (MU * RADIUS ** 4) * n * n * (n * n - 1) ** 2 / (n * n + 1))
     return {"omega": omega, "period": 2 * math.pi / omega}
+
+
+def reference(problem: str, edges: int) -> dict:
+    """The analytic answer (ω, period, and the sag for the cantilever) of ``problem`` on ``edges`` edges."""
+    return ring_reference() if problem == "ring" else cantilever_reference(edges)
 
 
 def fit_harmonic(t: np.ndarray, y: np.ndarray, omega_guess: float) -> tuple[float, float]:
@@ -114,20 +135,22 @@ def ring_mode_amplitude(x: np.ndarray) -> float:
     return float(np.mean((np.linalg.norm(d[:, :2], axis=1) - RADIUS) * np.cos(2 * phi)) * 2.0)
 
 
-# -- the codes: each run(problem, edges, steps_per_period) returns (t, y, wall, simulated) -----------
+# -- the codes: start_step(problem, edges); run(problem, edges, h, periods) -> (t, y, wall, simulated) ---
 class Dersim:
     name = "dersim"
 
     def available(self) -> str | None:
         return None
 
-    def run(self, problem: str, edges: int, per_period: int, periods: float) -> tuple:
+    def start_step(self, problem: str, edges: int) -> float:
+        return reference(problem, edges)["period"] / IMPLICIT_START
+
+    def run(self, problem: str, edges: int, h: float, periods: float) -> tuple:
         from dersim.simulation import Simulation
         from scenarios.build import scene_from_dict
 
         closed = problem == "ring"
-        ref = ring_reference() if closed else cantilever_reference(edges)
-        h = ref["period"] / per_period
+        ref = reference(problem, edges)
         data = {"rod": {"closed": closed, "length": 1.0, "vertices": edges if closed else edges + 1},
                 "section": {"a": EI, "b": EI, "stretch_stiffness": stretch_rigidity(problem),
                             "width": 2 * SECTION_RADIUS[problem]},
@@ -167,7 +190,6 @@ class Dersim:
 
 class PyElastica:
     name = "PyElastica"
-    ladders = EXPLICIT_LADDERS
 
     def available(self) -> str | None:
         try:
@@ -176,14 +198,19 @@ class PyElastica:
             return f"import elastica failed: {exc!r}"
         return None
 
-    def run(self, problem: str, edges: int, per_period: int, periods: float) -> tuple:
+    def start_step(self, problem: str, edges: int) -> float:
+        """¼ of the stretch wave's crossing time of an edge or of the section radius (the shear-rotation
+        mode's frequency is ≈ √(GA/(ρI)) ∝ c/r, independent of the mesh)."""
+        return 0.25 * min(1.0 / edges, SECTION_RADIUS[problem]) / math.sqrt(stretch_rigidity(problem) / MU)
+
+    def run(self, problem: str, edges: int, h: float, periods: float) -> tuple:
         import elastica as ea
 
         class Collection(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.CallBacks):
             pass
 
         closed = problem == "ring"
-        ref = ring_reference() if closed else cantilever_reference(edges)
+        ref = reference(problem, edges)
         r = SECTION_RADIUS[problem]
         area, inertia = math.pi * r * r, math.pi * r ** 4 / 4
         E = EI / inertia
@@ -207,22 +234,20 @@ class PyElastica:
             measure = lambda: -float(rod.position_collection[2, -1])  # noqa: E731
         system.finalize()
         stepper = ea.PositionVerlet()
-        # explicit stability: a quarter of the stretch wave's crossing time of an edge, or of the section
-        # radius (the shear-rotation mode's frequency is ≈ √(GA/(ρI)) ∝ c/r, independent of the mesh)
-        h_wave = 0.25 * min(1.0 / edges, r) / math.sqrt(stretch_rigidity(problem) / MU)
-        substeps = max(1, int(math.ceil(ref["period"] / per_period / h_wave)))
-        dt = ref["period"] / per_period / substeps
-        samples = int(round(periods * per_period))
+        steps = int(round(periods * ref["period"] / h))
+        stride = max(1, int(round(ref["period"] / SAMPLES_PER_PERIOD / h)))
         t, y = [], []
-        now = np.float64(0.0)
+        now, dt = np.float64(0.0), np.float64(h)
         start = time.perf_counter()
-        for _ in range(samples):
-            for _ in range(substeps):
-                now = stepper.step(system, now, np.float64(dt))
-            t.append(float(now))
-            y.append(measure())
+        for k in range(1, steps + 1):
+            now = stepper.step(system, now, dt)
+            if k % stride == 0 or k == steps:
+                t.append(float(now))
+                y.append(measure())
+                if not abs(y[-1]) < DIVERGED:  # NaN or runaway: diverged, stop here
+                    break
         wall = time.perf_counter() - start
-        return np.array(t), np.array(y), wall, samples * substeps * dt
+        return np.array(t), np.array(y), wall, float(now)
 
 
 def import_dismech():
@@ -255,12 +280,15 @@ class Dismech:
             return f"import dismech_newton failed: {exc!r}"
         return None
 
-    def run(self, problem: str, edges: int, per_period: int, periods: float) -> tuple:
+    def start_step(self, problem: str, edges: int) -> float:
+        return reference(problem, edges)["period"] / IMPLICIT_START
+
+    def run(self, problem: str, edges: int, h: float, periods: float) -> tuple:
         import warp as wp
 
         dm, newton = import_dismech()
         closed = problem == "ring"
-        ref = ring_reference() if closed else cantilever_reference(edges)
+        ref = reference(problem, edges)
         r, ea = SECTION_RADIUS[problem], stretch_rigidity(problem)
         rigidities = dict(radius=r, stretch_rigidity=ea, shear_rigidity=ea, bend_rigidity=EI, twist_rigidity=GJ)
         builder = newton.ModelBuilder(gravity=(0.0, 0.0, 0.0 if closed else -GRAVITY))
@@ -288,8 +316,7 @@ class Dismech:
             measure = lambda s: ring_mode_amplitude(s.particle_q.numpy().astype(np.float64))  # noqa: E731
         else:
             measure = lambda s: -float(s.particle_q.numpy()[-1, 2])  # noqa: E731
-        h = ref["period"] / per_period
-        steps = int(round(periods * per_period))
+        steps = int(round(periods * ref["period"] / h))
         t, y = [], []
         start = time.perf_counter()
         for k in range(steps):
@@ -297,8 +324,10 @@ class Dismech:
             s0, s1 = s1, s0
             t.append((k + 1) * h)
             y.append(measure(s0))
+            if not abs(y[-1]) < DIVERGED:
+                break
         wall = time.perf_counter() - start
-        return np.array(t), np.array(y), wall, steps * h
+        return np.array(t), np.array(y), wall, t[-1]
 
 
 # -- the study -------------------------------------------------------------------------------------
@@ -315,44 +344,136 @@ def accuracy(problem: str, edges: int, t: np.ndarray, y: np.ndarray) -> dict:
             "sag": mean, "sag_ref": ref["sag"], "sag_error": abs(mean / ref["sag"] - 1)}
 
 
-def study(code, problem: str, targets: list[float], periods: float, repeats: int, log) -> dict:
-    """Run code's ladder for problem until the finest target is met; the first rung meeting each target.
-    Each rung runs ``repeats`` times: the accuracy is the first run's (runs are deterministic), the wall
-    time the median."""
-    rows, matched = [], {}
-    ladder = getattr(code, "ladders", LADDERS)[problem]
-    code.run(problem, *ladder[0], 0.2)  # warm-up: JIT compilation is not timed
-    for edges, per_period in ladder:
-        t, y, wall, simulated = code.run(problem, edges, per_period, periods)
-        walls = [wall] + [code.run(problem, edges, per_period, periods)[2] for _ in range(repeats - 1)]
-        wall = statistics.median(walls)
-        row = {"edges": edges, "steps_per_period": per_period, "wall_s": wall, "simulated_s": simulated,
-               "wall_per_simulated_s": wall / simulated, **accuracy(problem, edges, t, y)}
-        row["error"] = max(row["omega_error"], row.get("sag_error", 0.0))
-        rows.append(row)
-        log(f"  {code.name:15s} {problem:10s} edges={edges:4d} per_period={per_period:4d} "
-            f"ω err={row['omega_error']:.2e} sag err={row.get('sag_error', 0.0):.2e} "
-            f"wall/sim s={row['wall_per_simulated_s']:.3g}")
-        for target in targets:
-            if str(target) not in matched and row["error"] <= target:
-                matched[str(target)] = row
-        if len(matched) == len(targets) or row["wall_s"] > 120.0:
+def rung(code, problem: str, edges: int, h: float, periods: float) -> dict:
+    """One untimed run of ``code`` at (edges, step h): its errors (inf when it diverged or stopped early)."""
+    ref = reference(problem, edges)
+    try:
+        t, y, wall, simulated = code.run(problem, edges, h, periods)
+    except (RuntimeError, FloatingPointError) as exc:  # e.g. dersim's Newton failing at every retry
+        print(f"  {code.name}: {problem} edges={edges} dt={h:.3g} failed: {exc}")
+        t, y, wall, simulated = np.zeros(0), np.zeros(0), math.nan, 0.0
+    complete = simulated >= periods * ref["period"] - 0.51 * h and np.all(np.isfinite(y))  # steps round
+    errors = accuracy(problem, edges, t, y) if complete else {"omega_error": math.inf, "sag_error": math.inf}
+    row = {"edges": edges, "dt": h, "steps_per_period": ref["period"] / h, "wall_s": wall,
+           "simulated_s": simulated, "wall_per_simulated_s": wall / simulated if simulated > 0 else math.inf,
+           "diverged": not complete, **errors}
+    row["error"] = max(row["omega_error"], row.get("sag_error", 0.0))
+    return row
+
+
+def search_steps(code, problem: str, edges: int, targets: list[float], periods: float, log) -> dict:
+    """The step search on one mesh (module docstring, (a)): double from the code's start step until the
+    run diverges, misses the loosest target or falls below ``MIN_STEPS_PER_PERIOD``; for each target, the
+    largest step before the first miss, then one try at √2 times it. Returns the runs and, per target,
+    the chosen run (None when the start step already misses)."""
+    loosest = max(targets)
+    runs, h = [], code.start_step(problem, edges)
+    while True:
+        row = rung(code, problem, edges, h, periods)
+        runs.append(row)
+        log(f"  {code.name:15s} {problem:10s} edges={edges:4d} dt={h:.3g} ({row['steps_per_period']:.4g}/period) "
+            f"error={row['error']:.3e}{' diverged' if row['diverged'] else ''}")
+        if row["error"] > loosest or row["steps_per_period"] / 2.0 < MIN_STEPS_PER_PERIOD:
             break
-    return {"matched": matched, "ladder": rows}
+        h *= 2.0
+    chosen = {}
+    for target in targets:
+        passing = []
+        for row in runs:
+            if row["error"] > target:
+                break
+            passing.append(row)
+        if not passing:
+            chosen[str(target)] = None
+            continue
+        best = passing[-1]
+        if len(passing) < len(runs) or runs[-1]["error"] > target:  # a miss above: back off and try √2
+            trial = next((r for r in runs if r["dt"] == best["dt"] * math.sqrt(2.0)), None)
+            if trial is None and best["steps_per_period"] / math.sqrt(2.0) >= MIN_STEPS_PER_PERIOD:
+                trial = rung(code, problem, edges, best["dt"] * math.sqrt(2.0), periods)
+                runs.append(trial)
+                log(f"  {code.name:15s} {problem:10s} edges={edges:4d} dt={trial['dt']:.3g} (back-off) "
+                    f"error={trial['error']:.3e}{' diverged' if trial['diverged'] else ''}")
+            if trial is not None and trial["error"] <= target:
+                best = trial
+        chosen[str(target)] = best
+    return {"edges": edges, "runs": runs, "chosen": chosen}
+
+
+def match_under_refinement(meshes: list[dict], target: float) -> dict | None:
+    """The matched configuration for ``target`` (module docstring, (c)): on the coarsest mesh possible,
+    the largest step whose every finer rung also meets the target — every run of that mesh and of each
+    finer mesh at as many or more steps per period (a run that diverged marks a stability limit, not an
+    accuracy, and is left out), each finer mesh having met the target somewhere. ``finest`` marks a match
+    on the ladder's last mesh, with nothing finer to check; ``finer_errors`` are the finer meshes' errors
+    at the same or the next finer step."""
+    key = str(target)
+
+    def finer_rungs(j: int, spp: float) -> list[dict]:
+        return [r for r in meshes[j]["runs"] if not r["diverged"] and r["steps_per_period"] >= spp * (1 - 1e-9)]
+
+    for i, mesh in enumerate(meshes):
+        if any(m["chosen"][key] is None for m in meshes[i:]):
+            continue
+        passing = sorted((r for r in mesh["runs"] if r["error"] <= target), key=lambda r: r["steps_per_period"])
+        for cand in passing:  # largest step first
+            spp = cand["steps_per_period"]
+            rungs = [finer_rungs(j, spp) for j in range(i, len(meshes))]
+            if all(r["error"] <= target for rs in rungs for r in rs):
+                nearest = [min(rs, key=lambda r: r["steps_per_period"])["error"] if rs else None
+                           for rs in rungs[1:]]
+                return {**cand, "finest": i == len(meshes) - 1, "finer_errors": nearest}
+    return None
+
+
+def study(code, problem: str, meshes: list[int], targets: list[float], periods: float, log) -> dict:
+    """Every mesh's step search, and for each target the matched configuration (untimed here)."""
+    code.run(problem, meshes[0], code.start_step(problem, meshes[0]), 0.2)  # warm-up: JIT not timed
+    searched = [search_steps(code, problem, edges, targets, periods, log) for edges in meshes]
+    matched = {str(t): match_under_refinement(searched, t) for t in targets}
+    ladder = [row for mesh in searched for row in mesh["runs"] if not row["diverged"]]
+    return {"meshes": searched, "matched": matched, "ladder": ladder}
+
+
+def time_interleaved(codes: dict, payload: dict, periods: float, repeats: int, log) -> None:
+    """Time every matched configuration ``repeats`` times, all codes' runs interleaved and the order
+    rotated by one each repeat (module docstring, (b)); the median wall goes into each matched entry."""
+    configs = {}
+    for name, res in payload["codes"].items():
+        for problem, study_ in res.items():
+            for m in study_["matched"].values():
+                if m is not None:
+                    configs.setdefault((name, problem, m["edges"], m["dt"]), []).append(m)
+    order = list(configs)
+    walls = {key: [] for key in order}
+    for k in range(repeats):
+        for key in order[k % len(order):] + order[:k % len(order)] if order else []:
+            name, problem, edges, h = key
+            _, _, wall, simulated = codes[name].run(problem, edges, h, periods)
+            walls[key].append(wall / simulated)
+            log(f"  timed {k + 1}/{repeats} {name:15s} {problem:10s} edges={edges:4d} dt={h:.3g} "
+                f"wall/sim s={walls[key][-1]:.3g}")
+    for key, entries in configs.items():
+        for m in entries:
+            m["timed_wall_per_simulated_s"] = walls[key]
+            m["wall_per_simulated_s"] = statistics.median(walls[key])
 
 
 def peer_table(payload: dict) -> list[dict]:
-    """One row per (problem, target, code): the matched rung and its time ratio to dersim's."""
+    """One row per (problem, target, code): the matched configuration, its precision and device, and its
+    time ratio to dersim's."""
     table = []
-    for problem in LADDERS:
+    for problem in MESHES:
         for target in payload["targets"]:
             base = payload["codes"].get("dersim", {}).get(problem, {}).get("matched", {}).get(str(target))
             for name, res in payload["codes"].items():
                 m = res[problem]["matched"].get(str(target))
                 table.append({
-                    "problem": problem, "target": target, "code": name,
-                    "edges": m and m["edges"], "steps_per_period": m and m["steps_per_period"],
+                    "problem": problem, "target": target, "code": name, **CODE_FACTS[name],
+                    "edges": m and m["edges"], "dt": m and m["dt"],
+                    "steps_per_period": m and m["steps_per_period"],
                     "omega_error": m and m["omega_error"], "sag_error": m and m.get("sag_error"),
+                    "finer_errors": m and m["finer_errors"], "finest_mesh": m and m["finest"],
                     "wall_per_simulated_s": m and m["wall_per_simulated_s"],
                     "ratio_to_dersim": (m["wall_per_simulated_s"] / base["wall_per_simulated_s"])
                     if (m and base) else None})
@@ -364,8 +485,9 @@ ERROR_LABELS = {"cantilever": "max relative error of ω₁ and the sag", "ring":
 
 
 def peers_figure(payload: dict):
-    """Error against wall time per simulated second, one panel per problem, one line per code; the
-    dotted lines are the target accuracies at which the codes are compared."""
+    """Error against wall time per simulated second, one panel per problem: every search run as a dot
+    (untimed: wall as it happened), the matched configurations' interleaved median as an open circle;
+    the dotted lines are the target accuracies at which the codes are compared."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -377,8 +499,13 @@ def peers_figure(payload: dict):
             ladder = res.get(problem, {}).get("ladder", [])
             if not ladder:
                 continue
-            ax.loglog([r["wall_per_simulated_s"] for r in ladder], [r["error"] for r in ladder], "o-",
-                      label=name)
+            line, = ax.loglog([r["wall_per_simulated_s"] for r in ladder], [r["error"] for r in ladder], ".",
+                              alpha=0.5, label=f"{name} ({CODE_FACTS.get(name, {}).get('precision', '?')}, "
+                                               "search runs)")
+            timed = [m for m in res[problem].get("matched", {}).values() if m and "timed_wall_per_simulated_s" in m]
+            if timed:
+                ax.loglog([m["wall_per_simulated_s"] for m in timed], [m["error"] for m in timed], "o", ms=9,
+                          mfc="none", color=line.get_color(), label=f"{name}: matched, timed interleaved")
         for k, target in enumerate(payload["targets"]):
             ax.axhline(target, color="k", ls=":", lw=1,
                        label="target accuracies (matched-accuracy comparison)" if k == 0 else None)
@@ -399,6 +526,17 @@ def plot(payload: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def finite_json(value):
+    """``value`` with every non-finite float (a diverged run's error) replaced by None: strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value
+
+
 def versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -413,30 +551,35 @@ def versions() -> dict:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one period, one repeat, 1 %% only")
+    parser.add_argument("--quick", action="store_true",
+                        help="one period, one repeat, 1 %% only, the three coarsest meshes")
     parser.add_argument("--targets", default="0.01,0.003", help="matched accuracies (relative errors)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs per rung (median)")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved timed runs per configuration")
     parser.add_argument("--codes", default="dersim,PyElastica,dismech-newton")
     args = parser.parse_args(argv)
     periods = 1.0 if args.quick else 2.0
     targets = [0.01] if args.quick else [float(x) for x in args.targets.split(",")]
     repeats = 1 if args.quick else max(1, args.repeats)
-    codes = [c for c in (Dersim(), PyElastica(), Dismech()) if c.name in args.codes.split(",")]
+    meshes = QUICK_MESHES if args.quick else MESHES
+    codes = {c.name: c for c in (Dersim(), PyElastica(), Dismech()) if c.name in args.codes.split(",")}
     payload = {"benchmark": "peers", "machine": platform.platform(), "python": platform.python_version(),
-               "targets": targets, "periods": periods, "repeats": repeats, "versions": versions(),
-               "codes": {}, "unavailable": {}}
-    for code in codes:
+               "targets": targets, "periods": periods, "repeats": repeats, "meshes": meshes,
+               "implicit_start_steps_per_period": IMPLICIT_START, "versions": versions(),
+               "facts": CODE_FACTS, "codes": {}, "unavailable": {}}
+    for name, code in list(codes.items()):
         why = code.available()
         if why is not None:
-            payload["unavailable"][code.name] = why
-            print(f"{code.name}: not run ({why})")
+            payload["unavailable"][name] = why
+            print(f"{name}: not run ({why})")
+            del codes[name]
             continue
-        payload["codes"][code.name] = {p: study(code, p, targets, periods, repeats, print) for p in LADDERS}
+        payload["codes"][name] = {p: study(code, p, meshes[p], targets, periods, print) for p in meshes}
+    time_interleaved(codes, payload, periods, repeats, print)
     payload["table"] = peer_table(payload)
     for row in payload["table"]:
         print(json.dumps(row))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "peers.json").write_text(json.dumps(payload, indent=2) + "\n")
+    (RESULTS / "peers.json").write_text(json.dumps(finite_json(payload), indent=2) + "\n")
     plot(payload, RESULTS / "peers.png")
     return payload
 
