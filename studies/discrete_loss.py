@@ -19,6 +19,9 @@ the discrete loss quasi-statically at any number of vertices, by a discrete cont
 order p of three losses at meshes refined by 2 each time and the Richardson extrapolation, to set against
 the continuum special point.
 
+``dersim check`` continues the same way at its own mesh past a crossing to the fold
+(``locate_discrete_specials``) and, with ``--mesh-study``, over meshes from the continuum start.
+
 ``python -m studies.discrete_loss SCENE --vertices 200,400,800 --out FILE.json`` runs it on the first
 leg of ``dersim check`` (the continuum path from the scene as it is, the discrete one at each mesh).
 """
