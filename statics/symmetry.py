@@ -212,7 +212,24 @@ def classify(cont, bp, n: int | None = None) -> KernelSymmetry:
         sign = "+" if float(col.evaluate(phi[:-1], np.array([at]))[0, 4]) >= 0.0 else "-"
         where = ", ".join(f"{kind} {s:.6g}" for kind, s in axes_s) or "no reflection"
         ks.classes.append(ModeClass(phi, axes_s, copies, sign, f"k={k} {where} {sign}", opposite))
+    _orient(ks.classes)
     return ks
+
+
+def _orient(classes: list[ModeClass]) -> None:
+    """Make the "+" half (δM2 ≥ 0 at the axis) of every line the one ``starts`` takes with sign +1: a
+    line whose halves are copies has its direction flipped, one whose halves are two consecutive
+    classes has them swapped."""
+    for i, c in enumerate(classes):
+        if c.sign == "+":
+            continue
+        if c.opposite == i:
+            c.direction = -c.direction
+            c.sign = "+"
+            c.name = c.name[:-1] + "+"
+        elif c.opposite == i + 1:
+            classes[i], classes[i + 1] = classes[i + 1], c
+            classes[i].opposite, c.opposite = i + 1, i
 
 
 def _rotation(a: float) -> NDArray:
