@@ -475,17 +475,11 @@ class Continuer:
     def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str) -> Point:
         """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
         Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
-        the trials), moved along a.t onto the trial's hyperplane. Where it fails at σ it is tried at
-        σ(1 ± 10⁻⁴) and σ(1 + 10⁻³), and the bracket takes the σ actually solved for; a trial outside
-        the bracket ends the iteration. Close to a simple branch point Newton does not converge at all
-        (the bordered matrix is singular there: measured, within ~2·10⁻⁷ in O_c of the n_c = 1 one), so
-        a branch point is the zero of the straight line through det A at the bracket's two ends, and
-        the point there on the chord between their solutions (det A is smooth and crosses zero linearly,
-        so the error is of the order of the bracket squared); a fold is the last trial."""
+        the trials), moved along a.t onto the trial's hyperplane."""
         ref = None
         known = [(0.0, ua), (ds, ub)]
 
-        def g(sigma: float) -> tuple[float, NDArray, float]:
+        def g(sigma: float) -> tuple[float, NDArray]:
             nonlocal ref
             saved = self.set.max_newton
             self.set.max_newton = max(saved, 25)  # Newton is only linear right at a branch point
@@ -506,23 +500,21 @@ class Continuer:
                 rhs = np.zeros(u.size)
                 rhs[-1] = 1.0
                 t = self.normalize(lu.solve(rhs))
-                return float(t[-1]), u, s
+                return float(t[-1]), u
             sgn, logdet = lu.slogdet()
             if ref is None:
                 ref = logdet
-            return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u, s
+            return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u
 
         lo, hi = 0.0, ds
-        u_lo = ua
         glo = a.t[-1] if kind == "fold" else a.det_sign * math.exp(0.0)
         if kind == "branch":
-            glo, u_lo, lo = g(1e-3 * ds)
-        ghi, u_hi, hi = g(hi)
-        f_lo, f_hi = glo, ghi  # det A at the bracket's ends (glo, ghi carry the Illinois halvings)
+            glo, _ = g(1e-3 * ds)
+            lo = 1e-3 * ds
+        ghi, u_hi = g(hi)
         u_best = u_hi
         side = 0
         converged = False
-        tol = self.set.locate_tol * max(ds, 1e-12)
         for _ in range(self.set.locate_iter):
             if ghi == glo:
                 break
@@ -530,31 +522,26 @@ class Continuer:
             if not (min(lo, hi) < mid < max(lo, hi)):
                 mid = 0.5 * (lo + hi)
             try:
-                gm, um, sm = g(mid)
+                gm, um = g(mid)
             except RuntimeError:
                 break  # keep the best bracket so far
-            if not min(lo, hi) < sm < max(lo, hi):
-                break  # solved only outside the bracket: it cannot be narrowed further
             u_best = um
-            if abs(hi - lo) < tol or gm == 0.0:
+            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12) or gm == 0.0:
                 converged = True
                 break
             if np.sign(gm) == np.sign(ghi):
-                hi, ghi, f_hi, u_hi = sm, gm, gm, um
+                hi, ghi = mid, gm
                 if side == 1:
                     glo *= 0.5
                 side = 1
             else:
-                lo, glo, f_lo, u_lo = sm, gm, gm, um
+                lo, glo = mid, gm
                 if side == -1:
                     ghi *= 0.5
                 side = -1
-            if abs(hi - lo) < tol:
+            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12):
                 converged = True
                 break
-        if kind == "branch" and u_best is not um_zero(u_best) and np.sign(f_lo) != np.sign(f_hi):
-            w = f_lo / (f_lo - f_hi)
-            u_best = u_lo + w * (u_hi - u_lo)
         pt = self.make_point(u_best, a.t)
         pt.info["located"] = bool(converged or abs(hi - lo) < 1e-4 * ds)
         pt.info["bracket"] = float(abs(hi - lo))
