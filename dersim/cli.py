@@ -172,6 +172,7 @@ def cmd_statics(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from studies.consistency import check_scene
+    from studies.dynamic_stability import check_judge
 
     scene = _load(args.scene, args.set or [])
     out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_check"
@@ -181,7 +182,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     bar = StepProgress(None, f"check {scene.name}", unit="step", enabled=not args.quiet)
     try:
         report = check_scene(scene, out, rates=args.rates, mesh_study=args.mesh_study,
-                             progress=None if args.quiet else bar.step)
+                             progress=None if args.quiet else bar.step,
+                             judge=check_judge if args.judge_dynamics else None)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     finally:
@@ -208,6 +210,13 @@ def cmd_check(args: argparse.Namespace) -> int:
               f"{leg['released']['label_statics']}; static first instability ({loss['type']}) at κ20a = "
               f"{loss['kappa20a']:.6g}; dynamic onset extrapolated to rate 0: {onset}{against}{mesh}; "
               f"{'passed' if leg['passed'] else 'FAILED ' + str([k for k, v in leg['checks'].items() if not v])}")
+        for name in ("landing", "released"):
+            j = leg[name].get("judges")
+            if j:
+                print(f"{scene.name} leg {leg['leg']} {name} state: continuum index {j['continuum_index']}, discrete "
+                      f"{j['discrete_index']}{'' if j['discrete_converged'] else ' (Newton not converged)'}, "
+                      f"{j['dynamic_index']} of {len(j['dynamics'])} pushed runs left → "
+                      f"{'stable' if j['stable'] else 'UNSTABLE'} ({j['decided_by']})")
     print(f"{scene.name}: {'passed' if report['passed'] else 'FAILED'} ({out})")
     return 0 if report["passed"] else 1
 
@@ -357,6 +366,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh-study", type=vertex_list, metavar="N1,N2,N3",
                    help="also judge the discretisation by Richardson extrapolation of the discrete special "
                         "point over these vertex counts (refined by one ratio, e.g. 200,400,800)")
+    p.add_argument("--judge-dynamics", action="store_true",
+                   help="judge the landing and the released state of every leg three ways (conjugate-point "
+                        "index, discrete Hessian index, damped runs pushed along the softest modes of every "
+                        "symmetry class; docs/atlas.md) and require both stable")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_check)
 

@@ -30,8 +30,10 @@ from numpy.typing import NDArray
 
 from statics.continuation import Branch, Continuer, Point, switched_branch_name
 from statics.route import RodStatics
+from statics.symmetry import classify
 from studies.discovery import QUICK, DiscoverySettings, DiscreteStart, FoundState, discover, same_state, \
     statics_for
+from studies.dynamic_stability import judge_state
 
 Progress = Callable[[str], None]
 
@@ -40,7 +42,8 @@ Progress = Callable[[str], None]
 class AtlasConfig:
     """What to compute: crease counts, crease angle γ (degrees), the O_c range [lo, hi], the discovery
     seeds and the sample values (O_c), the discovery starts (``quick``: ``discovery.QUICK``), the
-    points per continuation run and the branch-switching depth."""
+    points per continuation run, the branch-switching depth, and where the sample states get the
+    dynamic judge (``dynamic_stability.judge_state``: "disputed", "always", "never")."""
 
     creases: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
     angle_deg: float = 90.0
@@ -51,6 +54,7 @@ class AtlasConfig:
     quick: bool = False
     max_steps: int = 400
     switch_depth: int = 1
+    dynamics: str = "disputed"
 
     def __post_init__(self) -> None:
         if not self.creases or any(n < 1 for n in self.creases):
@@ -64,6 +68,8 @@ class AtlasConfig:
             if bad or not vals:
                 raise ValueError(f"{name} = {list(vals)}: must be non-empty and inside [from, to] = "
                                  f"[{self.lo}, {self.hi}]")
+        if self.dynamics not in ("disputed", "always", "never"):
+            raise ValueError(f"dynamics = {self.dynamics!r}: allowed are 'disputed', 'always', 'never'")
         if self.max_steps < 2 or self.switch_depth < 0:
             raise ValueError(f"max_steps = {self.max_steps}, switch_depth = {self.switch_depth}: need "
                              "max_steps ≥ 2 and switch_depth ≥ 0")
@@ -98,6 +104,12 @@ class AtlasBranch:
         stable = [lab for lab, p in zip(self.labels, self.points) if p.info.get("stable")]
         return Counter(stable or self.labels).most_common(1)[0][0]
 
+    def stable_at(self, lam: float) -> bool:
+        """Whether a segment of the branch between two stable points crosses O_c = lam."""
+        v = self.values()
+        st = [bool(p.info.get("stable")) for p in self.points]
+        return any((v[i] - lam) * (v[i + 1] - lam) <= 0 and st[i] and st[i + 1] for i in range(len(v) - 1))
+
     def record(self) -> dict:
         return {"name": self.name, "label": self.label(), "origin": self.origin, "stop": self.stop,
                 "values": self.values().tolist(), "energy": self.energies().tolist(),
@@ -112,7 +124,8 @@ def _specials(br: Branch) -> list[dict]:
         after = br.points[sp.index].info if sp.index < len(br.points) else {}
         out.append({"type": sp.kind, "value": float(sp.point.lam), "energy": float(sp.point.info.get("energy")),
                     "stable_before": before.get("stable"), "stable_after": after.get("stable"),
-                    "located": bool(sp.point.info.get("located", True)), "point": sp.point})
+                    "located": bool(sp.point.info.get("located", True)),
+                    "multiplicity": int(sp.point.info.get("multiplicity", sp.multiplicity)), "point": sp.point})
     return out
 
 
@@ -127,6 +140,7 @@ class NcAtlas:
         self.n_c, self.cfg, self.progress = n_c, cfg, progress
         self.branches: list[AtlasBranch] = []
         self.discovered: list[dict] = []
+        self.timing = {"discovery": 0.0, "continuation": 0.0, "switching": 0.0, "samples": 0.0}
         self.statics: dict[float, RodStatics] = {}
         self.P = cfg.discovery.vertices_per_length * n_c
         self.s_uniform = np.arange(self.P) * (n_c / self.P)
@@ -205,20 +219,40 @@ class NcAtlas:
                  f"[labels {time.perf_counter() - t:.1f} s]")
         return br
 
+    def switch_starts(self, br: AtlasBranch, sp: dict, k: int) -> list[tuple[str, Callable[[], Point]]]:
+        """(name, start) of every half-branch to follow from the branch point ``sp`` (the k-th of ``br``):
+        both directions at a simple point; at a double point of a D_n-symmetric state one start per
+        half-line class (``statics.symmetry.classify``), or both directions of each of the two kernel
+        modes where the classes cannot be computed."""
+        bp = sp["point"]
+        if int(bp.info.get("multiplicity", 1)) == 1:
+            return [(switched_branch_name(br.name, k, sgn), lambda sgn=sgn: br.cont.branch_start(bp, sgn))
+                    for sgn in (1.0, -1.0)]
+        try:
+            ks = classify(br.cont, bp)
+        except (ValueError, np.linalg.LinAlgError) as err:
+            self.log(f"double point at O_c = {sp['value']:.6g}: no symmetry classes ({err}); both kernel modes")
+            return [(f"{switched_branch_name(br.name, k, sgn)}m{mode}",
+                     lambda sgn=sgn, mode=mode: br.cont.branch_start(bp, sgn, mode=mode))
+                    for mode in range(int(bp.info["multiplicity"])) for sgn in (1.0, -1.0)]
+        sp["symmetry"] = ks.summary()
+        return [(switched_branch_name(br.name, k, sgn, cls),
+                 lambda line=line, sgn=sgn: br.cont.branch_start(bp, sgn, direction=ks.classes[line].direction))
+                for line, sgn, cls in ks.starts()]
+
     def switch(self, br: AtlasBranch, depth: int) -> None:
         if depth <= 0:
             return
         for k, sp in enumerate(s for s in br.specials if s["type"] == "branch" and s["located"]):
             if br.origin.startswith("switched") and abs(sp["value"] - br.points[0].lam) < 1e-5:
                 continue  # the branch point this branch was switched from
-            for sgn in (1.0, -1.0):
+            for name, make in self.switch_starts(br, sp, k):
                 try:
-                    start = br.cont.branch_start(sp["point"], sgn)
-                    half = self._run(br.cont, start, switched_branch_name(br.name, k, sgn))
+                    half = self._run(br.cont, make(), name)
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
-                    self.log(f"switch at O_c = {sp['value']:.6g} ({'+' if sgn > 0 else '-'}) failed: {err}")
+                    self.log(f"switch {name} at O_c = {sp['value']:.6g} failed: {err}")
                     continue
-                new = self._finish(f"{br.name}.{k}{'+' if sgn > 0 else '-'}", br.cont_rs, br.cont, [half],
+                new = self._finish(name, br.cont_rs, br.cont, [half],
                                    f"switched at the branch point O_c = {sp['value']:.6g} of {br.name}")
                 if len(new.points) < 3 or self._repeats(new):
                     self.log(f"switch {new.name}: repeats a computed branch (or stopped at once), dropped")
@@ -239,14 +273,16 @@ class NcAtlas:
     def compute(self) -> dict:
         t0 = time.perf_counter()
         known: list[DiscreteStart] = []
-        for oc in self.cfg.seeds:
+        seeds = self.cfg.seeds
+        for n, oc in enumerate(seeds):
             rs = self.rs_at(oc)
             t = time.perf_counter()
             found = discover(self.n_c, self.cfg.angle_deg, oc, self.cfg.discovery, known, rs,
                              progress=self.progress)
+            self.timing["discovery"] += time.perf_counter() - t
             self.log(f"discovery at O_c = {oc}: {len(found)} states in {time.perf_counter() - t:.1f} s: "
                      + ", ".join(f"{f.label} ε={f.energy:.4g} {'S' if f.stable else 'U'}" for f in found))
-            known = [f.start for f in found]
+            restart: list[DiscreteStart] = []
             for f in found:
                 rec = f.summary()
                 hit = self.on_branch(rs, f.X, oc, f.energy)
@@ -255,24 +291,41 @@ class NcAtlas:
                     t = time.perf_counter()
                     br = self.continue_state(f, oc)
                     self.branches.append(br)
+                    self.timing["continuation"] += time.perf_counter() - t
                     rec["branch"] = br.name
+                    t = time.perf_counter()
                     self.switch(br, self.cfg.switch_depth)
-                    self.log(f"  continued and switched in {time.perf_counter() - t:.1f} s")
+                    self.timing["switching"] += time.perf_counter() - t
+                    hit = br
                 else:
                     self.log(f"  {f.label} at O_c = {oc} lies on branch {hit.name}: not continued again")
                 self.discovered.append(rec)
-        stable, thumbs = self.sample_states()
+                if n + 1 < len(seeds) and f.start is not None and not hit.stable_at(seeds[n + 1]):
+                    restart.append(f.start)
+            known = restart
+            if n + 1 < len(seeds):
+                self.log(f"  {len(restart)} of {len(found)} states restarted at O_c = {seeds[n + 1]} (the others' "
+                         "branches are stable there: a restart would land on them)")
+        t = time.perf_counter()
+        stable, thumbs, judged = self.sample_states()
+        self.timing["samples"] = time.perf_counter() - t
         wall = time.perf_counter() - t0
         self.log(f"done in {wall:.1f} s: {len(self.branches)} branches")
         specials = [{k: v for k, v in s.items() if k != "point"} | {"branch": br.name}
                     for br in self.branches for s in br.specials]
         return {"n_c": self.n_c, "branches": [b.record() for b in self.branches], "special_points": specials,
-                "stable_states": stable, "thumbnails": thumbs, "discovered": self.discovered, "wall_s": wall}
+                "stable_states": stable, "judged": judged, "thumbnails": thumbs, "discovered": self.discovered,
+                "timing": self.timing, "wall_s": wall}
 
-    def sample_states(self) -> tuple[dict, dict]:
-        """Stable states at each sample value: every crossing of a branch with O_c = v, solved there."""
+    def sample_states(self) -> tuple[dict, dict, list[dict]]:
+        """Stable states at each sample value: every crossing of a branch with O_c = v next to a point the
+        continuum calls stable, solved there, deduplicated, and judged (``judge_state``: the
+        conjugate-point index, the discrete index, and the dynamics where those two disagree); a state
+        is listed when the judges call it stable. Returns (stable, thumbnails, judged), ``judged`` one
+        row per distinct candidate with every judge's verdict."""
         stable: dict[str, list[dict]] = {}
         thumbs: dict[str, list[dict]] = {}
+        judged: list[dict] = []
         cfg = DiscoverySettings()
         for v in self.cfg.samples:
             seen: list[tuple[float, NDArray]] = []
@@ -290,14 +343,25 @@ class NcAtlas:
                     if not ok:
                         continue
                     info = br.cont_rs.analyse(br.cont, u[:-1], v)
-                    if not info["stable"]:
-                        continue
                     c = self.centreline(br.cont_rs, u[:-1])
                     if any(same_state(info["energy"], c, e, c2, self.n_c, float(self.n_c), cfg) for e, c2 in seen):
                         continue
                     seen.append((info["energy"], c))
                     label = br.cont_rs.label(u[:-1])
-                    stable[str(v)].append({"label": label, "energy": float(info["energy"]), "branch": br.name})
+                    t = time.perf_counter()
+                    verdict = judge_state(br.cont_rs, u[:-1], br.cont.params(v), int(info["index"]), self.n_c,
+                                          dynamics=self.cfg.dynamics)
+                    judged.append({"value": v, "branch": br.name, "label": label, "energy": float(info["energy"]),
+                                   **verdict})
+                    self.log(f"O_c = {v}: {label} ε = {info['energy']:.4g} on {br.name}: continuum index "
+                             f"{verdict['continuum_index']}, discrete {verdict['discrete_index']}"
+                             f"{'' if verdict['discrete_converged'] else ' (not converged)'}, dynamics "
+                             f"{verdict['dynamic_index']} → {'stable' if verdict['stable'] else 'unstable'} "
+                             f"({verdict['decided_by']}) [{time.perf_counter() - t:.1f} s]")
+                    if not verdict["stable"]:
+                        continue
+                    stable[str(v)].append({"label": label, "energy": float(info["energy"]), "branch": br.name,
+                                           "decided_by": verdict["decided_by"], "judges_agree": verdict["agree"]})
                     s = np.linspace(0.0, self.n_c, 240, endpoint=False)
                     _, x, _, d2 = br.cont_rs.state_arrays(u[:-1], s)
                     thumbs[str(v)].append({"label": label, "energy": float(info["energy"]),
@@ -305,7 +369,7 @@ class NcAtlas:
             order = np.argsort([e["energy"] for e in stable[str(v)]])
             stable[str(v)] = [stable[str(v)][k] for k in order]
             thumbs[str(v)] = [thumbs[str(v)][k] for k in order]
-        return stable, thumbs
+        return stable, thumbs, judged
 
 
 def atlas_for(n_c: int, cfg: AtlasConfig, progress: Progress | None = None) -> dict:

@@ -2,9 +2,11 @@
 
 Writes under --out: ``atlas.json`` (per n_c: ``branches`` with label, O_c values, ε, stability;
 ``special_points`` with type, value, ε; ``stable_states`` at the sample values, each a list of
-{label, ε}), ``atlas.png`` (ε against O_c, one panel per n_c: stable black, unstable grey, folds
-grey dots, branch points black dots, branches named by their label) and ``states.png`` (a 3D thumbnail
-of every stable state at every sample value). Progress goes to stderr. Exit status 0 on success, 2 for
+{label, ε}; ``judged``: every sample candidate with the three judges' verdicts), ``atlas.png`` (ε
+against O_c, one panel per n_c: stable black, unstable grey, folds grey dots, branch points black dots,
+branches named by their label, the judged sample states as squares — filled when stable, red-rimmed
+where the conjugate-point and the discrete index disagree or the discrete Newton failed) and
+``states.png`` (a 3D thumbnail of every stable state at every sample value). Progress goes to stderr. Exit status 0 on success, 2 for
 a mistake in the command (one line naming the option, its value and what is allowed).
 
 The crease counts are independent tasks: with ``--workers N`` (N > 1) or ``--scheduler`` they run
@@ -41,6 +43,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer discovery starts (studies.discovery.QUICK)")
     p.add_argument("--max-steps", type=int, default=400, help="points per continuation run")
     p.add_argument("--switch-depth", type=int, default=1, help="levels of branch switching")
+    p.add_argument("--dynamics", choices=("disputed", "always", "never"), default="disputed",
+                   help="where the sample states get the dynamic judge: where the conjugate-point and the "
+                        "discrete index disagree or the discrete Newton fails (default), everywhere, nowhere")
     p.add_argument("--workers", type=int, default=1, help="> 1: run the crease counts on a Dask LocalCluster")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     p.add_argument("--out", required=True, help="output directory")
@@ -72,7 +77,8 @@ def config_from_args(args: argparse.Namespace) -> AtlasConfig:
         raise ValueError(f"--workers {args.workers}: must be an integer ≥ 1")
     return AtlasConfig(creases=creases, angle_deg=args.angle, lo=args.lo, hi=args.hi,
                        seeds=_floats("seeds", args.seeds), samples=_floats("samples", args.samples),
-                       quick=args.quick, max_steps=args.max_steps, switch_depth=args.switch_depth)
+                       quick=args.quick, max_steps=args.max_steps, switch_depth=args.switch_depth,
+                       dynamics=args.dynamics)
 
 
 def _progress(msg: str) -> None:
@@ -100,23 +106,31 @@ def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = N
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results: dict[int, dict] = {}
+
+    def write() -> dict:
+        doc = {"config": config_record(cfg), "executor": "dask" if (workers > 1 or scheduler) else "serial",
+               "wall_s": time.perf_counter() - t0, "finished": sorted(results),
+               "creases": {str(n): {k: v for k, v in results[n].items() if k != "thumbnails"}
+                           for n in cfg.creases if n in results}}
+        (out / "atlas.json").write_text(json.dumps(doc, indent=1, default=_json))
+        return doc
+
+    def done(n: int, result: dict) -> None:  # atlas.json after every crease count: a cut run keeps them
+        results[n] = result
+        write()
+        bar.step(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+
     bar = StepProgress(len(cfg.creases), "atlas", unit="n_c", enabled=progress)
     if workers > 1 or scheduler:
         with Executor(scheduler=scheduler, workers=workers) as ex:
             for o in ex.run(_task, {f"nc{n}": (n, cfg) for n in cfg.creases}):
                 n = int(o.key[2:])
-                results[n] = o.value if o.error is None else {"n_c": n, "error": o.error}
-                bar.step(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+                done(n, o.value if o.error is None else {"n_c": n, "error": o.error})
     else:
         for n in cfg.creases:
-            results[n] = _task(n, cfg, bar)
-            bar.step(f"[atlas] n_c = {n} finished ({time.perf_counter() - t0:.0f} s)")
+            done(n, _task(n, cfg, bar))
     bar.close()
-    doc = {"config": config_record(cfg), "executor": "dask" if (workers > 1 or scheduler) else "serial",
-           "wall_s": time.perf_counter() - t0,
-           "creases": {str(n): {k: v for k, v in results[n].items() if k != "thumbnails"}
-                       for n in cfg.creases}}
-    (out / "atlas.json").write_text(json.dumps(doc, indent=1, default=_json))
+    doc = write()
     draw_atlas(out / "atlas.png", results, cfg)
     draw_states(out / "states.png", results, cfg)
     return doc
@@ -161,6 +175,9 @@ def draw_atlas(path: Path, results: dict[int, dict], cfg: AtlasConfig) -> None:
         for sp in r["special_points"]:
             ax.plot(sp["value"], sp["energy"], "o", ms=4, color="black" if sp["type"] == "branch" else "0.55",
                     zorder=5)
+        for j in r.get("judged", []):  # the sample states: squares, red-rimmed where the static judges disagree
+            ax.plot(j["value"], j["energy"], "s", ms=5, mfc="black" if j["stable"] else "white",
+                    mec="black" if j["agree"] else "tab:red", mew=1.2, zorder=6)
         for v in cfg.samples:
             ax.axvline(v, color="tab:red", lw=0.4, ls=":")
     for ax in list(axes.flat)[n:]:

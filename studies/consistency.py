@@ -255,9 +255,11 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
                 imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = True,
                 variants: tuple[str, ...] = ("symmetric", "imperfect"), mesh_study: tuple[int, ...] | None = None,
-                progress=None) -> dict:
+                progress=None, judge=None) -> dict:
     """Check every leg of ``scene``; write consistency.json and consistency.png; return the report.
-    ``variants`` are the ramps run at every rate ("symmetric" is always among them); ``step_check``
+    ``variants`` are the ramps run at every rate ("symmetric" is always among them); ``judge`` (rs, X, p,
+    continuum index → dict with "stable", e.g. ``studies.dynamic_stability.check_judge``) judges the
+    landing and the released state, recorded as their "judges" and required stable; ``step_check``
     reruns the symmetric fitted rates at h/2 and h/4; ``mesh_study`` (vertex counts refined by one
     ratio, e.g. (200, 400, 800)) judges the discretisation by Richardson over those meshes as well as at
     the scene's own."""
@@ -274,7 +276,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     for leg in legs:
         try:
             rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
-                                  tolerances, step_check, variants, mesh_study, say)
+                                  tolerances, step_check, variants, mesh_study, say, judge)
         except ValueError as exc:  # this leg cannot be checked: said in the report, the rest is kept
             say(f"leg {leg.index}: {exc}")
             reports.append({"leg": leg.index, "scheduled_extreme": leg.extreme, "error": str(exc),
@@ -368,7 +370,7 @@ def ramp_scene_of(scene: Scene) -> Scene:
 
 
 def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
-               step_check, variants, mesh_study, say) -> tuple[dict, dict]:
+               step_check, variants, mesh_study, say, judge=None) -> tuple[dict, dict]:
     sign = math.copysign(1.0, leg.extreme)
     say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
     rs, res, start = bridge_sim(scene, sim)
@@ -431,7 +433,11 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     # turns unstable on the way down, a perfectly symmetric release could not leave it
     release_scene = scenes["imperfect"] if "imperfect" in variants else scene
     released_sim = settle(release_scene, settle_time, _state(land_sim), release_from=kappa_end)
-    _, res_r, released = bridge_sim(scene, released_sim)
+    rs_r, res_r, released = bridge_sim(scene, released_sim)
+    for name, rs_j, res_j, rep_j in (("landing", rs_l, res_l, landing), ("released", rs_r, res_r, released)):
+        if judge is not None and res_j.converged:
+            say(f"leg {leg.index}: judging the {name} state (continuum, discrete, dynamics)")
+            rep_j["judges"] = judge(rs_j, res_j.X, res_j.p, rep_j["index"])
     # an onset past the window is outside the near-threshold law (past κ_max, in the fast finish, it is
     # another instability's)
     in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= window]
@@ -476,6 +482,8 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         "names_agree": all(r["label_dynamics"] == r["label_statics"] for r in (start, landing, released)),
         "switched": bool(res_r.converged and released["label_statics"] != start["label_statics"]),
     }
+    if judge is not None:
+        checks["judged_stable"] = all(r.get("judges", {}).get("stable", False) for r in (landing, released))
     judgement = {
         "rule": JUDGEMENT_RULE, "dynamics": dynamics, "discretisation": discretisation,
         # the former single judgement, kept as figures: κ0 against the nearest continuum special point

@@ -9,7 +9,10 @@ Starts (each a damped dynamic run from the planar circle of the creased annulus,
 * **pulses**: a short actuation κ20a = ±A (radians of added turning per segment) on one segment midway
   between two creases, or on every gap, ramped on, held, ramped off, then released and settled;
 * **known states**: discrete states found at a neighbouring O_c (their vertex positions and reference
-  directors), restarted at this O_c.
+  directors), restarted at this O_c;
+* **the paper's route** (``statics.cache.static_solution``: the cones deformed into the folded and the
+  inverted state), at seeds O_c ≤ ``route_max`` only: continuum states directly, no dynamics (the n_c = 4
+  inverted state at O_c = 0.5 is reached by no dynamic start tried).
 
 Each settled state is labelled (``dersim.labels.state_label``), deduplicated modulo rigid motion,
 reflection and the cyclic relabelling of equal creases (energy plus an orthogonal-Procrustes distance
@@ -33,6 +36,7 @@ from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
 from scenarios.spec import Scene
 from scenarios.vocabulary import periodic_interp
+from statics.cache import static_solution
 from statics.route import RodStatics
 from studies.bridge import BridgeError, continuum_from_discrete, discrete_energy, discrete_state
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
@@ -41,7 +45,11 @@ import studies.starts  # noqa: F401  (registers the continuum static starts with
 @dataclass(frozen=True)
 class DiscoverySettings:
     """The starts and the dynamics. Vertices per unit length (a facet has length 1), damped implicit
-    Euler with mass-proportional damping ``damping_mass`` (1/time), run for ``duration`` (time units)."""
+    Euler with mass-proportional damping ``damping_mass`` (1/time), run for ``duration`` (time units),
+    with a local error tolerance ``error_tolerance`` (a length per step: the runs only have to come to
+    rest in the right basin; 10⁻² instead of the engine's 10⁻³ took the same starts to the same states
+    about 1.5× faster, n_c = 5 at O_c = 0.7); ``route``: the route's states tried at seeds O_c ≤
+    ``route_max``."""
 
     seeds: tuple[int, ...] = (1, 2, 3)
     amplitudes: tuple[float, ...] = (0.02, 0.1)
@@ -55,8 +63,11 @@ class DiscoverySettings:
     dt: float = 0.01
     dt_max: float = 0.05
     damping_mass: float = 2.0
+    error_tolerance: float = 1e-2
     energy_tolerance: float = 2e-3
     distance_tolerance: float = 2e-2
+    route: tuple[str, ...] = ("folded", "inverted")
+    route_max: float = 1.0
 
     def __post_init__(self) -> None:
         if self.pulse_gaps not in ("one", "all", "one+all"):
@@ -84,7 +95,8 @@ class DiscreteStart:
 class FoundState:
     """A converged continuum equilibrium: collocation unknowns X at p = (O_c, γ, κ20a) of ``rs``, its
     label, ε, conjugate-point index and stability; the discrete label and ε it came from, the start
-    that found it, and the discrete state (to restart from at a neighbouring O_c)."""
+    that found it, and the discrete state (to restart from at a neighbouring O_c; None for a state of
+    the route, which has no discrete counterpart)."""
 
     label: str
     energy: float
@@ -94,9 +106,9 @@ class FoundState:
     p: NDArray[np.float64]
     source: str
     discrete_label: str
-    discrete_energy: float
+    discrete_energy: float | None
     bridge: dict
-    start: DiscreteStart
+    start: DiscreteStart | None
     centreline: NDArray[np.float64] = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
 
     def summary(self) -> dict:
@@ -127,7 +139,8 @@ def dynamic_scene(n_c: int, angle_deg: float, overcurvature: float, cfg: Discove
     d["rod"]["vertices"] = cfg.vertices_per_length * n_c
     d["initial"] = {"shape": "circle", "perturbation": float(amplitude), "seed": int(seed)}
     d["effects"] = {"enabled": ["stretch", "bend", "twist", "damping"], "damping_mass": cfg.damping_mass}
-    d["time"] = {"duration": cfg.duration, "dt": cfg.dt, "integrator": "implicit_euler", "dt_max": cfg.dt_max}
+    d["time"] = {"duration": cfg.duration, "dt": cfg.dt, "integrator": "implicit_euler", "dt_max": cfg.dt_max,
+                 "error_tolerance": cfg.error_tolerance}
     d["output"] = {"logs": []}
     if pulse is not None:
         segments, value = pulse
@@ -305,7 +318,35 @@ def discover(n_c: int, angle_deg: float, overcurvature: float, cfg: DiscoverySet
             f = found[-1]
             progress(f"  → continuum {f.label}: ε = {f.energy:.5g}, {'stable' if f.stable else 'unstable'} "
                      f"(index {f.index}), bridge Newton {res.iterations} iterations")
+    if overcurvature <= cfg.route_max:
+        for name in cfg.route:
+            f = route_state(n_c, angle_deg, overcurvature, name, rs, s_uniform, progress)
+            if f is not None and not any(same_state(f.energy, f.centreline, o.energy, o.centreline, n_c, length,
+                                                    cfg) for o in found):
+                found.append(f)
+                if progress:
+                    progress(f"  route {name} → new continuum {f.label}: ε = {f.energy:.5g}, "
+                             f"{'stable' if f.stable else 'unstable'} (index {f.index})")
     return sorted(found, key=lambda f: f.energy)
+
+
+def route_state(n_c: int, angle_deg: float, overcurvature: float, name: str, rs: RodStatics, s_uniform: NDArray,
+                progress: Callable[[str], None] | None = None) -> FoundState | None:
+    """The route's state ``name`` ("folded", "inverted") at this O_c, analysed in ``rs``; None where the
+    route does not reach it."""
+    try:
+        rs_route, X, p = static_solution(scene_from_dict(annulus_data(n_c, angle_deg, overcurvature)), name)
+    except ValueError as err:
+        if progress:
+            progress(f"  route {name}: {err}")
+        return None
+    if rs_route.mesh.t.shape != rs.mesh.t.shape or not np.allclose(rs_route.mesh.t, rs.mesh.t):
+        return None
+    info = rs.analyse(rs.continuer("overcurvature", p), X, float(p[0]))
+    return FoundState(label=rs.label(X), energy=float(info["energy"]), stable=bool(info["stable"]),
+                      index=int(info["index"]), X=X, p=p, source=f"route {name}", discrete_label="",
+                      discrete_energy=None, bridge={}, start=None,
+                      centreline=rs.state_arrays(X, s_uniform)[1])
 
 
 __all__ = ["DiscoverySettings", "DiscreteStart", "FoundState", "QUICK", "annulus_data", "discover",

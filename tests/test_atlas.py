@@ -7,14 +7,22 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from studies.atlas import AtlasConfig, atlas_for
+from studies.atlas import AtlasConfig, NcAtlas, atlas_for
 from studies.discovery import DiscoverySettings, DiscreteStart, discover, shape_distance
+from studies.dynamic_stability import judge_state
 
 
 @pytest.fixture(scope="module")
-def one_crease() -> dict:
+def one_crease_atlas() -> NcAtlas:
     cfg = AtlasConfig(creases=(1,), lo=0.6, hi=1.15, seeds=(0.7,), samples=(0.7,), quick=True, max_steps=60)
-    return atlas_for(1, cfg)
+    atlas = NcAtlas(1, cfg)
+    atlas.result = atlas.compute()
+    return atlas
+
+
+@pytest.fixture(scope="module")
+def one_crease(one_crease_atlas: NcAtlas) -> dict:
+    return one_crease_atlas.result
 
 
 def test_one_crease_bistable_pair_at_0_7(one_crease: dict) -> None:
@@ -37,6 +45,40 @@ def test_one_crease_inverted_branch_ends_in_a_fold_near_1(one_crease: dict) -> N
     assert fold["stable_before"] != fold["stable_after"]
 
 
+def test_every_sample_state_is_judged(one_crease: dict) -> None:
+    """Both sample states at O_c = 0.7 are judged stable: where the discrete Newton converged its index
+    equals the conjugate-point index (0) and no dynamics runs; where it did not (the folded state at 200
+    vertices, whose crease the Newton fails to resolve), the waves pushed in every class are all
+    damped back to the state and the dynamics decide."""
+    rows = [r for r in one_crease["judged"] if r["value"] == 0.7]
+    assert {r["label"] for r in rows} >= {"folded", "inverted"}
+    for r in rows:
+        assert r["stable"] and r["continuum_index"] == 0, r
+        if r["discrete_converged"]:
+            assert r["agree"] and r["dynamics"] == [] and r["decided_by"] == "agree", r
+        else:
+            assert r["decided_by"] == "dynamics" and r["dynamic_index"] == 0 and len(r["dynamics"]) == 2, r
+    listed = {s["label"]: s["decided_by"] for s in one_crease["stable_states"]["0.7"]}
+    assert listed == {r["label"]: r["decided_by"] for r in rows}
+
+
+def test_dynamics_judge_overrules_a_wrong_static_index(one_crease_atlas: NcAtlas) -> None:
+    """The wiring of the third judge: told a false continuum index, judge_state finds the static judges
+    disagree, runs the dynamics and follows them — the saddle on the returning inverted branch (index 2
+    near O_c = 0.91) is left along a pushed mode, the stable inverted state near 0.78 is left by none."""
+    br = next(b for b in one_crease_atlas.branches if b.label() == "inverted")
+    saddle = min((p for p in br.points if p.info["index"] == 2), key=lambda p: abs(p.lam - 0.91))
+    stable = min((p for p in br.points if p.info["index"] == 0), key=lambda p: abs(p.lam - 0.78))
+    assert abs(saddle.lam - 0.91) < 0.03 and abs(stable.lam - 0.78) < 0.03
+    honest = judge_state(br.cont_rs, saddle.X, br.cont.params(saddle.lam), 2, 1)
+    assert honest["agree"] and honest["dynamics"] == [] and not honest["stable"], honest
+    wrong = judge_state(br.cont_rs, saddle.X, br.cont.params(saddle.lam), 0, 1)
+    assert not wrong["agree"] and wrong["decided_by"] == "dynamics", wrong
+    assert wrong["dynamic_index"] >= 1 and not wrong["stable"], wrong
+    wrong = judge_state(br.cont_rs, stable.X, br.cont.params(stable.lam), 2, 1)
+    assert wrong["decided_by"] == "dynamics" and wrong["dynamic_index"] == 0 and wrong["stable"], wrong
+
+
 def test_two_crease_atlas_finds_both_states_and_the_inverted_fold() -> None:
     """n_c = 2, O_c ∈ [0.45, 0.75]: discovery at 0.5 finds the bistable pair, and the inverted branch
     ends in its fold at O_c = 0.68416458 (the value the statics' own route gives)."""
@@ -52,7 +94,7 @@ def test_two_crease_atlas_finds_both_states_and_the_inverted_fold() -> None:
 def test_two_crease_folded_state_found_and_bridged() -> None:
     """n_c = 2 at O_c = 0.7: discovery finds a stable folded state whose continuum ε agrees with the
     discrete one to the discretisation error (40 vertices per facet: ~0.1 %)."""
-    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=())
+    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=(), route=())
     found = discover(2, 90.0, 0.7, cfg)
     assert [f.label for f in found] == ["folded"]
     f = found[0]
@@ -86,7 +128,7 @@ def test_shape_distance_modulo_relabelling_rigid_motion_and_reflection() -> None
 def test_discovery_deduplicates_a_cyclically_relabelled_copy() -> None:
     """The two-crease state restarted with its creases relabelled (vertices and edges rolled by one
     facet) is the same state modulo relabelling: discovery returns it once."""
-    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=())
+    cfg = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), tilts=(), pulse_values=(), route=())
     first = discover(2, 90.0, 0.7, cfg)
     assert len(first) == 1
     st = first[0].start
