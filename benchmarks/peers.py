@@ -480,6 +480,8 @@ def peer_table(payload: dict) -> list[dict]:
     return table
 
 
+CODE_COLORS = {"dersim": "C0", "PyElastica": "C1", "dismech-newton": "C2"}
+"""One colour per code in both panels."""
 ERROR_LABELS = {"cantilever": "max relative error of ω₁ and the sag", "ring": "relative error of ω₂"}
 """The y-axis of each panel: what the ladder's error measures on that problem (module docstring)."""
 
@@ -499,13 +501,13 @@ def peers_figure(payload: dict):
             ladder = res.get(problem, {}).get("ladder", [])
             if not ladder:
                 continue
-            line, = ax.loglog([r["wall_per_simulated_s"] for r in ladder], [r["error"] for r in ladder], ".",
-                              alpha=0.5, label=f"{name} ({CODE_FACTS.get(name, {}).get('precision', '?')}, "
-                                               "search runs)")
+            color = CODE_COLORS.get(name)
+            ax.loglog([r["wall_per_simulated_s"] for r in ladder], [r["error"] for r in ladder], ".", alpha=0.5,
+                      color=color, label=f"{name} ({CODE_FACTS.get(name, {}).get('precision', '?')}, search runs)")
             timed = [m for m in res[problem].get("matched", {}).values() if m and "timed_wall_per_simulated_s" in m]
             if timed:
                 ax.loglog([m["wall_per_simulated_s"] for m in timed], [m["error"] for m in timed], "o", ms=9,
-                          mfc="none", color=line.get_color(), label=f"{name}: matched, timed interleaved")
+                          mfc="none", color=color, label=f"{name}: matched, timed interleaved")
         for k, target in enumerate(payload["targets"]):
             ax.axhline(target, color="k", ls=":", lw=1,
                        label="target accuracies (matched-accuracy comparison)" if k == 0 else None)
@@ -513,7 +515,7 @@ def peers_figure(payload: dict):
         ax.set_ylabel(ERROR_LABELS[problem])
         ax.set_title(problem)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
 
