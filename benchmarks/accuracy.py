@@ -14,7 +14,8 @@ peak are compared with a reference run (implicit Euler with h four times below t
 studied; its own error is estimated from the run at twice its step).
 
 Writes benchmarks/results/accuracy.json and accuracy.png.
-Usage: python benchmarks/accuracy.py [--quick] [--midpoint]
+Usage: python benchmarks/accuracy.py [--quick] [--midpoint] [--plot-only] (``--plot-only`` redraws
+accuracy.png from the accuracy.json there).
 """
 
 from __future__ import annotations
@@ -152,6 +153,7 @@ def plot(result: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     eq = result["equilibrium"]["rows"]
@@ -189,6 +191,16 @@ def plot(result: dict, path: Path) -> None:
     axes[2].set_title("snap accuracy against time (fixed steps)")
     axes[2].grid(True, which="both", alpha=0.3)
     axes[2].legend(fontsize=7)
+    axes[2].set_yscale("linear")  # the errors span less than a factor of two
+    for ax in axes:  # minor-tick labels (2×10⁻², 3×10⁻², …) collided with each other and the decades
+        pairs = [(ax.xaxis, ax.get_xlim())] + ([(ax.yaxis, ax.get_ylim())] if ax.get_yscale() == "log" else [])
+        for axis, (low, high) in pairs:
+            axis.set_major_locator(LogLocator(base=10.0, numticks=12))
+            if high / low < 30.0:  # less than 1.5 decades: label 2× and 5× of each decade, sparsely
+                axis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0), numticks=12))
+                axis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+            else:
+                axis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -197,10 +209,16 @@ def plot(result: dict, path: Path) -> None:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer resolutions and steps")
+    parser.add_argument("--plot-only", action="store_true",
+                        help="redraw accuracy.png from the existing accuracy.json")
     parser.add_argument("--midpoint", action="store_true",
                         help="also run the snaps with implicit midpoint (slow: with EA/GJ = 1e6 one "
                              "snap run takes minutes, see docs/accuracy.md)")
     args = parser.parse_args(argv)
+    if args.plot_only:
+        result = json.loads((RESULTS / "accuracy.json").read_text())
+        plot(result, RESULTS / "accuracy.png")
+        return result
     sizes = [40, 80, 160, 320] if args.quick else [40, 60, 80, 120, 160, 240, 320, 480, 640, 960]
     steps = [0.1, 0.02] if args.quick else [0.2, 0.1, 0.05, 0.02, 0.01]
     integrators = ("implicit_euler", "implicit_midpoint") if args.midpoint else ("implicit_euler",)

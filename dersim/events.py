@@ -12,14 +12,18 @@ to the static fold or branch point as the ramp slows. The event's ``t`` and ``ka
 onset's; ``kappa20a_trigger`` is κ20a where K first crossed the threshold.
 
 **Location in time.** With ``dense`` (``SimulationDense``: frames at every accepted step, and each step's
-cubic Hermite interpolant of q, v from ``dersim.dense``), the onset and the kinetic peak are located
-between steps: when a frame is a discrete running maximum of ε (or of K) and the next frame is lower,
-ε(t) = ε(q(t); κ̄(t)) (or K(t) = ½ v(t)ᵀ M v(t)) is maximised over the two steps around it (bounded
-Brent, to 10⁻⁷ of the step), and ``t``, ``kappa20a`` (κ20a(t) of the schedule, exact), ``elastic_onset``,
-``t_peak``, ``kappa20a_peak``, ``peak_kinetic`` are the located values; ``t_frame``, ``kappa20a_frame``
-and ``t_peak_frame`` keep the frame-resolved ones and ``located`` says which ("dense" or "frame").
-The interpolant is third order in q, so the location error is set by the integrator's error at that
-step, not by the step size itself.
+dense output from ``dersim.dense``: q(t), v(t) from q, v and the scheme's own accelerations at both
+ends), the onset and the kinetic peak are located between steps: when a frame is a discrete running
+maximum of ε (or of K) and the next frame is lower, ε(t) = ε(q(t); κ̄(t)) (or K(t) = ½ v(t)ᵀ M v(t))
+is maximised over the two steps around it (bounded Brent, to 10⁻⁷ of the step), and ``t``,
+``kappa20a`` (κ20a(t) of the schedule, exact), ``elastic_onset``, ``t_peak``, ``kappa20a_peak``,
+``peak_kinetic`` are the located values; ``t_frame``, ``kappa20a_frame`` and ``t_peak_frame`` keep the
+frame-resolved ones and ``located`` says which ("dense" or "frame"). q(t), v(t) and dv/dt keep the
+integrator's order (second under generalized-α and midpoint, first under implicit Euler), so the
+located onset and the peak's time and height converge at that order whatever the step (a maximum of
+K needs dv/dt: the cubic of q alone leaves it O(h) off and puts the peak on a step node).
+``peak_positions`` holds the vertex positions (N, 3) at the last finished event's kinetic peak (the
+dense output's where it was located, else None).
 
 The event is a "snap" when the state's label changed, otherwise a "transient" (the energy alone cannot
 tell: releasing an actuation lowers ε without any snap). A state's identity only changes in a snap, so labels are asked for
@@ -61,6 +65,10 @@ class SimulationDense:
     def kappa20a(self, t: float) -> list[float]:
         return [float(k) for k in self.sim.control.kappa20a(t)]
 
+    def positions(self, step: Any, t: float) -> np.ndarray:
+        """Vertex positions (N, 3) of the dense output of ``step`` at t."""
+        return self.sim.model.positions(step.q(t)).copy()
+
 
 def _maximise(f: Callable[[float], float], intervals: list[tuple[float, float]]) -> tuple[float, float]:
     """(t, f(t)) of the largest value of f over the closed intervals (bounded Brent on each)."""
@@ -89,8 +97,10 @@ class SnapDetector:
     _quiet_since: float | None = None
     _quiet_frames: int = 0
     _primed: bool = False
-    _located: dict[tuple[int, int], tuple[float, list[float], float]] = field(default_factory=dict)
+    _located: dict[tuple[int, int], tuple[float, list[float], float, np.ndarray | None]] = field(
+        default_factory=dict)
     _running: list[float] = field(default_factory=lambda: [-math.inf, -math.inf])
+    peak_positions: np.ndarray | None = None
 
     def update(self, t: float, kinetic: float, elastic: float, kappa20a: np.ndarray,
                label: Callable[[], str], dense: SimulationDense | None = None) -> dict | None:
@@ -146,7 +156,8 @@ class SnapDetector:
                 step = a if x <= a.t1 else b
                 return dense.energies(step, x)[col - 2]
             t_best, v_best = _maximise(value, [(a.t0, a.t1), (b.t0, b.t1)])
-            self._located[(j - 1, col)] = (t_best, dense.kappa20a(t_best), v_best)
+            at = dense.positions(a if t_best <= a.t1 else b, t_best) if col == 3 else None
+            self._located[(j - 1, col)] = (t_best, dense.kappa20a(t_best), v_best, at)
 
     def _finish(self, t: float, elastic: float, label: Callable[[], str]) -> dict:
         self.moving = False
@@ -156,9 +167,10 @@ class SnapDetector:
         t_peak, kappa_peak, k_peak = self._window[peak][0], self._window[peak][1], self._window[peak][3]
         frame = {"t_frame": t_onset, "kappa20a_frame": _kappa_value(kappa_onset), "t_peak_frame": t_peak}
         located = (onset, 2) in self._located and (peak, 3) in self._located
+        self.peak_positions = None
         if located:
-            t_onset, kappa_onset, elastic_onset = self._located[(onset, 2)]
-            t_peak, kappa_peak, k_peak = self._located[(peak, 3)]
+            t_onset, kappa_onset, elastic_onset, _ = self._located[(onset, 2)]
+            t_peak, kappa_peak, k_peak, self.peak_positions = self._located[(peak, 3)]
         new_label = label()
         kind = "snap" if new_label != self._label else "transient"
         event = {"t": t_onset, "kind": kind, "kappa20a": _kappa_value(kappa_onset),

@@ -26,8 +26,9 @@ snap the step is set by the error, not only by where Newton fails (``RunStats`` 
 rejection apart). When the step would fall below ``time.dt_min`` the run stops with a
 ``SimulationError``; whatever was recorded up to then stays readable.
 
-Each accepted step leaves its cubic Hermite interpolant (``dersim.dense``) in ``steps`` (the last two),
-so events can be located between steps (``dense_energies``).
+Each accepted step leaves its dense output (``dersim.dense``: the quintic Hermite interpolant of q, v and
+the scheme's accelerations) in ``steps`` (the last two), so events can be located between steps
+(``dense_energies``).
 
 A step size at which Newton failed is not tried again at once (``StepBackoff``): growth stops for a
 number of accepted steps that doubles with every repeated failure, so a run whose step
@@ -320,7 +321,7 @@ class Simulation:
                 raise EnergyGrowth(energy, bound)
             self.work_done = done
         self.system.commit(result.q)
-        self.steps.append(HermiteStep(self.t, h, self.q, self.v, result.q, result.v))
+        self.steps.append(self._dense_step(h, result.q, result.v, a_n, a_next))
         self.q, self.v = result.q, result.v
         self.t += h
         if a_next is not None:
@@ -328,6 +329,24 @@ class Simulation:
         self.last_newton = result.newton_iterations
         self.stats.steps += 1
         return err
+
+    def _dense_step(self, h: float, q1: NDArray[np.float64], v1: NDArray[np.float64],
+                    a_n: NDArray[np.float64] | None, a_next: NDArray[np.float64] | None) -> HermiteStep:
+        """The accepted step's dense output (``dersim.dense``) from the current state to (q1, v1): the
+        quintic with the scheme's accelerations and the times at which they are second order —
+        generalized-α's a_n, a_{n+1} at t_n + α_m h_{n−1}, t_{n+1} + α_m h_n (t_n for a start's), the
+        other schemes' mean accelerations (v_{n+1} − v_n)/h at the midpoints of this step and the
+        last (this step's alone after a start)."""
+        last = self.steps[-1] if self.steps and self.steps[-1].t1 == self.t else None
+        if self.scene.time.integrator == "generalized_alpha":
+            a0, ta0 = a_n, (last.ta1 if last is not None else self.t)
+            a1, ta1 = a_next, self.t + h * (1.0 + self.stepper.alpha_parameters.alpha_m)
+            if ta1 == ta0:
+                a0, ta0 = a1, ta1 - h
+        else:
+            a1, ta1 = (v1 - self.v) / h, self.t + 0.5 * h
+            a0, ta0 = (last.a1, last.ta1) if last is not None else (a1, ta1 - h)
+        return HermiteStep(self.t, h, self.q, self.v, q1, v1, a0, a1, ta0, ta1)
 
     def _energy_guarded(self, fixed_next: NDArray[np.float64] | None) -> bool:
         """Whether this step is checked against the energy bound (adaptive second-order schemes,

@@ -17,7 +17,10 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.optimize import brentq
 
+from scipy.optimize import minimize_scalar
+
 from dersim.convergence import extrapolate, observed_order
+from dersim.dense import HermiteStep
 from dersim.integrator import AlphaParameters
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
@@ -118,6 +121,60 @@ def test_cantilever_orders():
         assert 1.8 < freq < 2.3, (scheme, orders)
         assert 1.8 < traj < 2.3, (scheme, orders)
     assert 0.7 < orders["implicit_euler"][1] < 1.2, orders
+
+
+def kinetic_peak(scheme: str, steps_per_period: int, cubic: bool = False) -> tuple[float, float, float]:
+    """The first kinetic-energy maximum of the cantilever's first mode (amplitude 10⁻⁶: linear),
+    located between steps on the simulation's dense output (``cubic``: on the cubic of q and v
+    alone, the interpolant without accelerations), against the mode's exact maximum at t = T/4,
+    K = ½ ω² qᵀMq: (time error / T, relative height error, h / T)."""
+    sim = Simulation(with_time(cantilever(21), integrator=scheme, rho_inf=0.8))
+    omega, mode = first_mode(sim)
+    shape = 1e-6 / np.abs(mode).max() * mode
+    sim.reset_state(sim.q + shape)
+    mass = sim.model.mass_diagonal
+    period = 2 * math.pi / omega
+    h = period / steps_per_period
+    best = (-1.0, 0.0)
+    while sim.t < 0.4 * period:
+        sim.advance(h)
+        step = sim.steps[-1]
+        if cubic:
+            step = HermiteStep(step.t0, step.h, step.q0, step.v0, step.q1, step.v1)
+        if step.t1 < 0.1 * period:
+            continue
+
+        def kinetic(t: float, step: HermiteStep = step) -> float:
+            v = step.v(t)
+            return 0.5 * float(v @ (mass * v))
+
+        found = minimize_scalar(lambda t: -kinetic(t), bounds=(step.t0, step.t1), method="bounded",
+                                options={"xatol": 1e-12 * period})
+        best = max([best] + [(kinetic(t), t) for t in (step.t0, float(found.x), step.t1)])
+    exact = 0.5 * omega ** 2 * float(shape @ (mass * shape))
+    return (best[1] - 0.25 * period) / period, best[0] / exact - 1.0, h / period
+
+
+def test_the_kinetic_peak_is_located_at_the_integrators_order():
+    """The dense output locates a kinetic-energy maximum between steps at the integrator's order:
+    its time and height at 42, 84, 168 steps per period converge at order 2 under generalized-α
+    (ρ∞ = 0.8; observed 2.0 and 2.1) and order 1 under implicit Euler (0.9), the time at order 2
+    under midpoint (2.0; its height, the conserved energy's, is exact to 10⁻⁸ from 84 on). The cubic of
+    q and v alone cannot: its dv/dt is O(h) off with these schemes' data, so the maximum of K stays
+    on a step node — at 42 steps per period, where T/4 lies mid-step, half a step (0.012 T) from the
+    true peak, against 6.7×10⁻⁴ T from the dense output (generalized-α)."""
+    ladder = np.array([42, 84, 168])
+    for scheme, low, high, columns in (("generalized_alpha", 1.8, 2.3, (0, 1)),
+                                       ("implicit_midpoint", 1.8, 2.3, (0,)),
+                                       ("implicit_euler", 0.7, 1.2, (0, 1))):
+        errs = np.array([kinetic_peak(scheme, n) for n in ladder])
+        for column in columns:
+            order = fitted_order(1.0 / ladder, np.abs(errs[:, column]))
+            assert low < order < high, (scheme, column, errs, order)
+    for scheme in ("generalized_alpha", "implicit_midpoint"):
+        dense_t, _, h = kinetic_peak(scheme, 42)
+        cubic_t, _, _ = kinetic_peak(scheme, 42, cubic=True)
+        assert abs(dense_t) < 0.06 * h and abs(abs(cubic_t) - 0.5 * h) < 0.01 * h, (scheme, dense_t, cubic_t)
 
 
 # -- free ring: energy -------------------------------------------------------------------------------
