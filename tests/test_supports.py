@@ -324,3 +324,20 @@ def test_a_ramped_load_tracks_the_static_response() -> None:
             assert abs(z - (static[at] * t - lag[at]) / ramp) < 3e-3 * abs(static[at]), (t, z)
     assert abs(lag[at]) / (4.0 * abs(static[at])) > 0.03  # the lag matters at the 3×10⁻³ checked
     assert frames[-1][0] == pytest.approx(12.0) and abs(frames[-1][1] / static[at] - 1) < 1e-3
+
+
+def test_an_si_twisting_moment_turns_the_end_by_tl_over_gj() -> None:
+    """A steel rod (radius 1 mm, 0.3 m, G = 80 GPa) twisted by 0.05 N·m at its tip: the moment is given
+    in N·m (units force·length) and the end turns by T L/(G J), J = π r⁴/2, L = 0.3 m − h."""
+    import dersim
+
+    shear, r, length, n, torque = 80e9, 1e-3, 0.3, 21, 0.05
+    scene = dersim.make_scene(rod={"closed": False, "length": length, "vertices": n},
+                              section={"shape": "circle", "radius": r, "youngs_modulus": 200e9,
+                                       "shear_modulus": shear, "mass_density": 7850.0},
+                              boundary={"clamp": [{"end": "start"}]},
+                              load=[{"vertex": -1, "torque": [torque, 0.0, 0.0]}], output={"logs": []})
+    q = static_equilibrium(scene).sim.q
+    turn = q[4 * (n - 2) + 3] - q[3]
+    assert turn == pytest.approx(torque * (length - length / (n - 1)) / (shear * math.pi * r ** 4 / 2),
+                                 rel=1e-9)
