@@ -82,32 +82,149 @@ def test_dynamics_stays_at_the_stable_state_and_leaves_the_saddle(one_crease_inv
 
 
 @pytest.mark.slow
-def test_six_crease_folded_branch_index_jumps_by_two():
+def test_six_crease_double_point_and_its_two_bifurcating_branches():
     """n_c = 6, γ = 90°, the folded branch from O_c = 0.45: index 0, then 2 past the double branch point
     at O_c = 1.152714576 (two conjugate points entering together); the discrete Hessian (900 vertices)
-    gains its two negative eigenvalues there too. Switching at the double point (Continuer.branch_start
-    with multiplicity 2) leaves the folded branch onto flower-shaped equilibria in both directions."""
+    gains its two negative eigenvalues there too.
+
+    At the double point the kernel carries the wave-number-2 class of D_6 (T rotates it by 120°): all
+    fixed lines are conjugate, each fixed by the facet reflection at s = 0 and the crease reflection at
+    s = 1.5, and the line's two halves are the two distinct bifurcating branches. Both are followed:
+    each keeps the isotropy D_2 = {R at 0, T³, R at 1.5} and loses the one-facet rotation; at the same
+    O_c their energies differ (not copies); one half has index 1, the other folds back (O_c ≈ 1.1498)
+    and has index 0. Dynamics (900 vertices, a 10⁻⁴ push along the softest discrete mode, damping 0.1,
+    40 time units) stay on the folded branch below the point and leave it above, leave the index-1
+    half and stay on the index-0 half."""
+    from statics.symmetry import classify, state_isotropy
+    from studies.discrete_stability import discrete_stability_of
+    from studies.dynamic_stability import dynamic_verdict
+
     scene = load_scene("annulus_2crease", ["rest.count=6", "rod.length=6", "rest.overcurvature=0.45"])
     rs, X, p = static_solution(scene, "folded")
     cont = rs.continuer("overcurvature", p)
     br = cont.run(cont.start_point(X, p[0], 1.0), "folded", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.2),
                   to=1.2)
-    double = [s for s in br.specials if s.kind == "branch" and s.point.info.get("multiplicity") == 2]
-    assert double and double[0].point.lam == pytest.approx(1.152714576, abs=1e-8)
+    (double,) = [s for s in br.specials if s.kind == "branch" and s.multiplicity == 2]
+    bp = double.point
+    assert bp.info["located"] and bp.info["bracket"] < 1e-6 and bp.info["split"] < 1e-5
+    assert bp.lam == pytest.approx(1.152714576, abs=1e-8)
     seen = _compare(rs, cont, br, vertices=900, lo=1.0)
     assert seen.get(0, 0) >= 1 and seen.get(2, 0) >= 1, seen
-    # switching at the double point: both directions leave the folded branch onto flower-shaped states
-    bp = double[0].point
     with pytest.raises(RuntimeError, match="multiplicity 2"):
-        cont.branch_start(bp, 1.0)  # callers that switch everywhere (the atlas, the CLI) skip it
-    assert rs.label(br.points[-1].X) != "flower"
+        cont.branch_start(bp, 1.0)  # callers that switch everywhere without the classes skip it
+
+    ks = classify(cont, bp)
+    assert (ks.n, ks.k) == (6, 2) and abs(abs(ks.beta) - 2 * np.pi / 3) < 1e-3 and ks.defect < 1e-2
+    assert [c.axes for c in ks.classes] == [[("facet", 0.0), ("crease", 1.5)]] * 2
+    assert [c.copies for c in ks.classes] == [3, 3] and ks.starts() == [(0, 1.0, 0), (0, -1.0, 1)]
     folded = {round(pt.lam, 9): pt.info["energy"] for pt in br.points}
     lams = np.array(sorted(folded))
-    for sign in (1.0, -1.0):
-        new = cont.run(cont.branch_start(bp, sign, mode=0), "switched", "overcurvature", lam_bounds=(1.0, 1.3),
-                       max_steps=12)
+    halves = {}
+    for line, sign, cls in ks.starts():
+        new = cont.run(cont.branch_start(bp, sign, direction=ks.classes[line].direction), "switched",
+                       "overcurvature", lam_bounds=(1.0, 1.3), max_steps=12)
         end = new.points[-1]
-        assert rs.label(end.X) == "flower"
         assert np.max(np.abs(rs.col.residual(end.X, cont.params(end.lam)))) < 1e-8
+        assert state_isotropy(rs.col, end.X, 6) == [("facet", 0.0), ("rotation", 3.0), ("crease", 1.5)]
         e_folded = np.interp(end.lam, lams, [folded[k] for k in lams])
         assert abs(end.info["energy"] - e_folded) > 1e-3 * e_folded
+        halves[sign] = new
+    down, up = sorted(halves.values(), key=lambda b: len(b.specials) == 0)
+    assert [s.kind for s in down.specials] == ["fold"] and 1.149 < min(pt.lam for pt in down.points) < 1.1505
+    assert down.points[-1].info["index"] == 0 and down.points[-1].lam > 1.2
+    assert not up.specials and all(pt.info["index"] == 1 for pt in up.points[1:]) and up.points[-1].lam > 1.2
+    lam = min(up.points[-1].lam, down.points[-1].lam)
+
+    def energy_at(b, x):
+        rising = [pt for pt in b.points if pt.info["index"] == b.points[-1].info["index"]]
+        return np.interp(x, [pt.lam for pt in rising], [pt.info["energy"] for pt in rising])
+
+    assert abs(energy_at(up, lam) - energy_at(down, lam)) > 1e-3 * energy_at(up, lam)  # distinct, not copies
+
+    # dynamics on either side of the double point, on the folded branch and on both bifurcating branches;
+    # light damping (0.1) and 40 time units, since the unstable eigenvalues are only ~ -3e-4 here
+    near_119 = [min(b.points[2:], key=lambda pt: abs(pt.lam - 1.19)) for b in (up, down)]
+    for pt in [br.points[double.index - 1], br.points[double.index]] + near_119:
+        q = cont.params(pt.lam)
+        eq = discrete_stability_of(rs, pt.X, q, vertices=900)
+        assert eq.converged and eq.index == pt.info["index"], (pt.lam, eq.index, pt.info["index"])
+        verdict = dynamic_verdict(rs, q, eq, vertices=900, damping=0.1, duration=40.0).verdict
+        assert verdict == ("stays" if pt.info["index"] == 0 else "leaves"), (pt.lam, pt.info["index"])
+
+def _dersim(capsys, *argv):
+    from dersim.cli import main
+
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_statics_reports_a_disagreement_of_the_judges(tmp_path, capsys, monkeypatch):
+    """``dersim statics --discrete-index``: the second judge's index goes beside the continuum index
+    (branches.csv, special points, the summary); a point where it could not decide says so in the
+    column, and a disagreement away from special points is a line on stderr, an entry in the summary
+    and, with --fail-on-disagreement, exit status 1. The judge here is a stand-in that disagrees on
+    purpose (the real one is the slow test below), so the plumbing is checked in seconds."""
+    import csv
+    import json
+
+    import studies.discrete_stability as ds
+    from statics.judge import Judge
+
+    def fake(vertices, every=1, near=3e-3):
+        assert vertices == 300
+        return Judge(lambda rs, X, p: None if p[0] == 0.7 else (1 if p[0] > 0.715 else 0), every, near)
+
+    monkeypatch.setattr(ds, "discrete_judge", fake)
+    argv = ["statics", "annulus_1crease_switch", "--param", "overcurvature", "--to", "0.72", "--quiet",
+            "--discrete-index", "300"]
+    code, out, err = _dersim(capsys, *argv, "--out", str(tmp_path / "a"), "--fail-on-disagreement")
+    assert code == 1, err
+    summary = json.loads(out)
+    assert summary["disagreements"] and all(not d["near_special"] for d in summary["disagreements"])
+    assert {(d["continuum_index"], d["discrete_index"]) for d in summary["disagreements"]} == {(0, 1)}
+    assert {u["value"] for u in summary["unconverged"]} == {0.7}
+    assert err.count("disagreement:") == len(summary["disagreements"]) and "did not converge" in err
+    with open(tmp_path / "a" / "branches.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        value = float(r["value"])
+        assert r["discrete_index"] == ("unconverged" if value == 0.7 else "1" if value > 0.715 else "0")
+    code, _, _ = _dersim(capsys, *argv, "--out", str(tmp_path / "b"))
+    assert code == 0  # reported, not fatal, unless asked
+
+
+@pytest.mark.parametrize("args, needle", [(["--discrete-every", "2"], "only with --discrete-index"),
+                                          (["--fail-on-disagreement"], "only with --discrete-index")])
+def test_discrete_options_need_the_judge(tmp_path, capsys, args, needle):
+    code, _, err = _dersim(capsys, "statics", "annulus_1crease_switch", "--param", "overcurvature", "--to",
+                           "0.72", "--out", str(tmp_path / "o"), *args)
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_discrete_index_vertex_count_is_checked(tmp_path, capsys):
+    code, _, err = _dersim(capsys, "statics", "annulus_1crease_switch", "--param", "overcurvature", "--to",
+                           "0.72", "--discrete-index", "2")
+    assert code == 2 and "--discrete-index" in err and "[3, 5000]" in err, err
+
+
+@pytest.mark.slow
+def test_statics_discrete_index_with_the_discrete_hessian(tmp_path, capsys):
+    """The real judge (400 vertices) on the one-crease scene from O_c = 0.7 to 0.75: both states converge
+    at every judged point and agree with the continuum index (0): no disagreement, exit 0 even with
+    --fail-on-disagreement. About a minute."""
+    import csv
+    import json
+
+    code, out, err = _dersim(capsys, "statics", "annulus_1crease_switch", "--param", "overcurvature", "--to",
+                             "0.75", "--quiet", "--discrete-index", "400", "--discrete-every", "2",
+                             "--fail-on-disagreement", "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["disagreements"] == [] and summary["unconverged"] == []
+    with open(tmp_path / "o" / "branches.csv", newline="") as fh:
+        judged = [r for r in csv.DictReader(fh) if r["discrete_index"] != ""]
+    assert len(judged) >= 5 and all(r["discrete_index"] == r["index"] for r in judged)

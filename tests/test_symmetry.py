@@ -114,3 +114,32 @@ def test_classify_refuses_a_scene_without_the_symmetry(ring_double_point):
         classify(cont, bp, n=1)
     with pytest.raises(ValueError, match="multiplicity 1"):
         classify(cont, replace(bp, info=dict(bp.info, multiplicity=1)))
+
+
+@pytest.mark.slow
+def test_run_statics_switches_at_a_symmetric_double_point(tmp_path):
+    """``run_statics`` at the ring's double point (4 flat creases): special_points.json gives
+    multiplicity 2 and the symmetry (D4, k = 1, the facet and the crease class) with the names of the
+    branches started in each, both halves of both lines; branches.csv holds them. (The ring is O(2)-
+    symmetric, so its bifurcating states come in a continuous family and are not followed far here:
+    this checks the plumbing.) About 20 s of CPU."""
+    import csv
+    import json
+
+    from statics.cli import run_statics
+
+    scene = annulus_scene(4, 0.9942)
+    rs = RodStatics(scene, settings=Settings(ds=0.002, dlam_max=0.0005))
+    run_statics(scene, "overcurvature", 0.9935, tmp_path, progress=None,
+                starts=[("circle", rs, rs.circle_X(0.9942), rs.rod.scene_params())])
+    specials = json.loads((tmp_path / "special_points.json").read_text())
+    (double,) = [sp for sp in specials if sp["branch"] == "circle"]
+    assert double["multiplicity"] == 2 and double["value"] == pytest.approx(0.99385940, abs=1e-8)
+    sym = double["symmetry"]
+    assert (sym["group"], sym["k"]) == ("D4", 1) and sym["defect"] < 1e-9
+    assert [c["axes"] for c in sym["classes"]] == [[["facet", 0.0]], [["crease", 0.5]]]
+    assert [c["branches"] for c in sym["classes"]] == [["circle:bp0+", "circle:bp0-"],
+                                                       ["circle:bp0c1+", "circle:bp0c1-"]]
+    with open(tmp_path / "branches.csv", newline="") as fh:
+        names = {r["branch"] for r in csv.DictReader(fh)}
+    assert names == {"circle", "circle:bp0+", "circle:bp0-", "circle:bp0c1+", "circle:bp0c1-"}
