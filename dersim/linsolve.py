@@ -51,13 +51,15 @@ class BandedSolver:
         prow, pcol = inverse[rows], inverse[indices]
         self.bandwidth = int(np.max(np.abs(prow - pcol)))
         k = self.bandwidth
-        # Band storage in Fortran order, as LAPACK reads it (a C-ordered array would be transposed into a
-        # temporary on every call), and the scatter sorted by destination so it writes memory in order.
-        upper = prow <= pcol
-        flat = (k + prow - pcol) + (k + 1) * pcol
-        order = np.argsort(flat[upper], kind="stable")
-        self._upper_src = np.nonzero(upper)[0][order]
-        self._upper_dst = flat[upper][order]
+        # The lower triangle's band (ab[i − j, j] = A[i, j]): LAPACK's unblocked band Cholesky then
+        # updates with contiguous columns (the upper form's rank-1 updates stride by the band width, about
+        # 2× slower at k = 19). Fortran order, as LAPACK reads it (a C-ordered array would be transposed
+        # into a temporary on every call), and the scatter sorted by destination so it writes in order.
+        lower = prow >= pcol
+        flat = (prow - pcol) + (k + 1) * pcol
+        order = np.argsort(flat[lower], kind="stable")
+        self._lower_src = np.nonzero(lower)[0][order]
+        self._lower_dst = flat[lower][order]
         self._full_dst = (k + prow - pcol, pcol)
         self._sym = np.zeros((k + 1, n), order="F")
         self._sym_flat = self._sym.reshape(-1, order="F")  # a view: same memory
@@ -66,8 +68,8 @@ class BandedSolver:
     def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Solve A x = rhs by banded Cholesky; None when A is not positive definite."""
         self._sym_flat.fill(0.0)
-        self._sym_flat[self._upper_dst] = data[self._upper_src]
-        _, x, info = _dpbsv(self._sym, rhs[self.perm], lower=0, overwrite_ab=1, overwrite_b=1)
+        self._sym_flat[self._lower_dst] = data[self._lower_src]
+        _, x, info = _dpbsv(self._sym, rhs[self.perm], lower=1, overwrite_ab=1, overwrite_b=1)
         if info != 0:
             return None
         out = np.empty_like(x)
