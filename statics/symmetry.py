@@ -47,6 +47,11 @@ SIGMA = np.array([-1.0, -1.0, 1.0, 1.0, 1.0, -1.0])
 """The reflection's signs on (N1, N2, N3, M1, M2, M3)."""
 
 SAMPLES_PER_FACET = 400
+MIN_GAP = 3.0
+"""σ_3/σ_2 of G_X below which ``classify`` refuses a point: not even two singular values stand apart
+(the n_c = 6 folded double point has 9, the ring's 9×10⁷, a point recorded unlocated 0.7). A weak
+guard: a regular point of the ring, whose modes are pairs, has 8.7; that the point was located is the
+real one."""
 
 
 def dihedral_order(scene) -> int:
@@ -73,7 +78,7 @@ def _fields(col, X: NDArray, n: int) -> NDArray:
     return col.evaluate(X, s)[:, :6]
 
 
-def _shift(F: NDArray, n: int) -> NDArray:
+def _shift(F: NDArray) -> NDArray:
     """T F on the grid of ``_fields`` (F (..., n S, 6) or (n S, 6, k))."""
     return np.roll(F, -SAMPLES_PER_FACET, axis=0)
 
@@ -88,7 +93,7 @@ def state_asymmetry(col, X: NDArray, n: int) -> tuple[float, float]:
     """Relative distances |T F − F|, |R F − F| (max norm over the grid, per unit max |F|) of a state."""
     F = _fields(col, X, n)
     scale = float(np.max(np.abs(F)))
-    return (float(np.max(np.abs(_shift(F, n) - F))) / scale, float(np.max(np.abs(_reflect(F) - F))) / scale)
+    return (float(np.max(np.abs(_shift(F) - F))) / scale, float(np.max(np.abs(_reflect(F) - F))) / scale)
 
 
 def state_isotropy(col, X: NDArray, n: int, tol: float = 1e-2) -> list[tuple[str, float]]:
@@ -105,7 +110,7 @@ def state_isotropy(col, X: NDArray, n: int, tol: float = 1e-2) -> list[tuple[str
             out.append(("rotation", float(j)))
         if float(np.max(np.abs(_reflect(TjF) - F))) < tol * scale:
             out.append(("facet" if j % 2 == 0 else "crease", round(j * l / (2.0 * n), 9)))
-        TjF = _shift(TjF, n)
+        TjF = _shift(TjF)
     return out
 
 
@@ -185,12 +190,17 @@ def classify(cont, bp, n: int | None = None) -> KernelSymmetry:
     if int(bp.info.get("multiplicity", 1)) != 2:
         raise ValueError(f"symmetry classes: the point at λ = {bp.lam} has multiplicity "
                          f"{bp.info.get('multiplicity', 1)}, not 2")
+    if not bp.info.get("located", True):
+        raise ValueError(f"symmetry classes: the double point near λ = {bp.lam} was not located")
     V, gap = kernel_modes(col, bp.X, cont.params(bp.lam))
+    if gap < MIN_GAP:
+        raise ValueError(f"symmetry classes: at λ = {bp.lam} the two smallest singular values of G_X are "
+                         f"only {gap:.3g} times below the next (a two-dimensional kernel needs {MIN_GAP})")
     l = float(col.mesh.t[-1])
     B = np.stack([_fields(col, V[:, j], n) for j in range(2)], axis=-1)  # (nS, 6, 2)
     flat = B.reshape(-1, 2)
     Q, Rq = np.linalg.qr(flat)
-    TQ = _shift(Q.reshape(B.shape), n).reshape(-1, 2)
+    TQ = _shift(Q.reshape(B.shape)).reshape(-1, 2)
     RQ = _reflect(Q.reshape(B.shape)).reshape(-1, 2)
     AT, AR = Q.T @ TQ, Q.T @ RQ
     leak = float(max(np.linalg.norm(TQ - Q @ AT), np.linalg.norm(RQ - Q @ AR)) / math.sqrt(2.0))

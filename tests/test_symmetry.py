@@ -100,10 +100,10 @@ def test_ring_pair_carries_wave_number_one(ring_double_point):
     # each class's direction is fixed by its reflection and moved by the others
     for c, j in zip(ks.classes, (0, 1)):
         F = _fields(rs.col, c.direction[:-1], 4)
-        TjF = F if j == 0 else _shift(F, 4)
+        TjF = F if j == 0 else _shift(F)
         scale = np.max(np.abs(F))
         assert np.max(np.abs(_reflect(TjF) - F)) < 1e-6 * scale
-        other = _shift(F, 4) if j == 0 else F
+        other = _shift(F) if j == 0 else F
         assert np.max(np.abs(_reflect(other) - F)) > 0.1 * scale
         assert abs(cont.dot(c.direction, bp.t)) < 1e-12
 
@@ -114,6 +114,8 @@ def test_classify_refuses_a_scene_without_the_symmetry(ring_double_point):
         classify(cont, bp, n=1)
     with pytest.raises(ValueError, match="multiplicity 1"):
         classify(cont, replace(bp, info=dict(bp.info, multiplicity=1)))
+    with pytest.raises(ValueError, match="not located"):
+        classify(cont, replace(bp, info=dict(bp.info, located=False)))
 
 
 @pytest.mark.slow
