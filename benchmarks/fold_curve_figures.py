@@ -33,7 +33,7 @@ import numpy as np
 from scenarios.loader import load_scene
 from statics.cache import static_solution
 from statics.continuation import Branch
-from statics.region import _display, bistable_band, draw_region, follow_specials, polylines
+from statics.region import LABELS, _display, bistable_band, draw_region, follow_specials, polylines
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -122,14 +122,26 @@ def draw(key: str, res: dict) -> None:
         b = res["band"]
         band = tuple(np.array([np.nan if x is None else x for x in b[k]], dtype=float)
                      for k in ("Q", "P_lo", "P_hi"))
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.2))
-    for ax, zoom in zip(axes, (False, True)):
-        draw_region(Path(), res["lines"], c["param"], c["curve"], band=band, ax=ax, legend=not zoom,
-                    title=c["title"] if not zoom else "zoom on the curves")
-        if zoom:
-            P = np.concatenate([ln["P"] for ln in res["lines"]])
-            pad = 0.08 * (P.max() - P.min())
-            ax.set_ylim(P.min() - pad, P.max() + pad)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2))
+    draw_region(Path(), res["lines"], c["param"], c["curve"], band=band, ax=ax, title=c["title"])
+    bounding = {ln["type"]: ln for ln in res["lines"] if ln["bounds"]}
+    if set(bounding) == {"fold", "branch"}:
+        # both bound the same state: how far the branch point comes before the fold, against Q
+        f, b = bounding["fold"], bounding["branch"]
+        order = np.argsort(f["Q"])
+        Qb = np.array(b["Q"])
+        fold_at = np.interp(Qb, np.array(f["Q"])[order], np.array(f["P"])[order])
+        ax2.plot(Qb, 100.0 * (fold_at - np.array(b["P"])) / fold_at, "k-", lw=1.6)
+        ax2.axhline(0.0, color="0.6", lw=0.8)
+        ax2.set_xlabel(LABELS[c["curve"]])
+        ax2.set_ylabel("(fold − branch point) / fold  (%)")
+        ax2.set_title("the branch point comes first by", fontsize=9)
+    else:
+        draw_region(Path(), res["lines"], c["param"], c["curve"], band=band, ax=ax2, legend=False,
+                    title="zoom on the curves")
+        P = np.concatenate([ln["P"] for ln in res["lines"]])
+        pad = 0.08 * (P.max() - P.min())
+        ax2.set_ylim(P.min() - pad, P.max() + pad)
     fig.tight_layout()
     fig.savefig(ROOT / "docs/images" / c["png"], dpi=120)
     plt.close(fig)

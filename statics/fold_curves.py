@@ -58,7 +58,10 @@ if TYPE_CHECKING:
 class CurveSettings:
     """Step control of a fold curve. ``ds`` is in the weighted norm of (X, λ, μ); ``dmu_max`` and
     ``dlam_max`` cap the change of μ and λ per step relative to max(1, |μ|) and max(1, |λ|) (γ in
-    radians)."""
+    radians). A curve whose accepted steps stay below ``ds_stall`` for ``stall_steps`` points in a row
+    stops as "stalled": at a point of codimension 2, such as a branch-point curve meeting the fold
+    curve of its branch (G_X then has two null vectors and the bordered matrix is singular), the
+    steps shrink towards ds_min without ending."""
 
     ds: float = 0.02
     ds_min: float = 1e-6
@@ -69,6 +72,8 @@ class CurveSettings:
     newton_tol: float = 1e-10
     max_newton: int = 10
     max_turn: float = 0.3
+    ds_stall: float = 1e-4
+    stall_steps: int = 3
 
 
 @dataclass
@@ -260,13 +265,15 @@ class FoldSystem:
     def run(self, start: CurvePoint, to: float, curve: int = 0,
             lam_bounds: tuple[float, float] = (-math.inf, math.inf)) -> FoldCurve:
         """Continue from ``start`` along start.t until μ reaches ``to`` (landing exactly on it), λ leaves
-        ``lam_bounds``, the step falls below ds_min or max_steps points are computed."""
+        ``lam_bounds``, the step falls below ds_min or stalls (``CurveSettings``) or max_steps points are
+        computed."""
         st = self.set
         names = self.col.problem.param_names
         fc = FoldCurve(curve, self.kind, names[self.k_lam], names[self.k_mu], [start])
         t0 = time.perf_counter()
         ds = st.ds
         cur = start
+        small = 0
         while len(fc.points) < st.max_steps:
             u0 = np.concatenate([cur.X, [cur.lam, cur.mu]])
             ds = min(ds, st.dmu_max * max(1.0, abs(cur.mu)) / max(abs(cur.t[-1]), 1e-300),
@@ -307,6 +314,10 @@ class FoldSystem:
                               f"{cur.mu:.6g}, {names[self.k_lam]} = {cur.lam:.6g}, ds = {ds:.3g}")
             if not lam_bounds[0] <= cur.lam <= lam_bounds[1]:
                 fc.stop_reason = "bounds"
+                break
+            small = small + 1 if ds < st.ds_stall else 0
+            if small >= st.stall_steps:
+                fc.stop_reason = "stalled"
                 break
             ds = adapt_step(ds, it, st.ds_max)
         else:

@@ -115,7 +115,7 @@ def follow_specials(branches: list[Branch], starts: list, param: str, curve: str
             try:
                 halves = [follow(rs, sp_.point, p, param, curve, to, curve=len(out), progress=progress)
                           for to in targets]
-            except RuntimeError as err:
+            except (RuntimeError, ValueError) as err:  # a failed start; a singular solve (LinAlgError)
                 if progress:
                     progress(f"{where} not followed ({err})")
                 continue

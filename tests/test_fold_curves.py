@@ -257,8 +257,8 @@ def mirror_symmetric(rs):
 def test_branch_curve_passes_through_the_one_parameter_branch_point(inverted):
     """On a mirror-symmetric mesh the one-parameter branch of the inverted state in κ20a has an exact
     pitchfork (β ≈ 1e-18): there the curve's first point is the one-parameter branch point to 1e-8 in
-    both parameters: det A (the continuation's test) and g change sign between κ20a* ∓ 1e-8 along the
-    branch (Newton at fixed κ20a, O_c = 0.7 exactly)."""
+    both parameters: along the branch (Newton at fixed κ20a, O_c = 0.7 exactly) det A (the
+    continuation's test) changes sign across κ20a* ± 1e-6 and g vanishes within 1e-8 of κ20a*."""
     rs0, X, p = inverted
     rs = mirror_symmetric(rs0)
     bp, q = one_parameter_branch_point(rs, transfer(rs0.col, X, rs.col), p)
@@ -266,14 +266,18 @@ def test_branch_curve_passes_through_the_one_parameter_branch_point(inverted):
     bs = rod_fold_system(rs, q, "kappa20a", "overcurvature", system=BranchSystem)
     first = bs.start(bp.X, bp.lam, 0.7, cont.switch_direction(bp)[:-1], 1.0)
     assert first.mu == 0.7 and abs(first.beta) < 1e-15
-    signs = []
-    for d in (-1e-8, 1e-8):
+    # Newton at fixed κ20a does not converge within ~1e-7 of the pitchfork (G_X singular there); g is
+    # linear in κ20a to O(1e-12) over ±1e-6, so its zero is the secant of the values at ±1e-6
+    dets, gs = [], []
+    for d in (-1e-6, 1e-6):
         q[2] = first.lam + d
         Xd, ok, _ = rs.col.newton(first.X, q)
         assert ok
-        lu = cont.factor(np.concatenate([Xd, [q[2]]]), cont.W * bp.t)
-        signs.append((lu.slogdet()[0], np.sign(bs.test(Xd, q[2], 0.7)[0])))
-    assert signs[0][0] != signs[1][0] and signs[0][1] != signs[1][1], signs
+        dets.append(cont.factor(np.concatenate([Xd, [q[2]]]), cont.W * bp.t).slogdet()[0])
+        gs.append(bs.test(Xd, q[2], 0.7)[0])
+    assert dets[0] != dets[1] and gs[0] * gs[1] < 0, (dets, gs)
+    zero = first.lam - 1e-6 + 2e-6 * gs[0] / (gs[0] - gs[1])
+    assert abs(zero - first.lam) < 1e-8
 
 
 @pytest.mark.slow
