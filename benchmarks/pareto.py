@@ -200,21 +200,27 @@ def reference(rows: list[dict], plan: dict) -> dict:
             euler = min((r for r in rows if r["integrator"] == "implicit_euler" and not r["adaptive"]
                          and r["vertices"] == LIBRARY_MESH), key=lambda r: r["dt"])
             base = by_key[(plan["mesh_leg"][0][0], plan["mesh_leg"][0][1], None, LIBRARY_MESH)]
-            out[q] = {"value": euler[q] + (mesh["value"] - base[q]), "mesh": mesh,
+            value = euler[q] + (mesh["value"] - base[q])
+            out[q] = {"value": value, "mesh": mesh,
                       "from": f"implicit_euler dt={euler['dt']} N={LIBRARY_MESH} + the mesh leg",
-                      "converged": mesh["converged"]}
+                      "converged": mesh["converged"],
+                      "floor": abs(mesh["value"] - mesh["values"][-1]) / abs(value)}
         else:
-            out[q] = {"value": step["value"] + mesh["value"] - corner[q], "step": step, "mesh": mesh,
-                      "converged": step["converged"] and mesh["converged"]}
+            value = step["value"] + mesh["value"] - corner[q]
+            out[q] = {"value": value, "step": step, "mesh": mesh,
+                      "converged": step["converged"] and mesh["converged"],
+                      "floor": (abs(step["value"] - step["values"][-1])
+                                + abs(mesh["value"] - mesh["values"][-1])) / abs(value)}
     peak = {name: by_key[tuple(k)] for name, k in plan["peak"].items()}
     out["peak_corner"] = {k: peak["corner"][k] for k in ("integrator", "error_tolerance", "vertices")}
     for q in ("peak_time", "peak_kinetic"):
         v = peak["corner"][q]
         spread = {name: abs(peak[name][q] / v - 1.0) for name in ("looser", "coarser")}
-        out[q] = {"value": v, "relative_difference": spread, "converged": max(spread.values()) < 1e-3}
+        out[q] = {"value": v, "relative_difference": spread, "converged": max(spread.values()) < 1e-3,
+                  "floor": max(spread.values())}
     spread = {name: peak[name]["peak_shape_distance"] for name in ("looser", "coarser")}
     out["peak_shape"] = {"from": "the peak corner's shape", "distance": spread,
-                         "converged": max(spread.values()) < 1e-3}
+                         "converged": max(spread.values()) < 1e-3, "floor": max(spread.values())}
     return out
 
 
@@ -263,13 +269,24 @@ def fitted_orders(rows: list[dict], ref: dict, plan: dict) -> dict:
     return out
 
 
-def pareto(rows: list[dict], ref: dict) -> dict:
-    """Per quantity and per accuracy, the cheapest run reaching it (None: no run does)."""
-    front = {}
+def pareto(rows: list[dict], ref: dict, plan: dict) -> dict:
+    """Per quantity and per accuracy, the cheapest run (CPU seconds) reaching it, the peak reference
+    itself excluded; a target below the reference's own error estimate (``floor``: its Richardson
+    corrections, or its distances to its twins) is not judged, nor a quantity whose reference did not
+    converge."""
+    front: dict = {}
+    corner = tuple(plan["peak"]["corner"])
     for q in QUANTITIES:
+        if not converged(ref, q):
+            front[q] = f"reference not converged (its own spread {ref[q]['floor']:.2g})"
+            continue
         front[q] = {}
         for target in TARGETS:
-            ok = [r for r in rows if r["errors"][q] is not None and r["errors"][q] <= target]
+            if target < ref[q]["floor"]:
+                front[q][f"{target:g}"] = f"below the reference's own error ({ref[q]['floor']:.2g})"
+                continue
+            ok = [r for r in rows if r["errors"][q] is not None and r["errors"][q] <= target
+                  and _key(r) != corner]
             best = min(ok, key=lambda r: r["cpu_seconds"]) if ok else None
             front[q][f"{target:g}"] = None if best is None else {
                 k: best[k] for k in ("integrator", "dt", "adaptive", "error_tolerance", "vertices",
@@ -295,7 +312,7 @@ TITLES = {"onset_kappa20a": "onset κ20a", "peak_time": "time of the kinetic pea
           "settled_elastic": "settled ε"}
 
 
-def plot(rows: list[dict], ref: dict, path: Path) -> None:
+def plot(rows: list[dict], ref: dict, plan: dict, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -303,6 +320,7 @@ def plot(rows: list[dict], ref: dict, path: Path) -> None:
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
     fig, axes = plt.subplots(2, 3, figsize=(16, 9.5), constrained_layout=True)
+    peak_corner = tuple(plan["peak"]["corner"])
     style = {("implicit_euler", "fixed"): ("o-", "C0", "implicit Euler, fixed h, N = 150"),
              ("implicit_euler", "adaptive"): ("s--", "C0", "implicit Euler, adaptive, N = 150"),
              ("implicit_euler", "mesh"): ("^", "C0", "implicit Euler, other N"),
@@ -316,7 +334,8 @@ def plot(rows: list[dict], ref: dict, path: Path) -> None:
     for ax, q in zip(axes.flat, QUANTITIES):
         for (integ, k), (marker, color, name) in style.items():
             pts = sorted(((r["cpu_seconds"], r["errors"][q], label(r)) for r in rows
-                          if r["integrator"] == integ and kind(r) == k and r["errors"][q]),
+                          if r["integrator"] == integ and kind(r) == k and r["errors"][q]
+                          and not (q.startswith("peak") and _key(r) == peak_corner)),
                          key=lambda p: p[0])
             if not pts:
                 continue
@@ -335,9 +354,11 @@ def plot(rows: list[dict], ref: dict, path: Path) -> None:
     axes.flat[-1].axis("off")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     axes.flat[-1].legend(handles, labels, loc="center", fontsize=9)
-    corner = ref["corner"]
-    fig.suptitle(f"one-crease switch, ramp {RATE}/time: error against cost (reference: Richardson in h "
-                 f"and N through generalized-α h = {corner['dt']:g}, N = {corner['vertices']})", fontsize=11)
+    corner, peak = ref["corner"], ref["peak_corner"]
+    fig.suptitle(f"one-crease switch, ramp {RATE}/time: error against cost. References: onset and settled ε "
+                 f"Richardson in h and N through generalized-α h = {corner['dt']:g}, N = {corner['vertices']}; "
+                 f"the peak generalized-α adaptive {peak['error_tolerance']:g}, N = {peak['vertices']}",
+                 fontsize=11)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -388,11 +409,11 @@ def main(argv: list[str] | None = None) -> dict | None:
     result = {"benchmark": "pareto", "machine": platform.platform(), "scene": SCENE,
               "ramp": {"rate": RATE, "kappa_max": KAPPA_MAX, "hold": HOLD, "settle": SETTLE},
               "quick": args.quick, "reference": ref, "fitted_orders": fitted_orders(rows, ref, plan),
-              "pareto": pareto(rows, ref), "rows": rows}
+              "pareto": pareto(rows, ref, plan), "rows": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
     name = "pareto_quick" if args.quick else "pareto"
     (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
-    plot(rows, ref, RESULTS / f"{name}.png")
+    plot(rows, ref, plan, RESULTS / f"{name}.png")
     return result
 
 
