@@ -193,7 +193,9 @@ def plot(result: dict, path: Path) -> None:
     axes[2].legend(fontsize=7)
     axes[2].set_yscale("linear")  # the errors span less than a factor of two
     for ax in axes:  # minor-tick labels (2×10⁻², 3×10⁻², …) collided with each other and the decades
-        pairs = [(ax.xaxis, ax.get_xlim())] + ([(ax.yaxis, ax.get_ylim())] if ax.get_yscale() == "log" else [])
+        pairs = [(ax.xaxis, ax.get_xlim())]
+        if ax.get_yscale() == "log":
+            pairs.append((ax.yaxis, ax.get_ylim()))
         for axis, (low, high) in pairs:
             axis.set_major_locator(LogLocator(base=10.0, numticks=12))
             if high / low < 30.0:  # less than 1.5 decades: label 2× and 5× of each decade, sparsely

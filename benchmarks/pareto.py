@@ -356,7 +356,8 @@ def plot(rows: list[dict], ref: dict, plan: dict, path: Path) -> None:
     axes.flat[-1].legend(handles, labels, loc="center", fontsize=9)
     corner, peak = ref["corner"], ref["peak_corner"]
     fig.suptitle(f"one-crease switch, ramp {RATE}/time: error against cost. References: onset and settled ε "
-                 f"Richardson in h and N through generalized-α h = {corner['dt']:g}, N = {corner['vertices']}; "
+                 f"Richardson in h and N through generalized-α h = {corner['dt']:g}, "
+                 f"N = {corner['vertices']}; "
                  f"the peak generalized-α adaptive {peak['error_tolerance']:g}, N = {peak['vertices']}",
                  fontsize=11)
     fig.savefig(path, dpi=110)

@@ -243,9 +243,10 @@ def test_an_end_moment_rolls_a_cantilever_into_a_circle(tip: float) -> None:
     """A moment M about the width axis at the tip of a cantilever (N = 41) bends it into an arc of
     radius b/M (constant curvature M/b), to any tip angle below π: here 1.5 and 3.0 rad. The
     discrete equilibrium is the regular polygon of ``polygon_radius`` to the solver's tolerance, and
-    its radius is b/M to O(h²): r M/b = cos⁻³(φ/2) (1 + 5.5×10⁻⁴ at tip angle 1.5, 1 + 2.2×10⁻³ at 3). Found by continuation in the load's
-    schedule (four equal increments of the factor, static solves at t = ¼, ½, ¾, 1): the schedule's
-    factor reaches the effect through the Control. EA = 10⁴: a pure moment stretches nothing."""
+    its radius is b/M to O(h²): r M/b = cos⁻³(φ/2) (1 + 5.5×10⁻⁴ at tip angle 1.5, 1 + 2.2×10⁻³
+    at 3). Found by continuation in the load's schedule (four equal increments of the factor, static
+    solves at t = ¼, ½, ¾, 1): the schedule's factor reaches the effect through the Control.
+    EA = 10⁴: a pure moment stretches nothing."""
     n = 41
     moment = tip * B * (n - 1) / (n - 2)
     scene = strip(n, [{"end": "start"}], [{"vertex": -1, "torque": [0.0, moment, 0.0],
