@@ -89,6 +89,7 @@ class Settings:
 
 
 CHORD_REFACTOR = 0.2  # chord contraction above which the corrector refactorizes at its iterate
+CHORD_MARGIN = 1e-2  # the chord stops when its predicted error is this fraction of newton_tol
 TURN_AIM = 0.7  # the next step aims at this fraction of max_turn, from the last step's turn per length
 
 
@@ -170,8 +171,10 @@ class Continuer:
         of a point within that tolerance. Without it (ordinary steps) it is a chord iteration: the bordered
         matrix is factorized once, at the predictor, and every further correction is a residual and a
         solve with those factors (about a fifth of a factorization); it contracts at a rate θ of the
-        order of the predictor's error, stops when the correction is below the tolerance or when θ
-        predicts the remaining error θ|Δu| below it, and refactorizes at the iterate where θ ≥
+        order of the predictor's error, stops when θ predicts the remaining error θ|Δu|/(1 − θ) below
+        ``CHORD_MARGIN`` times the tolerance (a Newton step that meets the tolerance is, by its
+        quadratic convergence, far inside it; the chord's margin keeps its points as accurate), and
+        refactorizes at the iterate where θ ≥
         ``CHORD_REFACTOR`` (a chord solve costs about a fifth of a factorization, so a slower contraction
         is cheaper to restart than to iterate out). The
         kept factors are then those of the predictor, within the predictor's error of the solution:
@@ -195,7 +198,8 @@ class Continuer:
             scale = 1.0 + np.max(np.abs(u))
             size = float(np.max(np.abs(du)))
             theta = size / prev
-            if size < tol * scale or (not strict and it > 1 and theta < 0.5 and theta * size < tol * scale):
+            if (size < tol * scale if strict else  # the chord's error after this correction: ≈ θ|Δu|/(1 − θ)
+                    it > 1 and theta < 0.5 and theta * size < CHORD_MARGIN * (1.0 - theta) * tol * scale):
                 res = np.max(np.abs(self.G(u)))
                 self.last_lu = lu
                 return u, bool(res < 1e-8 * scale), it
@@ -475,16 +479,24 @@ class Continuer:
     def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str) -> Point:
         """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
         Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
-        the trials), moved along a.t onto the trial's hyperplane."""
+        the trials), moved along a.t onto the trial's hyperplane. Where it fails at the bracket's end
+        ds it is tried at ds(1 ± 10⁻⁴) and ds(1 + 10⁻³), and the bracket takes the σ actually solved for.
+        Close to a simple branch point Newton may not converge at all (the bordered matrix is singular
+        there): a trial that fails is followed by ones that close in from the bracket's farther end,
+        halfway there per failure (up to 8 failures), so that the bracket narrows on both sides. A branch
+        point is the zero of the straight line through det A at the bracket's two ends, and the point
+        there on the chord between their solutions (det A crosses zero linearly: the error is of the
+        order of the bracket squared); a fold is the last trial."""
         ref = None
         known = [(0.0, ua), (ds, ub)]
 
-        def g(sigma: float) -> tuple[float, NDArray]:
+        def g(sigma: float, shifts: tuple[float, ...] = (0.0, 1e-4, -1e-4, 1e-3)
+              ) -> tuple[float, NDArray, float]:
             nonlocal ref
             saved = self.set.max_newton
             self.set.max_newton = max(saved, 25)  # Newton is only linear right at a branch point
             try:
-                for shift in (0.0, 1e-4, -1e-4, 1e-3):
+                for shift in shifts:
                     s = sigma * (1.0 + shift)
                     s_near, u_near = min(known, key=lambda q: abs(q[0] - s))
                     u, ok, _ = self.correct(ua, a.t, s, u_near + (s - s_near) * a.t)
@@ -500,48 +512,64 @@ class Continuer:
                 rhs = np.zeros(u.size)
                 rhs[-1] = 1.0
                 t = self.normalize(lu.solve(rhs))
-                return float(t[-1]), u
+                return float(t[-1]), u, s
             sgn, logdet = lu.slogdet()
             if ref is None:
                 ref = logdet
-            return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u
+            return sgn * math.exp(max(min(logdet - ref, 50.0), -50.0)), u, s
 
         lo, hi = 0.0, ds
+        u_lo = ua
         glo = a.t[-1] if kind == "fold" else a.det_sign * math.exp(0.0)
         if kind == "branch":
-            glo, _ = g(1e-3 * ds)
-            lo = 1e-3 * ds
-        ghi, u_hi = g(hi)
+            glo, u_lo, lo = g(1e-3 * ds)
+        ghi, u_hi, hi = g(hi)
+        f_lo, f_hi = glo, ghi  # det A at the bracket's ends (glo, ghi carry the Illinois halvings)
         u_best = u_hi
         side = 0
-        converged = False
+        converged = exact = False
+        tol = self.set.locate_tol * max(ds, 1e-12)
+        failed = failures = 0  # consecutive and all failed trials
         for _ in range(self.set.locate_iter):
             if ghi == glo:
                 break
             mid = hi - ghi * (hi - lo) / (ghi - glo)
             if not (min(lo, hi) < mid < max(lo, hi)):
                 mid = 0.5 * (lo + hi)
+            for _ in range(failed):  # after failures next to the zero: trials that close in from afar
+                mid = 0.5 * (mid + (lo if mid - lo > hi - mid else hi))
             try:
-                gm, um = g(mid)
+                gm, um, sm = g(mid, (0.0,))
             except RuntimeError:
-                break  # keep the best bracket so far
+                failed += 1
+                failures += 1
+                if failures > 8:
+                    break  # keep the best bracket so far
+                continue
+            failed = 0
             u_best = um
-            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12) or gm == 0.0:
+            if gm == 0.0:
+                exact = converged = True
+                break
+            if abs(hi - lo) < tol:
                 converged = True
                 break
             if np.sign(gm) == np.sign(ghi):
-                hi, ghi = mid, gm
+                hi, ghi, f_hi, u_hi = sm, gm, gm, um
                 if side == 1:
                     glo *= 0.5
                 side = 1
             else:
-                lo, glo = mid, gm
+                lo, glo, f_lo, u_lo = sm, gm, gm, um
                 if side == -1:
                     ghi *= 0.5
                 side = -1
-            if abs(hi - lo) < self.set.locate_tol * max(ds, 1e-12):
+            if abs(hi - lo) < tol:
                 converged = True
                 break
+        if kind == "branch" and not exact and np.sign(f_lo) != np.sign(f_hi):
+            w = f_lo / (f_lo - f_hi)
+            u_best = u_lo + w * (u_hi - u_lo)
         pt = self.make_point(u_best, a.t)
         pt.info["located"] = bool(converged or abs(hi - lo) < 1e-4 * ds)
         pt.info["bracket"] = float(abs(hi - lo))
