@@ -250,7 +250,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 BENCHMARKS = {"accuracy": "accuracy.py", "step_cost": "step_cost.py", "peers": "peers.py",
-              "statics_cost": "statics_cost.py", "pareto": "pareto.py"}
+              "statics_cost": "statics_cost.py", "pareto": "pareto.py", "batch_throughput": "batch_throughput.py"}
 
 
 QUICK_RESULTS = Path("runs") / "bench_quick"
