@@ -47,9 +47,10 @@ class DiscoverySettings:
     """The starts and the dynamics. Vertices per unit length (a facet has length 1), damped implicit
     Euler with mass-proportional damping ``damping_mass`` (1/time), run for ``duration`` (time units),
     with a local error tolerance ``error_tolerance`` (a length per step: the runs only have to come to
-    rest in the right basin; 10⁻² instead of the engine's 10⁻³ took the same starts to the same states
-    about 1.5× faster, n_c = 5 at O_c = 0.7); ``route``: the route's states tried at seeds O_c ≤
-    ``route_max``."""
+    rest in the right basin; at 10⁻² and at the engine's 10⁻³ the same starts reach the same states, in
+    1.04× less time: ``benchmarks/discovery_settling.py``, n_c = 3, O_c = 1.5, six starts — the cost is
+    in the evaluations of the first violent time unit, not in the step count); ``route``: the route's
+    states tried at seeds O_c ≤ ``route_max``."""
 
     seeds: tuple[int, ...] = (1, 2, 3)
     amplitudes: tuple[float, ...] = (0.02, 0.1)
