@@ -304,8 +304,9 @@ def test_onset_converges_at_second_order_in_h():
     inverted state passes the branch point (κ20a ≈ 7.01) and the fold and leaves along a mode that grows
     exponentially; the trajectories at h and h/2 agree in ε to 10⁻¹⁰ at κ20a = 7.00 and their
     difference grows with that mode (3.8×10⁻⁸ at 7.06, 2.7×10⁻⁶ at 7.08), so the O(h²) error of
-    the growth is what moves the departure. The dense-output location (to 10⁻⁷ of a step on a
-    third-order interpolant) is not the limit; benchmarks/pareto.py reports the same ladder."""
+    the growth is what moves the departure. The dense-output location (to 10⁻⁷ of a step on an
+    interpolant that keeps the scheme's order) is not the limit; benchmarks/pareto.py runs the same
+    ladder (onsets 7.095494, 7.097182, 7.097645: p = 1.86, Richardson onsets 5.5×10⁻⁵ apart)."""
     from dersim.ramps import run_ramp
 
     ladder = (0.01, 0.005, 0.0025)
