@@ -271,7 +271,6 @@ class Continuer:
                 d = u - (u0 + ds * cur.t)
                 ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
             if ok:
-                ds_taken = ds
                 new = self.make_point(u, cur.t, self.last_lu, analyse=False)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
@@ -317,9 +316,10 @@ class Continuer:
             if not (lam_bounds[0] <= cur.lam <= lam_bounds[1]):
                 br.stop_reason = "bounds"
                 break
-            ds = adapt_step(ds, it - 1, st.ds_max)  # a chord corrector takes one correction more than Newton
-            if turn > 0.0:  # the tangent turns about in proportion to the step: aim below max_turn
-                ds = min(ds, ds_taken * TURN_AIM * st.max_turn / turn)
+            # a chord corrector takes one correction more than Newton; the tangent turns about in
+            # proportion to the step, so the next one aims below max_turn
+            aim = ds * TURN_AIM * st.max_turn / turn if turn > 0.0 else math.inf
+            ds = min(adapt_step(ds, it - 1, st.ds_max), aim)
         else:
             br.stop_reason = "max steps"
         return br
