@@ -7,8 +7,8 @@ solver (``BEFORE``) and "previous" the condensed solver before the chord correct
 conjugate-point test and the states-only route (``PREVIOUS``), each checked out with ``git worktree``
 into a temporary directory and timed in a subprocess; "after" is this checkout (or, with ``--after REV``,
 that commit in a further worktree, which keeps other uncommitted work out of the measurement), timed the
-same way by the same worker code, alternately with the others repeat by repeat (the machine is shared;
-ratios are taken within this one run). Without ``--quick`` the old code is timed a second time with
+same way by the same worker code, alternately with the others repeat by repeat, in an order that rotates
+from repeat to repeat (the machine is shared; ratios are taken within this one run). Without ``--quick`` the old code is timed a second time with
 OpenBLAS limited to one thread (the new code sets that limit itself), to show how much of the gain that
 limit alone explains.
 
@@ -170,12 +170,14 @@ def main(argv: list[str] | None = None) -> int:
         runs: dict[str, list[dict]] = {"before": [], "previous": [], "after": []}
         if not args.quick:
             runs["before_blas1"] = []
-        for _ in range(repeats):
-            runs["after"].append(run_version(new, state))
-            runs["before"].append(run_version(old, state))
-            runs["previous"].append(run_version(prev, state))
-            if not args.quick:
-                runs["before_blas1"].append(run_version(old, state, {"OPENBLAS_NUM_THREADS": "1"}))
+        versions = [("after", new, None), ("before", old, None), ("previous", prev, None)]
+        if not args.quick:
+            versions.append(("before_blas1", old, {"OPENBLAS_NUM_THREADS": "1"}))
+        for r in range(repeats):
+            # the order rotates from repeat to repeat, so that a load that drifts during the run does not
+            # always favour the same version
+            for key, src, env in versions[r % len(versions):] + versions[:r % len(versions)]:
+                runs[key].append(run_version(src, state, env))
             load.append(os.getloadavg()[0])
     res = {k: summarize(v) for k, v in runs.items()}
     b, a = res["before"], res["after"]
