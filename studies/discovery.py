@@ -14,7 +14,8 @@ Starts (each a damped dynamic run from the planar circle of the creased annulus,
   inverted state), at seeds O_c ≤ ``route_max`` only: continuum states directly, no dynamics (the n_c = 4
   inverted state at O_c = 0.5 is reached by no dynamic start tried).
 
-Each settled state is labelled (``dersim.labels.state_label``), deduplicated modulo rigid motion,
+A start whose run fails (``SimulationError``: n_c = 1 at O_c = 3 from the circle perturbed by
+seed 1, amplitude 0.02, did at its first step) is skipped with a message. Each settled state is labelled (``dersim.labels.state_label``), deduplicated modulo rigid motion,
 reflection and the cyclic relabelling of equal creases (energy plus an orthogonal-Procrustes distance
 over the n_c cyclic shifts of s by the facet length l/n_c and over the reversal s → −s), handed to the
 bridge (``studies.bridge``), and the converged continuum states are deduplicated once more and
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.labels import state_label
-from dersim.simulation import Simulation
+from dersim.simulation import Simulation, SimulationError
 from scenarios.build import scene_from_dict
 from scenarios.spec import Scene
 from scenarios.vocabulary import periodic_interp
@@ -280,7 +281,12 @@ def discover(n_c: int, angle_deg: float, overcurvature: float, cfg: DiscoverySet
     P = cfg.vertices_per_length * n_c
     settled: list[Settled] = []
     for name, make in dynamic_starts(n_c, angle_deg, overcurvature, cfg, known):
-        st = _settle(make(), name)
+        try:
+            st = _settle(make(), name)
+        except SimulationError as err:  # one start that the integrator cannot take is not the atlas's end
+            if progress:
+                progress(f"  n_c = {n_c}, O_c = {overcurvature}: {name}: the run failed ({err}); start skipped")
+            continue
         dup = any(same_state(st.energy, st.centreline, o.energy, o.centreline, n_c, length, cfg)
                   for o in settled)
         if progress:
