@@ -94,7 +94,7 @@ def test_six_crease_double_point_and_its_two_bifurcating_branches():
     O_c their energies differ (not copies); one half has index 1, the other folds back (O_c ≈ 1.1498)
     and has index 0. Dynamics (900 vertices, a 10⁻⁴ push along the softest discrete mode, damping 0.1,
     40 time units) stay on the folded branch below the point and leave it above, leave the index-1
-    half and stay on the index-0 half."""
+    half and stay on the index-0 half. 1154 s on the shared machine at load 15–20 (2026-12-22)."""
     from statics.symmetry import classify, state_isotropy
     from studies.discrete_stability import discrete_stability_of
     from studies.dynamic_stability import dynamic_verdict
