@@ -91,6 +91,7 @@ class Settings:
 CHORD_REFACTOR = 0.2  # chord contraction above which the corrector refactorizes at its iterate
 CHORD_MARGIN = 1e-2  # the chord stops when its predicted error is this fraction of newton_tol
 TURN_AIM = 0.7  # the next step aims at this fraction of max_turn, from the last step's turn per length
+DET_DROP = 2.0  # a fall of log|det A| by more than this (or a sign change) refactorizes at the point
 
 
 def adapt_step(ds: float, newton_iterations: int, ds_max: float) -> float:
@@ -259,6 +260,7 @@ class Continuer:
         ds = ds or st.ds
         n_max = max_steps or st.max_steps
         cur = start
+        logdet_cur = -math.inf  # log|det A| at cur from the factors its det sign came from (none at the start)
         prev = None  # the point before cur on this branch (for the curvature of the predictor)
         while len(br.points) < n_max:
             u0 = np.concatenate([cur.X, [cur.lam]])
@@ -271,7 +273,14 @@ class Continuer:
                 d = u - (u0 + ds * cur.t)
                 ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
             if ok:
-                new = self.make_point(u, cur.t, self.last_lu, analyse=False)
+                lu = self.last_lu
+                sign, logdet = lu.slogdet()
+                if sign != cur.det_sign or logdet < logdet_cur - DET_DROP:
+                    # det A may vanish between the predictor (where the chord's factors are) and the
+                    # point: its sign at the point itself
+                    lu = self.factor(u, self.W * cur.t)
+                    logdet = lu.slogdet()[1]
+                new = self.make_point(u, cur.t, lu, analyse=False)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
                 ok = turn < st.max_turn
@@ -304,7 +313,7 @@ class Continuer:
             self._record(br, events)
             br.points.append(new)
             prev = None if cur.info.get("critical") else u0
-            cur = new
+            cur, logdet_cur = new, logdet
             if stop_after is not None and len(br.specials) >= stop_after:
                 br.stop_reason = "special"
                 break
