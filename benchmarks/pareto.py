@@ -129,7 +129,9 @@ def ladder(quick: bool) -> dict:
     state converge on the fixed-step ladder. Hence two references:
     * onset and settled ε: two Richardson legs of generalized-α through the corner run, one in h on the
       library mesh (full: h = 0.01, 0.005, 0.0025; quick: 0.02, 0.01, 0.005) and one in N at
-      h = 0.005 (75, 150, 300 vertices); the corner is their shared run (150 vertices, h = 0.005);
+      h = 0.005 (75, 150, 300 vertices); the corner is their shared run (150 vertices, h = 0.005).
+      The quick step leg is outside the asymptotic range (the onset's differences grow), so the quick
+      ladder checks the pipeline and reports its references as not converged;
     * the peak's time, height and shape: generalized-α adaptive at the tightest tolerance on the
       finest mesh (full: 10⁻⁵ on 300 vertices; quick: 10⁻⁵ on 150), its own error estimated by its
       distance to the run at 10× the tolerance and to the run on the next coarser mesh."""
