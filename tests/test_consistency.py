@@ -62,7 +62,6 @@ STEP_NOT_CONVERGED = (
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=STEP_NOT_CONVERGED)
 def test_one_crease_switch_agrees_with_statics(tmp_path):
     """Inverted → folded: the static first instability is the symmetry-breaking branch point, the fold
     0.8 % later; the symmetric ramps extrapolate to one of them within 0.2 % (which one is reported)."""
@@ -74,6 +73,17 @@ def test_one_crease_switch_agrees_with_statics(tmp_path):
     assert report["passed"]
     on_disk = json.loads((tmp_path / "consistency.json").read_text())
     assert on_disk["passed"] and (tmp_path / "consistency.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=STEP_NOT_CONVERGED)
+def test_one_crease_onsets_are_converged_in_the_step(tmp_path):
+    """The step study (``step_check``, ``dersim check --step-study``): every symmetric fitted rate rerun
+    at h/2 and h/4, the two order-1 Richardson onsets within 1e-4 of each other. Implicit Euler does
+    not meet it yet; the day it does this xfail turns into a failure and must go."""
+    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, step_check=True)
+    (leg,) = report["legs"]
+    assert leg["checks"]["step_converged"], leg["step_convergence"]
 
 
 def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
@@ -170,7 +180,7 @@ def test_step_convergence_by_richardson_at_the_scheme_order():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, overrides", [
-    pytest.param("annulus_1crease_cycle", [], marks=pytest.mark.xfail(strict=True, reason=STEP_NOT_CONVERGED)),
+    ("annulus_1crease_cycle", []),
     # 800 vertices (the library's): the folds' discretisation is 0.05 % and 0.07 %; at 200 it was 0.33 % and
     # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
     ("annulus_4crease_switch", []),
