@@ -548,7 +548,7 @@ ALPHA_CASES = {
     "a/b = 1e2": dict(vertices=100, tables={"section": {"a": 1e2, "b": 1.0}}),
     "dt = 1, not adaptive": dict(vertices=100, tables={"time": {"dt": 1.0, "duration": 10.0, "adaptive": False}}),
 }
-GAUSS3 = np.polynomial.legendre.leggauss(3)
+GAUSS4 = np.polynomial.legendre.leggauss(4)
 
 
 def alpha_transient(rho: float) -> float:
@@ -581,8 +581,8 @@ def alpha_transient(rho: float) -> float:
 class BalanceLedger:
     """The energy balance H + W_D = H₀ + W_in − N of a mass-damped generalized-α run, booked at every
     accepted step: H mechanical energy, W_in the driven rest curvature's work (as ``EnergyLedger``),
-    W_D the damped work ∫ α vᵀ M v dt along each step's cubic Hermite dense output (3-point Gauss,
-    exact for it), and N ≥ 0 the integrator's numerical dissipation. ``excess`` is the largest
+    W_D the damped work ∫ α vᵀ M v dt along each step's dense output (its v is cubic in t, so vᵀMv is
+    of degree 6: 4-point Gauss, exact to degree 7), and N ≥ 0 the integrator's numerical dissipation. ``excess`` is the largest
     H + W_D − H₀ − W_in (creation of energy, however much the damping removed), ``rise`` the largest
     rise of that sum above its running minimum (energy created after an earlier dissipation).
 
@@ -610,7 +610,7 @@ class BalanceLedger:
         dw = e_end_rest - potential_at(sim, q, t) if sim.scene.actuation else 0.0
         err = self._advance(h)
         step, mass, alpha = sim.steps[-1], sim.model.mass_diagonal, sim.stepper.alpha
-        x, w = GAUSS3
+        x, w = GAUSS4
         power = [float(u @ (mass * u)) for u in (step.v(step.t0 + 0.5 * step.h * (1.0 + xi)) for xi in x)]
         self.damped += alpha * 0.5 * step.h * float(w @ np.array(power))
         self.work += dw
