@@ -337,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=frame_index, default=-1,
                    help="frame of --from-run, negative counts from the end (default -1: the last)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--curve", help="second parameter (as --param): follow every fold found in --param as "
+    p.add_argument("--curve", help="second parameter (as --param): follow every fold and simple branch point found in --param as "
                                    "it goes to --to2; writes fold_curves.csv and region.png")
     p.add_argument("--to2", type=finite_float,
                    help="target value of --curve, in its units (crease_angle in degrees)")
