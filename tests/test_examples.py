@@ -56,12 +56,14 @@ def test_the_engine_reproduces_the_shipped_recording():
     """The library scene with the README's overrides resolves to the scene the MCAP records (keys added
     since, absent from the record, at the values it ran with: dersim.scene_diff), and re-simulating
     it reproduces the recorded frames of the first 3 time units (the ramp towards the snap, 18
-    frames): the same frame times to 1e-10 and the same q to 1e-9. Only the order of floating-point
-    sums may differ (another Warp release or CPU): q then agrees to 5e-12, and the frame times to
-    2.4e-12, because the adaptive step of the first steps is set by an error estimate that is a
-    difference of nearly equal states (its relative rounding error is ~1e-10, not 1e-16). A change of
-    the dynamics moves both by orders of magnitude more. Fails when the engine's dynamics change; then
-    re-record the example with the README's command."""
+    frames): the same frame times to 1e-10 and the same q to 1e-7. Only the order of floating-point
+    sums may differ (another Warp release or CPU, a static start recomputed to 9e-15): the frame times
+    then agree to 1e-11, because the first adaptive steps are set by an error estimate that is a
+    difference of nearly equal states, and q to 1e-11 until some step's Newton iteration stops one
+    iteration earlier or later (its test, residual ≤ 1e-8 of the force scale, sits at the round-off
+    floor); from then on q differs at the Newton tolerance's scale (measured: 5.8e-9 at t = 0.97,
+    1.9e-8 at t = 3). A change of the dynamics moves q by orders of magnitude more. Fails when the
+    engine's dynamics change; then re-record the example with the README's command."""
     import dataclasses
 
     import studies.starts  # noqa: F401  (the static start)
@@ -84,4 +86,4 @@ def test_the_engine_reproduces_the_shipped_recording():
     assert len(expected) >= 15
     for f, (t, q) in zip(expected, frames):
         assert t == pytest.approx(f.t, abs=1e-10), "the step sequence changed: re-record the example"
-        assert np.max(np.abs(q - f.q)) < 1e-9, f"t = {f.t}: re-record the example (examples/README.md)"
+        assert np.max(np.abs(q - f.q)) < 1e-7, f"t = {f.t}: re-record the example (examples/README.md)"
