@@ -49,9 +49,12 @@ def one_crease_inverted():
     return rs, cont, br
 
 
+@pytest.mark.slow
 def test_one_crease_inverted_branch_across_its_fold_and_branch_point(one_crease_inverted):
     """Stable (index 0) up to the fold at 1.0119793, index 1 on the returning branch, 2 past the branch
-    point at 1.0075703; the discrete index follows on every compared point, saddles included."""
+    point at 1.0075708; the discrete index follows on every compared point, saddles included (77 s:
+    slow, to keep the default run under 15 minutes; the default run keeps the n_c = 2 stable states
+    (test_statics_creased) and the planar ring's saddles (test_statics))."""
     rs, cont, br = one_crease_inverted
     assert sorted(s.kind for s in br.specials) == ["branch", "fold"]
     seen = _compare(rs, cont, br, vertices=400)
