@@ -17,7 +17,7 @@ import warp as wp
 
 from dersim.effects.base import Buffers, Effect, add_diff, regauge, scatter_stencil
 from dersim.effects.bend import bend_stencil
-from dersim.effects.stretch import stretch_energy, stretch_hessian
+from dersim.effects.stretch import stretch_energy, stretch_gradient, stretch_hessian
 from dersim.effects.twist import twist_stencil
 
 wp.set_module_options({"enable_backward": False})
@@ -69,14 +69,14 @@ def stencil_terms_kernel(
         ks = stretch_coef[e]
         rest = rest_length[e]
         wp.atomic_add(energy, slots[2], stretch_energy(ne, rest, ks))
-        o.ge = o.ge + (ks * (ne / rest - wp.float64(1.0))) * te
+        o.ge = o.ge + stretch_gradient(te, ne, rest, ks)
         if hessian != 0:
             o.hee = o.hee + stretch_hessian(te, ne, rest, ks)
     if own[1] != 0:  # the stretch of edge f
         ks = stretch_coef[f]
         rest = rest_length[f]
         wp.atomic_add(energy, slots[2], stretch_energy(nf, rest, ks))
-        o.gf = o.gf + (ks * (nf / rest - wp.float64(1.0))) * tf
+        o.gf = o.gf + stretch_gradient(tf, nf, rest, ks)
         if hessian != 0:
             o.hff = o.hff + stretch_hessian(tf, nf, rest, ks)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)

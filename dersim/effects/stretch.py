@@ -18,6 +18,12 @@ def stretch_energy(ell: wp.float64, rest: wp.float64, ks: wp.float64) -> wp.floa
 
 
 @wp.func
+def stretch_gradient(t: wp.vec3d, ell: wp.float64, rest: wp.float64, ks: wp.float64) -> wp.vec3d:
+    """∂ε/∂e = k_s (|e|/|ē| − 1) t."""
+    return ks * (ell / rest - wp.float64(1.0)) * t
+
+
+@wp.func
 def stretch_hessian(t: wp.vec3d, ell: wp.float64, rest: wp.float64, ks: wp.float64) -> wp.mat33d:
     """∂²ε/∂e² = k_s [ t tᵀ/|ē| + (|e|/|ē| − 1)(I − t tᵀ)/|e| ]."""
     eps = ell / rest - wp.float64(1.0)
@@ -45,7 +51,7 @@ def stretch_kernel(
     rest = rest_length[j]
     ks = stiffness[j]
     wp.atomic_add(energy, slot, stretch_energy(ell, rest, ks))
-    g = ks * (ell / rest - wp.float64(1.0)) * t  # ∂ε/∂e
+    g = stretch_gradient(t, ell, rest, ks)
     for i in range(3):
         wp.atomic_add(grad, dofs[j, i], -g[i])
         wp.atomic_add(grad, dofs[j, 3 + i], g[i])
