@@ -60,6 +60,8 @@ class RodArrays:
             or None when neither ``contact`` nor ``plane`` is simulated.
         loads: the ``load`` effect's forces and moments (``dersim.effects.load.LoadArrays``), or None
             when the scene has no [[load]].
+        bend_law: the bend effect's nonlinear moment law (``dersim.effects.bend.MomentLaw``), or None
+            for the linear one.
     """
 
     n_vertices: int
@@ -77,6 +79,7 @@ class RodArrays:
     gravity: np.ndarray | None = None
     contact: object | None = None
     loads: object | None = None
+    bend_law: object | None = None
 
     @property
     def n_edges(self) -> int:
@@ -206,27 +209,33 @@ class StencilDiff:
 
 
 @wp.func
+def scalar_law(d: StencilDiff, value: wp.float64, g1: wp.float64, g2: wp.float64) -> StencilDiff:
+    """Derivatives of φ(r) given r's derivatives d, with φ(r) = ``value``, φ′(r) = ``g1``,
+    φ″(r) = ``g2``: ∇ = g1 ∇r, ∇² = g2 ∇r ∇rᵀ + g1 ∇²r."""
+    o = StencilDiff()
+    o.value = value
+    o.ge = g1 * d.ge
+    o.gf = g1 * d.gf
+    o.gte = g1 * d.gte
+    o.gtf = g1 * d.gtf
+    o.hee = g2 * wp.outer(d.ge, d.ge) + g1 * d.hee
+    o.hef = g2 * wp.outer(d.ge, d.gf) + g1 * d.hef
+    o.hff = g2 * wp.outer(d.gf, d.gf) + g1 * d.hff
+    o.he_te = g2 * d.gte * d.ge + g1 * d.he_te
+    o.he_tf = g2 * d.gtf * d.ge + g1 * d.he_tf
+    o.hf_te = g2 * d.gte * d.gf + g1 * d.hf_te
+    o.hf_tf = g2 * d.gtf * d.gf + g1 * d.hf_tf
+    o.htt_ee = g2 * d.gte * d.gte + g1 * d.htt_ee
+    o.htt_ef = g2 * d.gte * d.gtf + g1 * d.htt_ef
+    o.htt_ff = g2 * d.gtf * d.gtf + g1 * d.htt_ff
+    return o
+
+
+@wp.func
 def square_law(d: StencilDiff, r: wp.float64, c: wp.float64) -> StencilDiff:
     """Derivatives of ½ c r² given r's derivatives d (r's value is passed as ``r``):
     ∇ = c r ∇r, ∇² = c (∇r ∇rᵀ + r ∇²r)."""
-    o = StencilDiff()
-    o.value = wp.float64(0.5) * c * r * r
-    cr = c * r
-    o.ge = cr * d.ge
-    o.gf = cr * d.gf
-    o.gte = cr * d.gte
-    o.gtf = cr * d.gtf
-    o.hee = c * wp.outer(d.ge, d.ge) + cr * d.hee
-    o.hef = c * wp.outer(d.ge, d.gf) + cr * d.hef
-    o.hff = c * wp.outer(d.gf, d.gf) + cr * d.hff
-    o.he_te = c * d.gte * d.ge + cr * d.he_te
-    o.he_tf = c * d.gtf * d.ge + cr * d.he_tf
-    o.hf_te = c * d.gte * d.gf + cr * d.hf_te
-    o.hf_tf = c * d.gtf * d.gf + cr * d.hf_tf
-    o.htt_ee = c * d.gte * d.gte + cr * d.htt_ee
-    o.htt_ef = c * d.gte * d.gtf + cr * d.htt_ef
-    o.htt_ff = c * d.gtf * d.gtf + cr * d.htt_ff
-    return o
+    return scalar_law(d, wp.float64(0.5) * c * r * r, c * r, c)
 
 
 @wp.func

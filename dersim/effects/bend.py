@@ -2,17 +2,42 @@
 with κ1 = ½ κb·(d1_e + d1_f), κ2 = ½ κb·(d2_e + d2_f), κb = 2 t_e × t_f/(1 + t_e·t_f)
 (Bergou et al. 2008 §4.2.1 with the paper's κ1 ↔ a, κ2 ↔ b; docs/design.md §3).  Gradient and Hessian of each
 component k = ½ κb·(D_e + D_f) are the DisMech/Jawed forms written for a general director D
-(D = d1 for κ1, d2 for κ2) with P = ∂D/∂θ (d2 for κ1, −d1 for κ2)."""
+(D = d1 for κ1, d2 for κ2) with P = ∂D/∂θ (d2 for κ1, −d1 for κ2).
+
+The stiffnesses (a, b) are per stencil, so a profile B(s) along the rod (SI §6, eq. S12) is a per-stencil
+factor on them (``dersim.stiffness_profile``). The nonlinear moment law of SI §6, M = a f(κ) with
+
+    f(κ) = κ_y tanh(κ/κ_y) + α κ,   energy a l̄ F(κ),  F(κ) = κ_y² log cosh(κ/κ_y) + ½ α κ²  (F′ = f),
+
+acts on the pointwise elastic curvature κ = (κ_k − κ̄_k)/l̄ of a component k (1/length; κ_k is the
+integrated discrete curvature above, κ̄_k its rest value), for the components a :class:`MomentLaw` names;
+the others stay linear (F = ½ κ², the energy above). κ_y is in 1/length, α is dimensionless: at small κ
+the law is linear with stiffness (1 + α) a."""
 
 from __future__ import annotations
 
 import numpy as np
 import warp as wp
 
-from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, register_effect,
+from dataclasses import dataclass
+
+from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, register_effect, scalar_law,
                                  scatter_stencil, square_law)
 
 wp.set_module_options({"enable_backward": False})
+
+LINEAR = wp.constant(0)
+TANH = wp.constant(1)
+"""Moment-law codes of the kernels: linear for every component, or the tanh law where κ_y > 0."""
+
+
+@dataclass(frozen=True)
+class MomentLaw:
+    """The tanh moment law's κ_y (1/length) and α per curvature component (κ1, κ2); κ_y = 0 leaves a
+    component linear."""
+
+    kappa_y: tuple[float, float]
+    alpha: tuple[float, float]
 
 
 @wp.func
@@ -79,22 +104,57 @@ def add_curvature_hessian(o: StencilDiff, h: StencilDiff) -> StencilDiff:
 
 
 @wp.func
+def logcosh(u: wp.float64) -> wp.float64:
+    """log cosh u without overflow or cancellation: its Taylor series to u¹⁰ below |u| = 0.05 (next
+    term < 4×10⁻¹⁶ relative), |u| + log(1 + e^{−2|u|}) − log 2 above."""
+    a = wp.abs(u)
+    if a < wp.float64(0.05):
+        u2 = a * a
+        return u2 * (wp.float64(0.5) + u2 * (wp.float64(-1.0 / 12.0) + u2 * (wp.float64(1.0 / 45.0)
+                     + u2 * (wp.float64(-17.0 / 2520.0) + u2 * wp.float64(31.0 / 14175.0)))))
+    return a + wp.log(wp.float64(1.0) + wp.exp(wp.float64(-2.0) * a)) - wp.float64(0.6931471805599453)
+
+
+@wp.func
+def law_factors(r: wp.float64, c: wp.float64, lbar: wp.float64, ky: wp.float64, al: wp.float64
+                ) -> wp.vec3d:
+    """(φ, φ′, φ″) of one component's energy φ(r) in its elastic integrated curvature r = κ_k − κ̄_k:
+    c l̄² F(r/l̄) (c = a/l̄) with the tanh law when κ_y > 0, else ½ c r²."""
+    if ky > wp.float64(0.0):
+        x = r / lbar
+        u = x / ky
+        th = wp.tanh(u)
+        value = c * lbar * lbar * (ky * ky * logcosh(u) + wp.float64(0.5) * al * x * x)
+        return wp.vec3d(value, c * lbar * (ky * th + al * x), c * (wp.float64(1.0) - th * th + al))
+    return wp.vec3d(wp.float64(0.5) * c * r * r, c * r, c)
+
+
+@wp.func
 def bend_stencil(te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64, b: wp.vec3d,
                  d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d, k0: wp.vec2d, c: wp.vec2d,
-                 hessian: int) -> StencilDiff:
-    """One stencil's ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²]/l̄ (c = (a, b)/l̄, k0 = κ̄) and its derivatives
+                 lbar: wp.float64, law: int, ky: wp.vec2d, al: wp.vec2d, hessian: int) -> StencilDiff:
+    """One stencil's ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²]/l̄ (c = (a, b)/l̄, k0 = κ̄; with ``law`` = TANH,
+    the tanh law's energy for the components with κ_y = ``ky`` > 0, α = ``al``) and its derivatives
     with frames transported from the current configuration (before :func:`regauge`)."""
     # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
     k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
     k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
     r1 = k1.value - k0[0]
     r2 = k2.value - k0[1]
-    o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
+    w1 = c[0] * r1
+    w2 = c[1] * r2
+    if law == LINEAR:
+        o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
+    else:
+        f1 = law_factors(r1, c[0], lbar, ky[0], al[0])
+        f2 = law_factors(r2, c[1], lbar, ky[1], al[1])
+        o = add_diff(scalar_law(k1, f1[0], f1[1], f1[2]), scalar_law(k2, f2[0], f2[1], f2[2]))
+        w1 = f1[1]
+        w2 = f2[1]
     if hessian != 0:
-        # Σ_k c_k r_k ∇²k: every term of ∇²k is linear in (D, P) (k itself is), so the weighted sum
-        # is ∇² of the component with the combined director w1 d1 + w2 d2, computed once.
-        w1 = c[0] * r1
-        w2 = c[1] * r2
+        # Σ_k φ′_k ∇²k (φ′_k = c_k r_k when linear): every term of ∇²k is linear in (D, P) (k itself
+        # is), so the weighted sum is ∇² of the component with the combined director w1 d1 + w2 d2,
+        # computed once.
         kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
                             w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
         o = add_curvature_hessian(o, kw)
@@ -113,6 +173,10 @@ def bend_kernel(
     holonomy_hess: wp.array(dtype=wp.mat33d),
     rest_kappa: wp.array(dtype=wp.vec2d),
     coef: wp.array(dtype=wp.vec2d),
+    voronoi: wp.array(dtype=wp.float64),
+    law: int,
+    law_ky: wp.vec2d,
+    law_alpha: wp.vec2d,
     dofs: wp.array2d(dtype=wp.int32),
     pos: wp.array3d(dtype=wp.int32),
     slot: int,
@@ -125,7 +189,7 @@ def bend_kernel(
     e = stencil_edges[s, 0]
     f = stencil_edges[s, 1]
     o = bend_stencil(tangent[e], tangent[f], length[e], length[f], kb[s], d1[e], d1[f], d2[e], d2[f],
-                     rest_kappa[s], coef[s], hessian)
+                     rest_kappa[s], coef[s], voronoi[s], law, law_ky, law_alpha, hessian)
     o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
     wp.atomic_add(energy, slot, o.value)
     scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
@@ -133,7 +197,8 @@ def bend_kernel(
 
 @register_effect
 class BendEffect(Effect):
-    """Anisotropic bending of every stencil; stiffness (a, b)/l̄ per stencil.
+    """Anisotropic bending of every stencil; stiffness (a, b)/l̄ per stencil, the moment law
+    ``rod.bend_law`` (a :class:`MomentLaw`, or None: linear).
 
     ``rest_kappa`` passed to :meth:`accumulate`: (S,) vec2d device array (κ̄1, κ̄2), integrated rest
     curvature per stencil, or None for zero.
@@ -150,6 +215,11 @@ class BendEffect(Effect):
         self.stencil_edges = wp.array(rod.stencil_edges.reshape(-1, 2), dtype=wp.int32, device=dev)
         coef = rod.bend_stiffness / rod.voronoi_length[:, None]
         self.coef = wp.array(coef, dtype=wp.vec2d, device=dev)
+        self.voronoi = wp.array(rod.voronoi_length, dtype=wp.float64, device=dev)
+        law = rod.bend_law
+        self.law = LINEAR if law is None else TANH
+        self.law_ky = wp.vec2d(*(law.kappa_y if law else (0.0, 0.0)))
+        self.law_alpha = wp.vec2d(*(law.alpha if law else (0.0, 0.0)))
         self._zero_kappa = wp.array(np.zeros((rod.n_stencils, 2)), dtype=wp.vec2d, device=dev)
 
     def dof_stencils(self):
@@ -163,6 +233,7 @@ class BendEffect(Effect):
         k0 = self._zero_kappa if rest_kappa is None else rest_kappa
         self.launch(bend_kernel, n,
                     [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.holonomy,
-                     g.holonomy_hess, k0, self.coef, self.dofs, self.positions, self.slot,
+                     g.holonomy_hess, k0, self.coef, self.voronoi, self.law, self.law_ky,
+                     self.law_alpha, self.dofs, self.positions, self.slot,
                      int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])

@@ -37,6 +37,10 @@ def stencil_terms_kernel(
     holonomy_hess: wp.array(dtype=wp.mat33d),
     rest_kappa: wp.array(dtype=wp.vec2d),
     bend_coef: wp.array(dtype=wp.vec2d),
+    voronoi: wp.array(dtype=wp.float64),
+    law: int,
+    law_ky: wp.vec2d,
+    law_alpha: wp.vec2d,
     rest_twist: wp.array(dtype=wp.float64),
     twist_coef: wp.array(dtype=wp.float64),
     owns: wp.array(dtype=wp.vec2i),
@@ -58,7 +62,8 @@ def stencil_terms_kernel(
     ne = length[e]
     nf = length[f]
     b = kb[s]
-    ob = bend_stencil(te, tf, ne, nf, b, d1[e], d1[f], d2[e], d2[f], rest_kappa[s], bend_coef[s], hessian)
+    ob = bend_stencil(te, tf, ne, nf, b, d1[e], d1[f], d2[e], d2[f], rest_kappa[s], bend_coef[s],
+                      voronoi[s], law, law_ky, law_alpha, hessian)
     ot = twist_stencil(b, te, tf, ne, nf, q[4 * f + 3] - q[4 * e + 3] + ref_twist[s], rest_twist[s],
                        twist_coef[s])
     wp.atomic_add(energy, slots[0], ob.value)
@@ -122,7 +127,7 @@ class StencilTerms:
         k0 = b._zero_kappa if rest_kappa is None else rest_kappa
         b.launch(stencil_terms_kernel, b.rod.n_stencils,
                  [g.q, b.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.ref_twist, g.holonomy,
-                  g.holonomy_hess, k0, b.coef, t.rest_twist, t.coef, self.owns, self.rest_length,
+                  g.holonomy_hess, k0, b.coef, b.voronoi, b.law, b.law_ky, b.law_alpha, t.rest_twist, t.coef, self.owns, self.rest_length,
                   self.stretch_coef, b.dofs, b.positions, self.slots, int(bool(hessian))],
                  [buffers.energy, buffers.grad, buffers.hess])
 
