@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from dersim.mesh import edge_lengths, graded_mesh, uniform_mesh
 from dersim.rest_curvature import RestCurvature, build_rest_curvature, cell_bounds
+from dersim.stiffness_profile import cell_stiffness
 from scenarios.spec import Scene
 
 
@@ -27,7 +28,8 @@ class Model:
 
     s: (N,) vertex arclengths; rest_length: (E,) |ē_j|; edge_vertices: (E, 2);
     stencil_vertices: (S, 3) as (prev, centre, next); stencil_edges: (S, 2) as (e, f);
-    voronoi_length: (S,) l̄_c = (|ē_e| + |ē_f|)/2; bend_stiffness: (S, 2) as (a, b);
+    voronoi_length: (S,) l̄_c = (|ē_e| + |ē_f|)/2; bend_stiffness: (S, 2) as B_c (a, b), B_c the
+    [bending] profile's harmonic mean over the cell (``dersim.stiffness_profile``; 1 without one);
     twist_stiffness: (S,) GJ (= 1); stretch_stiffness: (E,) EA; vertex_mass: (N,);
     edge_inertia: (E,) rotational inertia of each edge about its axis; mass_diagonal: (n_dof,);
     rest: the rest-curvature fields; fixed_dofs: (F,) indices held by clamps, pins, sliders or
@@ -125,6 +127,8 @@ def build_model(scene: Scene) -> Model:
     sec = scene.section
     n_s = centres.size
     bend_stiffness = np.tile([sec.a, sec.b], (n_s, 1)).astype(np.float64)
+    if not scene.bending.uniform:
+        bend_stiffness *= cell_stiffness(scene.bending, lo, hi, scene.rod.length, closed)[:, None]
     twist_stiffness = np.ones(n_s)
     stretch_stiffness = np.full(n_edges, sec.stretch_stiffness)
     vertex_mass = np.zeros(n)

@@ -25,6 +25,7 @@ from dersim.effects import RodArrays, make_effects  # noqa: E402
 from dersim.frames import FrameTracker  # noqa: E402
 from dersim.linsolve import make_solver  # noqa: E402
 from dersim.model import Model  # noqa: E402
+from dersim.stiffness_profile import moment_law  # noqa: E402
 
 #: Scene effects that are energy terms (damping enters the stepper, not the energy).
 ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane", "load")
@@ -50,7 +51,8 @@ def rod_arrays(model: Model, q0: NDArray[np.float64] | None = None,
         vertex_mass=model.vertex_mass,
         gravity=np.asarray(eff.gravity, dtype=np.float64) if "gravity" in eff else None,
         contact=contact_parameters(model) if any(n in eff for n in CONTACT_EFFECTS) else None,
-        loads=load_arrays(model, q0, d1) if model.scene.loads else None)
+        loads=load_arrays(model, q0, d1) if model.scene.loads else None,
+        bend_law=moment_law(model.scene.bending))
 
 
 def load_arrays(model: Model, q0: NDArray[np.float64] | None, d1: NDArray[np.float64] | None):

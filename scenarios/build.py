@@ -17,9 +17,9 @@ from scenarios.errors import SceneError
 from scenarios.physical import nondimensionalize, si_error
 from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
 from scenarios.sections import stiffness_ratios
-from scenarios.spec import (ActuationSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec, InitialSpec,
-                            LoadSpec, OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec, SectionSpec,
-                            TimeSpec)
+from scenarios.spec import (ActuationSpec, BendingSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec,
+                            InitialSpec, LoadSpec, OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec,
+                            SectionSpec, StiffnessSegmentSpec, TimeSpec)
 from scenarios.units import UnitsSpec
 
 PLATEAU_PER_C = 2.0e-4
@@ -81,7 +81,8 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str, units: Unit
                  actuation=actuation, initial=_initial(tables["initial"], rod, source_dir),
                  effects=_effects(tables["effects"], tables["time"]), boundary=_boundary(tables["boundary"], rod),
                  time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
-                 source_dir=source_dir, units=units, loads=_loads(data.get("load", []), rod))
+                 source_dir=source_dir, units=units, loads=_loads(data.get("load", []), rod),
+                 bending=_bending(tables["bending"], data.get("bending", {}), rod))
 
 
 def _table(name: str, raw: Any) -> dict[str, Any]:
@@ -191,6 +192,80 @@ def _check_crease_overlap(creases: tuple[CreaseSpec, ...], keys: list[str], rod:
                              creases[j].centre, f"its nominal crease region (4C + plateau wide) overlaps "
                              f"that of the crease at s = {creases[i].centre:g}: centres {gap:g} apart, "
                              f"at least {need:g} needed")
+
+
+LAW_KEYS = ("components", "kappa_y", "alpha")
+"""The [bending] keys of the tanh law."""
+
+
+def _bending(t: dict[str, Any], raw: dict[str, Any], rod: RodSpec) -> BendingSpec:
+    """[bending]: the moment law's keys only with law = tanh; B(s) as segments or as a table."""
+    tanh = t["law"] == "tanh"
+    for k in LAW_KEYS:
+        if k in raw and not tanh:
+            raise SceneError(f"bending.{k}", raw[k], "is for bending.law = 'tanh' (this law is linear)")
+    if tanh and "kappa_y" not in t:
+        raise SceneError("bending.kappa_y", None, "is required with bending.law = 'tanh': a curvature "
+                         "in (0, inf) 1/length")
+    if tanh and not t["components"]:
+        raise SceneError("bending.components", [], "must name at least one of ['kappa1', 'kappa2'] "
+                         "with bending.law = 'tanh'")
+    segments = _stiffness_segments(t.get("segment", []), rod)
+    table_s, table_values = _stiffness_table(t, raw, rod)
+    if segments and table_s:
+        raise SceneError("bending.s", list(table_s), "conflicts with [[bending.segment]]; give B(s) as "
+                         "segments or as a table, not both")
+    if table_s and "base" in raw:
+        raise SceneError("bending.base", raw["base"], "is for [[bending.segment]] (the table gives B "
+                         "everywhere)")
+    return BendingSpec(law=t["law"], components=t["components"], kappa_y=t.get("kappa_y", 0.0),
+                       alpha=t["alpha"], base=t["base"], segments=segments, table_s=table_s,
+                       table_values=table_values)
+
+
+def _stiffness_segments(raw: list[Any], rod: RodSpec) -> tuple[StiffnessSegmentSpec, ...]:
+    segments, keys = [], []
+    for i, entry in enumerate(raw):
+        key = f"bending.segment[{i}]"
+        c = check_table(key, TABLES["bending.segment"], entry)
+        _check_span(key, c["begin"], c["end"], rod)
+        segments.append(StiffnessSegmentSpec(begin=c["begin"], end=c["end"], C=c["C"], value=c["value"]))
+        keys.append(key)
+    order = sorted(range(len(segments)), key=lambda i: segments[i].begin)
+    pairs = list(zip(order, order[1:])) + ([(order[-1], order[0])] if rod.closed and len(order) > 1
+                                          else [])
+    for i, j in pairs:
+        shift = rod.length if segments[j].begin < segments[i].begin else 0.0
+        if segments[j].begin + shift < segments[i].end:
+            raise SceneError(f"{keys[j]}.begin", segments[j].begin, f"must not lie inside the plateau "
+                             f"[{segments[i].begin:g}, {segments[i].end:g}] of {keys[i]} (plateaus "
+                             "are disjoint)")
+    return tuple(segments)
+
+
+def _stiffness_table(t: dict[str, Any], raw: dict[str, Any], rod: RodSpec
+                     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    if ("s" in t) != ("values" in t):
+        given, missing = ("s", "values") if "s" in t else ("values", "s")
+        raise SceneError(f"bending.{missing}", None, f"is required with bending.{given} (the table "
+                         "form of B(s) takes knots s and values)")
+    if "s" not in t:
+        return (), ()
+    s, values = t["s"], t["values"]
+    if len(s) < 2 or len(values) != len(s):
+        raise SceneError("bending.values", list(values), f"must have as many entries as bending.s "
+                         f"({len(s)}, at least 2)")
+    for i in range(1, len(s)):
+        if s[i] <= s[i - 1]:
+            raise SceneError(f"bending.s[{i}]", s[i], f"must exceed the previous knot {s[i - 1]:g} "
+                             "(knots strictly increasing)")
+    tol = 1e-12 * rod.length
+    if abs(s[0]) > tol or abs(s[-1] - rod.length) > tol:
+        raise SceneError("bending.s", list(s), f"must run from 0 to l = {rod.length:g}")
+    if rod.closed and values[-1] != values[0]:
+        raise SceneError("bending.values", list(values), "must end where it starts on a closed rod "
+                         "(B(l) = B(0): the profile is periodic)")
+    return s, values
 
 
 def _schedule(key: str, t: dict[str, Any]) -> ScheduleSpec:

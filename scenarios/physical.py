@@ -131,7 +131,7 @@ def units_factor(units_text: str, units: UnitsSpec) -> float:
     """The size of one nondimensional unit of ``units_text`` (a key's ``units``) in SI."""
     ell, time, mass = units.length, units.time, units.mass
     factors = {"": 1.0, "radians": 1.0, "degrees": 1.0, "turns": 1.0, "bytes": 1.0, "thickness": 1.0,
-               "length": ell, "time": time, "1/time": 1.0 / time, "length/time²": ell / time ** 2,
+               "length": ell, "1/length": 1.0 / ell, "time": time, "1/time": 1.0 / time, "length/time²": ell / time ** 2,
                "1/length²": 1.0 / ell ** 2, "mass·length": mass * ell, "force": mass * ell / time ** 2,
                "force·length": mass * ell ** 2 / time ** 2}
     if units_text not in factors:

@@ -3,7 +3,7 @@
 This is the one place where defaults live; ``docs/scenes.md`` documents the same keys and a test keeps
 the two in step. A default is a value, ``REQUIRED`` (the key must be given) or ``DERIVED`` (computed
 from other keys by the loader, as the key's doc says). Array-of-tables entries are checked with the
-schema named by the table (``rest.crease``, ``actuation``, ``boundary.clamp``); schedule-valued keys
+schema named by the table (``rest.crease``, ``bending.segment``, ``actuation``, ``boundary.clamp``); schedule-valued keys
 are inline tables checked with ``SCHEDULE``.
 """
 
@@ -212,6 +212,29 @@ TABLES: dict[str, dict[str, Key]] = {
         "mass_density": Key("float", DERIVED, "SI: mass density ρ; required with youngs_modulus",
                              "kg/m³", low=0.0, open_low=True),
     },
+    "bending": {
+        "law": Key("choice", "linear", "moment law M = B(s)·(a or b)·f(κ) of the pointwise elastic "
+                   "curvature κ: linear f = κ, or tanh f = κ_y tanh(κ/κ_y) + α κ (SI §6)",
+                   choices=("linear", "tanh")),
+        "components": Key("choices", ("kappa1", "kappa2"), "law = tanh: the curvatures that follow it "
+                          "(the others stay linear)", choices=("kappa1", "kappa2")),
+        "kappa_y": Key("float", DERIVED, "law = tanh: the curvature κ_y at which the moment levels off; "
+                       "required with law = tanh", "1/length", low=0.0, open_low=True),
+        "alpha": Key("float", 0.05, "law = tanh: the hardening slope α (stiffness (1 + α)·(a or b) at "
+                     "small κ)", low=0.0, high=1e3),
+        "base": Key("float", 1.0, "B(s) outside the [[bending.segment]] plateaus (S12: w_c/w)",
+                    low=0.0, open_low=True, high=1e6),
+        "s": Key("floats", DERIVED, "table form of B(s): knots from 0 to l, strictly increasing (not "
+                 "with [[bending.segment]])", "length"),
+        "values": Key("floats", DERIVED, "table form of B(s): B at the knots, linear between",
+                      low=0.0, open_low=True, high=1e6),
+    },
+    "bending.segment": {
+        "begin": Key("float", REQUIRED, "plateau start l_b", "length"),
+        "end": Key("float", REQUIRED, "plateau end l_e > begin; may exceed l on closed rods", "length"),
+        "value": Key("float", 1.0, "B on the plateau", low=0.0, open_low=True, high=1e6),
+        "C": Key("float", REQUIRED, "Δ width C of the plateau's edges", "length", low=0.0, open_low=True),
+    },
     "rest": {
         "overcurvature": Key("float", DERIVED, "O_c; κ10 = 2π O_c / l; default 1 on a closed rod (its "
                              "circle is stress free), 0 on an open one (straight at rest)",
@@ -361,8 +384,9 @@ TABLES: dict[str, dict[str, Key]] = {
 }
 
 SUBTABLES: dict[str, dict[str, str]] = {"rest": {"crease": "rest.crease"},
+                                         "bending": {"segment": "bending.segment"},
                                          "boundary": {"clamp": "boundary.clamp"}}
-"""Arrays of tables inside a table: [[rest.crease]] and [[boundary.clamp]]."""
+"""Arrays of tables inside a table: [[rest.crease]], [[bending.segment]] and [[boundary.clamp]]."""
 
 TOP_ARRAYS = ("actuation", "load")
 """Arrays of tables at the top level: [[actuation]] and [[load]]."""

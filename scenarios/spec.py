@@ -116,6 +116,43 @@ class RestSpec:
 
 
 @dataclass(frozen=True)
+class StiffnessSegmentSpec:
+    """A plateau of the stiffness profile B(s): (value − base)(end − begin) Δ_C^{(begin,end)}(s) added
+    to the base (``begin`` < ``end`` in arclength; on a closed rod ``end`` may exceed l)."""
+
+    begin: float
+    end: float
+    C: float
+    value: float = 1.0
+
+
+@dataclass(frozen=True)
+class BendingSpec:
+    """SI §6's bending moment M = B(s)·(a or b)·f(κ) (docs/scenes.md, ``[bending]``).
+
+    B(s) is dimensionless: ``base`` + Σ (value − base)(l_e − l_b)Δ over the ``segments`` (eq. S12 with
+    base = w_c/w and plateaus of value 1 between the creases), or the piecewise-linear ``table_s`` (from
+    0 to l), ``table_values``; each stencil gets the harmonic mean of B over its Voronoi cell
+    (``dersim.stiffness_profile``). ``law = "tanh"``: f(κ) = κ_y tanh(κ/κ_y) + α κ (κ_y in 1/length) for
+    the ``components`` (``"kappa1"``, ``"kappa2"``); f(κ) = κ otherwise.
+    """
+
+    law: Literal["linear", "tanh"] = "linear"
+    components: tuple[str, ...] = ("kappa1", "kappa2")
+    kappa_y: float = 0.0
+    alpha: float = 0.05
+    base: float = 1.0
+    segments: tuple[StiffnessSegmentSpec, ...] = ()
+    table_s: tuple[float, ...] = ()
+    table_values: tuple[float, ...] = ()
+
+    @property
+    def uniform(self) -> bool:
+        """Whether B ≡ 1 (no profile: the stiffnesses are the section's)."""
+        return self.base == 1.0 and not self.segments and not self.table_s
+
+
+@dataclass(frozen=True)
 class ScheduleSpec:
     """Piecewise-linear (``smooth = False``) or C¹ smoothstep (``smooth = True``) interpolation of
     (time, value) knots; constant beyond the ends; ``period`` > 0 repeats the pattern."""
@@ -289,6 +326,7 @@ class Scene:
     source_dir: str = ""
     units: UnitsSpec = field(default_factory=UnitsSpec)
     loads: tuple[LoadSpec, ...] = ()
+    bending: BendingSpec = field(default_factory=BendingSpec)
 
     @property
     def kappa10(self) -> float:

@@ -448,7 +448,8 @@ def test_property_overrides_valid_or_named(key: str, value: object) -> None:
 def test_docs_document_every_key() -> None:
     text = DOCS.read_text()
     for table, keys in TABLES.items():
-        heading = f"### `[{table}]`" if table not in ("actuation", "load", "rest.crease", "boundary.clamp") \
+        heading = f"### `[{table}]`" if table not in ("actuation", "load", "rest.crease", "boundary.clamp",
+                                                      "bending.segment") \
             else f"### `[[{table}]]`"
         assert heading in text, heading
         section = text.split(heading, 1)[1].split("\n### ", 1)[0]

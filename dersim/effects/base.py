@@ -35,6 +35,15 @@ STENCIL_DOFS = 11
 # --------------------------------------------------------------------------------------------------
 # Rod arrays: what the Model fills (numpy, host side).
 # --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MomentLaw:
+    """The bend effect's tanh moment law f(κ) = κ_y tanh(κ/κ_y) + α κ (``dersim.effects.bend``): κ_y
+    (1/length) and α per curvature component (κ1, κ2); κ_y = 0 leaves a component linear."""
+
+    kappa_y: tuple[float, float]
+    alpha: tuple[float, float]
+
+
 @dataclass
 class RodArrays:
     """Topology, rest quantities and stiffness of one rod, as plain numpy arrays (host side).
@@ -60,7 +69,7 @@ class RodArrays:
             or None when neither ``contact`` nor ``plane`` is simulated.
         loads: the ``load`` effect's forces and moments (``dersim.effects.load.LoadArrays``), or None
             when the scene has no [[load]].
-        bend_law: the bend effect's nonlinear moment law (``dersim.effects.bend.MomentLaw``), or None
+        bend_law: the bend effect's nonlinear moment law (:class:`MomentLaw`), or None
             for the linear one.
     """
 

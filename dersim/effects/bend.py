@@ -10,16 +10,14 @@ factor on them (``dersim.stiffness_profile``). The nonlinear moment law of SI §
     f(κ) = κ_y tanh(κ/κ_y) + α κ,   energy a l̄ F(κ),  F(κ) = κ_y² log cosh(κ/κ_y) + ½ α κ²  (F′ = f),
 
 acts on the pointwise elastic curvature κ = (κ_k − κ̄_k)/l̄ of a component k (1/length; κ_k is the
-integrated discrete curvature above, κ̄_k its rest value), for the components a :class:`MomentLaw` names;
-the others stay linear (F = ½ κ², the energy above). κ_y is in 1/length, α is dimensionless: at small κ
-the law is linear with stiffness (1 + α) a."""
+integrated discrete curvature above, κ̄_k its rest value), for the components a
+:class:`~dersim.effects.base.MomentLaw` names; the others stay linear (F = ½ κ², the energy above). κ_y is
+in 1/length, α is dimensionless: at small κ the law is linear with stiffness (1 + α) a."""
 
 from __future__ import annotations
 
 import numpy as np
 import warp as wp
-
-from dataclasses import dataclass
 
 from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, register_effect, scalar_law,
                                  scatter_stencil, square_law)
@@ -29,15 +27,6 @@ wp.set_module_options({"enable_backward": False})
 LINEAR = wp.constant(0)
 TANH = wp.constant(1)
 """Moment-law codes of the kernels: linear for every component, or the tanh law where κ_y > 0."""
-
-
-@dataclass(frozen=True)
-class MomentLaw:
-    """The tanh moment law's κ_y (1/length) and α per curvature component (κ1, κ2); κ_y = 0 leaves a
-    component linear."""
-
-    kappa_y: tuple[float, float]
-    alpha: tuple[float, float]
 
 
 @wp.func
@@ -198,7 +187,7 @@ def bend_kernel(
 @register_effect
 class BendEffect(Effect):
     """Anisotropic bending of every stencil; stiffness (a, b)/l̄ per stencil, the moment law
-    ``rod.bend_law`` (a :class:`MomentLaw`, or None: linear).
+    ``rod.bend_law`` (a :class:`~dersim.effects.base.MomentLaw`, or None: linear).
 
     ``rest_kappa`` passed to :meth:`accumulate`: (S,) vec2d device array (κ̄1, κ̄2), integrated rest
     curvature per stencil, or None for zero.
