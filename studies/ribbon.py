@@ -97,19 +97,28 @@ def dynamics_curve(scene: Scene, n_frames: int = 120) -> Curve:
     return Curve(d, f, fitted_buckling_load(d, f))
 
 
-def compare(wc_ratio: float, overrides: tuple[str, ...] = ()) -> dict[str, float | list[float]]:
-    """Dynamics against statics for one w_c/w: both P_b (the statics' located branch point and the
-    dynamics' fit, in units of 4π² b), the fit's own bias on the statics' branch, and the curves."""
-    scene = ribbon_scene(wc_ratio, overrides)
+TANH_LAW = ('bending.law="tanh"', "bending.kappa_y=5.0", "bending.alpha=0.05",
+            'bending.components=["kappa2"]')
+"""The statics' default tanh law (ElasticaSpec: κ_y = 5, α = 0.05) on the ribbon's soft bending κ2."""
+
+
+def compare(wc_ratio: float, overrides: tuple[str, ...] = (), law: str = "linear"
+            ) -> dict[str, float | list[float]]:
+    """Dynamics against statics for one w_c/w and moment law ("linear" or "tanh", :data:`TANH_LAW`):
+    both P_b (the statics' located branch point and the dynamics' fit, in units of 4π² b), the fit's
+    own bias on the statics' branch, the largest relative difference of the curves in the fit window,
+    and the curves."""
+    scene = ribbon_scene(wc_ratio, (*(TANH_LAW if law == "tanh" else ()), *overrides))
     b = scene.section.b
     dyn = dynamics_curve(scene)
-    stat = statics_curve(wc_ratio, float(dyn.delta.max()))
+    stat = statics_curve(wc_ratio, float(dyn.delta.max()), law)
     euler = 4.0 * math.pi ** 2
     fit_on_statics = fitted_buckling_load(stat.delta, stat.force)
     stat_at_dyn = np.interp(dyn.delta, stat.delta, stat.force) * b
     window = (dyn.delta >= FIT_WINDOW[0]) & (dyn.delta <= FIT_WINDOW[1])
     return {
         "wc_ratio": wc_ratio,
+        "law": law,
         "vertices": scene.rod.vertices,
         "P_b_statics": stat.buckling_load / euler,
         "P_b_dynamics": dyn.buckling_load / (b * euler),
