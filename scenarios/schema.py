@@ -3,8 +3,8 @@
 This is the one place where defaults live; ``docs/scenes.md`` documents the same keys and a test keeps
 the two in step. A default is a value, ``REQUIRED`` (the key must be given) or ``DERIVED`` (computed
 from other keys by the loader, as the key's doc says). Array-of-tables entries are checked with the
-schema named by the table (``rest.crease``, ``bending.segment``, ``actuation``, ``boundary.clamp``); schedule-valued keys
-are inline tables checked with ``SCHEDULE``.
+schema named by the table (``rest.crease``, ``bending.segment``, ``actuation``, ``boundary.clamp``);
+schedule-valued keys are inline tables checked with ``SCHEDULE``.
 """
 
 from __future__ import annotations

@@ -127,8 +127,9 @@ class StencilTerms:
         k0 = b._zero_kappa if rest_kappa is None else rest_kappa
         b.launch(stencil_terms_kernel, b.rod.n_stencils,
                  [g.q, b.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.ref_twist, g.holonomy,
-                  g.holonomy_hess, k0, b.coef, b.voronoi, b.law, b.law_ky, b.law_alpha, t.rest_twist, t.coef, self.owns, self.rest_length,
-                  self.stretch_coef, b.dofs, b.positions, self.slots, int(bool(hessian))],
+                  g.holonomy_hess, k0, b.coef, b.voronoi, b.law, b.law_ky, b.law_alpha, t.rest_twist,
+                  t.coef, self.owns, self.rest_length, self.stretch_coef, b.dofs, b.positions, self.slots,
+                  int(bool(hessian))],
                  [buffers.energy, buffers.grad, buffers.hess])
 
 
