@@ -1,7 +1,8 @@
 """The bend effect's stiffness profile and nonlinear moment law (SI §6): the tanh law's energy against
 its closed form a l̄ F(κ) on a planar arc, its linear limit, and gradient and Hessian of a rod with
 per-stencil stiffnesses and the tanh law against finite differences, through the bend kernel and the
-fused stencil kernel."""
+fused stencil kernel; the scene's [bending] table: the per-stencil harmonic mean of B(s), the ribbon's
+B against the statics' eq. S12, SI units of κ_y, and one-line errors."""
 
 from __future__ import annotations
 
@@ -10,9 +11,15 @@ import math
 import numpy as np
 import pytest
 
+import dersim
 from dersim import finite_diff as fd
 from dersim.effects import RodArrays
 from dersim.effects.base import MomentLaw
+from dersim.model import build_model
+from dersim.stiffness_profile import cell_stiffness, moment_law, profile
+from scenarios import SceneError, load_scene
+from scenarios.spec import BendingSpec, StiffnessSegmentSpec
+from statics.elastica import Elastica, ElasticaSpec
 from test_energies import Rig, positions_to_q, random_rig
 
 LAW = MomentLaw(kappa_y=(0.8, 0.6), alpha=(0.05, 0.2))
@@ -102,13 +109,6 @@ def test_tanh_law_far_below_yield_is_linear_with_one_plus_alpha() -> None:
 
 
 # --- the scene's [bending] table and the per-stencil profile --------------------------------------
-
-import dersim  # noqa: E402
-from dersim.model import build_model  # noqa: E402
-from dersim.stiffness_profile import cell_stiffness, moment_law, profile  # noqa: E402
-from scenarios import SceneError, load_scene  # noqa: E402
-from scenarios.spec import BendingSpec, StiffnessSegmentSpec  # noqa: E402
-from statics.elastica import Elastica, ElasticaSpec  # noqa: E402
 
 OPEN_ROD = {"closed": False, "vertices": 20}
 
