@@ -71,6 +71,18 @@ def statics_curve(wc_ratio: float, delta_max: float = 0.06, law: str = "linear",
     return Curve(np.array(delta), np.array(force), P_b)
 
 
+def refined(k: int) -> tuple[str, ...]:
+    """Overrides for the ribbon at k times the library's resolution: h = 0.005/k (200k + 2 vertices),
+    the rod 1 + h long and the plateaus shifted by h/2, so every crease boundary stays a cell boundary."""
+    h = 0.005 / k
+    plateaus = ((0.01, 0.495), (0.505, 0.99))
+    out = [f"rod.vertices={200 * k + 2}", f"rod.length={round(1.0 + h, 12)!r}"]
+    for i, (begin, end) in enumerate(plateaus):
+        out += [f"bending.segment[{i}].begin={round(begin + 0.5 * h, 12)!r}",
+                f"bending.segment[{i}].end={round(end + 0.5 * h, 12)!r}"]
+    return tuple(out)
+
+
 def ribbon_scene(wc_ratio: float, overrides: tuple[str, ...] = ()) -> Scene:
     """The library ribbon with creases of width ratio ``wc_ratio`` (and further overrides)."""
     return load_scene(SCENE, (f"bending.base={wc_ratio!r}", *overrides))
