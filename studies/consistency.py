@@ -14,9 +14,9 @@ and the state the previous leg landed in, released, is where the next one starts
 3. **Dynamics.** κ20a is ramped from the same discrete state at each rate (after a fast approach that
    ends ``MEASURED_RAMP_TIME`` before the static loss, at most at ``approach_fraction`` of it, so the
    ringing the measured ramp's start excites has died out before the instability), once exactly as it is
-   (*symmetric*: only round-off breaks its symmetry) and once with every actuated segment shifted by
-   ``imperfection`` × l along s (*imperfect*: a structural imperfection that breaks the actuation's
-   mirror symmetry about the creases). The onset (the elastic-energy maximum before the
+   (*symmetric*: only round-off breaks its symmetry) and once with the first actuated segment shifted
+   by ``imperfection`` × l along s (*imperfect*: a structural imperfection that breaks every symmetry of
+   the actuation pattern, mirrors about the creases and rotations between equal segments). The onset (the elastic-energy maximum before the
    kinetic peak, located between steps by dense output) is fitted by κ_onset = κ_0 + c r^p with p free
    (normal forms: 2/3 at a fold, 1/2 at a noise-seeded branch point) over the fastest rates that
    follow one law (slower ones that leave earlier went through another instability and are reported
@@ -207,13 +207,17 @@ def static_branch(rs: RodStatics, res: BridgeResult, to: float, stop_after: int 
 
 
 def imperfect_scene(scene: Scene, amplitude: float) -> Scene:
-    """The scene with every actuated segment shifted along s by ``amplitude`` × l: a structural
-    imperfection that breaks the mirror symmetries of the actuation about the creases, so the ramp seeds
-    the symmetry-breaking modes at every instant. (A perturbation of the initial state would not do: the
-    start is stable, so it decays long before the ramp reaches the instability.)"""
+    """The scene with its first actuated segment shifted along s by ``amplitude`` × l and the others
+    where they were: a structural imperfection that breaks every symmetry of the actuation pattern —
+    the mirror symmetries about the creases and, where several equal segments sit at equal spacings,
+    the rotations that map one onto the next — so the ramp seeds every symmetry-breaking mode at every
+    instant. (Shifting every segment alike keeps the rotations: on the three-crease loop's D3-symmetric
+    meshes its double branch point, whose critical modes break the rotations, stayed a double crossing
+    of λ_min; a perturbation of the initial state would not do either: the start is stable, so it
+    decays long before the ramp reaches the instability.) With one segment it is the whole shift."""
     shift = amplitude * scene.rod.length
-    actuation = tuple(dataclasses.replace(seg, begin=seg.begin + shift, end=seg.end + shift)
-                      for seg in scene.actuation)
+    first, *rest = scene.actuation
+    actuation = (dataclasses.replace(first, begin=first.begin + shift, end=first.end + shift), *rest)
     return dataclasses.replace(scene, actuation=actuation)
 
 

@@ -9,9 +9,11 @@ import json
 import numpy as np
 import pytest
 
+from dersim.model import build_model
 from scenarios.loader import load_scene
 from scenarios.vocabulary import kabsch_distance
 from studies.consistency import check_scene, schedule_legs
+from studies.consistency import imperfect_scene
 from studies.consistency_judge import match_discretisation, match_dynamics, mesh_extrapolation, step_convergence
 
 
@@ -30,6 +32,28 @@ def test_kabsch_distance_removes_rigid_motion():
                                              ("annulus_3crease_loop", [-6.0, 6.0])])
 def test_every_switch_of_a_schedule_is_a_leg(name, extremes):
     assert [leg.extreme for leg in schedule_legs(load_scene(name))] == extremes
+
+
+def _turning(scene) -> np.ndarray:
+    """Each stencil's integrated κ2 turning at κ20a = 1 on every segment (radians)."""
+    return build_model(scene).rest.turning(np.ones(len(scene.actuation)))[:, 1]
+
+
+def test_the_imperfection_breaks_every_symmetry_of_the_actuation():
+    """The imperfect variant shifts the first actuated segment only: on the three-crease loop's
+    D3-symmetric 201-vertex mesh (creases mid-edge, segments 67 vertices apart) the symmetric scene's
+    turning is invariant under the rotation by 67 vertices and the imperfect one is not, so the ramp
+    seeds the double branch point's critical modes, which break that rotation (a shift of every segment
+    alike kept it, and the double crossing with it). With one segment it is the whole shift."""
+    scene = load_scene("annulus_3crease_loop", ["rod.vertices=201"])
+    perfect, imperfect = _turning(scene), _turning(imperfect_scene(scene, 1e-3))
+    assert np.max(np.abs(perfect - np.roll(perfect, 67))) < 1e-12 * np.max(np.abs(perfect))
+    assert np.max(np.abs(imperfect - np.roll(imperfect, 67))) > 1e-3 * np.max(np.abs(imperfect))
+    one = load_scene("annulus_1crease_switch", ["rod.vertices=100"])
+    (seg,) = one.actuation
+    (moved,) = imperfect_scene(one, 1e-3).actuation
+    assert moved.begin - seg.begin == pytest.approx(1e-3 * one.rod.length, abs=1e-15)
+    assert moved.end - seg.end == pytest.approx(1e-3 * one.rod.length, abs=1e-15)
 
 
 def _assert_leg_is_consistent(leg: dict) -> None:
