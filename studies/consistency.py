@@ -395,12 +395,17 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     # the switch) is then reached fast, and the landing state is taken there
     finish = leg.extreme if abs(leg.extreme) > abs(kappa_max) else None
 
+    # the losses of stability the dynamics pass quietly lie behind the approach: the jump there to a
+    # neighbouring branch is not this leg's snap (at 201 vertices the detector took the three-crease
+    # loop's jump at κ20a = −1.326 for the onset of the imperfect rate-0.5 ramp, which measured across it)
+    passed = abs(sp_path.start_kappa / k_loss)
+
     def approach(rate: float) -> Approach:
         """The fast approach ends where the measured ramp still has MEASURED_RAMP_TIME to go before the
-        static loss (at most at ``approach_fraction`` of it): the start of the measured ramp rings the
-        modes, and the ringing must die out before the rod reaches the instability, or the onset
-        depends on where the ramp started."""
-        fraction = min(approach_fraction, max(1.0 - rate * MEASURED_RAMP_TIME / abs(k_loss), 1e-3))
+        static loss (at most at ``approach_fraction`` of it, at least where the statics were last handed
+        over): the start of the measured ramp rings the modes, and the ringing must die out before the
+        rod reaches the instability, or the onset depends on where the ramp started."""
+        fraction = max(min(approach_fraction, max(1.0 - rate * MEASURED_RAMP_TIME / abs(k_loss), 1e-3)), passed)
         return Approach(kappa=fraction * k_loss, finish=finish)
 
     kappa_end = kappa_max if finish is None else finish

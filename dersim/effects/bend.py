@@ -24,10 +24,6 @@ from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, registe
 
 wp.set_module_options({"enable_backward": False})
 
-LINEAR = wp.constant(0)
-TANH = wp.constant(1)
-"""Moment-law codes of the kernels: linear for every component, or the tanh law where κ_y > 0."""
-
 
 @wp.func
 def curvature_diff(kb: wp.vec3d, te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64,
@@ -119,69 +115,95 @@ def law_factors(r: wp.float64, c: wp.float64, lbar: wp.float64, ky: wp.float64, 
 
 
 @wp.func
-def bend_stencil(te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64, b: wp.vec3d,
-                 d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d, k0: wp.vec2d, c: wp.vec2d,
-                 lbar: wp.float64, law: int, ky: wp.vec2d, al: wp.vec2d, hessian: int) -> StencilDiff:
-    """One stencil's ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²]/l̄ (c = (a, b)/l̄, k0 = κ̄; with ``law`` = TANH,
-    the tanh law's energy for the components with κ_y = ``ky`` > 0, α = ``al``) and its derivatives
-    with frames transported from the current configuration (before :func:`regauge`)."""
-    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
-    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
-    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
-    r1 = k1.value - k0[0]
-    r2 = k2.value - k0[1]
-    w1 = c[0] * r1
-    w2 = c[1] * r2
-    if law == LINEAR:
-        o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
-    else:
-        f1 = law_factors(r1, c[0], lbar, ky[0], al[0])
-        f2 = law_factors(r2, c[1], lbar, ky[1], al[1])
-        o = add_diff(scalar_law(k1, f1[0], f1[1], f1[2]), scalar_law(k2, f2[0], f2[1], f2[2]))
-        w1 = f1[1]
-        w2 = f2[1]
+def add_weighted_hessian(o: StencilDiff, b: wp.vec3d, te: wp.vec3d, tf: wp.vec3d, ne: wp.float64,
+                         nf: wp.float64, d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d,
+                         w1: wp.float64, w2: wp.float64, hessian: int) -> StencilDiff:
+    """o plus w1 ∇²κ1 + w2 ∇²κ2 (when ``hessian``): every term of ∇²k is linear in (D, P) (k itself
+    is), so the weighted sum is ∇² of the component with the combined director w1 d1 + w2 d2, computed
+    once."""
     if hessian != 0:
-        # Σ_k φ′_k ∇²k (φ′_k = c_k r_k when linear): every term of ∇²k is linear in (D, P) (k itself
-        # is), so the weighted sum is ∇² of the component with the combined director w1 d1 + w2 d2,
-        # computed once.
         kw = curvature_diff(b, te, tf, ne, nf, w1 * d1e + w2 * d2e, w1 * d1f + w2 * d2f,
                             w1 * d2e - w2 * d1e, w1 * d2f - w2 * d1f, 1)
         o = add_curvature_hessian(o, kw)
     return o
 
 
-@wp.kernel
-def bend_kernel(
-    stencil_edges: wp.array2d(dtype=wp.int32),
-    tangent: wp.array(dtype=wp.vec3d),
-    length: wp.array(dtype=wp.float64),
-    d1: wp.array(dtype=wp.vec3d),
-    d2: wp.array(dtype=wp.vec3d),
-    kb: wp.array(dtype=wp.vec3d),
-    holonomy: wp.array(dtype=wp.vec3d),
-    holonomy_hess: wp.array(dtype=wp.mat33d),
-    rest_kappa: wp.array(dtype=wp.vec2d),
-    coef: wp.array(dtype=wp.vec2d),
-    voronoi: wp.array(dtype=wp.float64),
-    law: int,
-    law_ky: wp.vec2d,
-    law_alpha: wp.vec2d,
-    dofs: wp.array2d(dtype=wp.int32),
-    pos: wp.array3d(dtype=wp.int32),
-    slot: int,
-    hessian: int,
-    energy: wp.array(dtype=wp.float64),
-    grad: wp.array(dtype=wp.float64),
-    hess: wp.array(dtype=wp.float64),
-):
-    s = wp.tid()
-    e = stencil_edges[s, 0]
-    f = stencil_edges[s, 1]
-    o = bend_stencil(tangent[e], tangent[f], length[e], length[f], kb[s], d1[e], d1[f], d2[e], d2[f],
-                     rest_kappa[s], coef[s], voronoi[s], law, law_ky, law_alpha, hessian)
-    o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
-    wp.atomic_add(energy, slot, o.value)
-    scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
+@wp.func
+def bend_stencil(te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64, b: wp.vec3d,
+                 d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d, k0: wp.vec2d, c: wp.vec2d,
+                 hessian: int) -> StencilDiff:
+    """One stencil's ½ [a (κ1 − κ̄1)² + b (κ2 − κ̄2)²]/l̄ (c = (a, b)/l̄, k0 = κ̄) and its derivatives
+    with frames transported from the current configuration (before :func:`regauge`)."""
+    # κ1: D = d1, P = d2;  κ2: D = d2, P = −d1 (first derivatives only)
+    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
+    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
+    r1 = k1.value - k0[0]
+    r2 = k2.value - k0[1]
+    o = add_diff(square_law(k1, r1, c[0]), square_law(k2, r2, c[1]))
+    return add_weighted_hessian(o, b, te, tf, ne, nf, d1e, d1f, d2e, d2f, c[0] * r1, c[1] * r2, hessian)
+
+
+@wp.func
+def bend_stencil_law(te: wp.vec3d, tf: wp.vec3d, ne: wp.float64, nf: wp.float64, b: wp.vec3d,
+                     d1e: wp.vec3d, d1f: wp.vec3d, d2e: wp.vec3d, d2f: wp.vec3d, k0: wp.vec2d,
+                     c: wp.vec2d, lbar: wp.float64, ky: wp.vec2d, al: wp.vec2d, hessian: int
+                     ) -> StencilDiff:
+    """:func:`bend_stencil` with the tanh law (κ_y = ``ky``, α = ``al``) on the components whose
+    κ_y > 0, the others linear; l̄ = ``lbar``."""
+    k1 = curvature_diff(b, te, tf, ne, nf, d1e, d1f, d2e, d2f, 0)
+    k2 = curvature_diff(b, te, tf, ne, nf, d2e, d2f, -d1e, -d1f, 0)
+    f1 = law_factors(k1.value - k0[0], c[0], lbar, ky[0], al[0])
+    f2 = law_factors(k2.value - k0[1], c[1], lbar, ky[1], al[1])
+    o = add_diff(scalar_law(k1, f1[0], f1[1], f1[2]), scalar_law(k2, f2[0], f2[1], f2[2]))
+    return add_weighted_hessian(o, b, te, tf, ne, nf, d1e, d1f, d2e, d2f, f1[1], f2[1], hessian)
+
+
+def make_bend_kernel(tanh: bool):
+    """The bend kernel for the linear law (``tanh`` False) or the tanh law: one definition specialized
+    at code generation (``wp.static``), each in its own module, compiled at its first launch; the
+    linear one runs :func:`bend_stencil` alone and ignores ``voronoi``, ``law_ky``, ``law_alpha``."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def bend_kernel(
+        stencil_edges: wp.array2d(dtype=wp.int32),
+        tangent: wp.array(dtype=wp.vec3d),
+        length: wp.array(dtype=wp.float64),
+        d1: wp.array(dtype=wp.vec3d),
+        d2: wp.array(dtype=wp.vec3d),
+        kb: wp.array(dtype=wp.vec3d),
+        holonomy: wp.array(dtype=wp.vec3d),
+        holonomy_hess: wp.array(dtype=wp.mat33d),
+        rest_kappa: wp.array(dtype=wp.vec2d),
+        coef: wp.array(dtype=wp.vec2d),
+        voronoi: wp.array(dtype=wp.float64),
+        law_ky: wp.vec2d,
+        law_alpha: wp.vec2d,
+        dofs: wp.array2d(dtype=wp.int32),
+        pos: wp.array3d(dtype=wp.int32),
+        slot: int,
+        hessian: int,
+        energy: wp.array(dtype=wp.float64),
+        grad: wp.array(dtype=wp.float64),
+        hess: wp.array(dtype=wp.float64),
+    ):
+        s = wp.tid()
+        e = stencil_edges[s, 0]
+        f = stencil_edges[s, 1]
+        if wp.static(tanh):
+            o = bend_stencil_law(tangent[e], tangent[f], length[e], length[f], kb[s], d1[e], d1[f], d2[e],
+                                 d2[f], rest_kappa[s], coef[s], voronoi[s], law_ky, law_alpha, hessian)
+        else:
+            o = bend_stencil(tangent[e], tangent[f], length[e], length[f], kb[s], d1[e], d1[f], d2[e],
+                             d2[f], rest_kappa[s], coef[s], hessian)
+        o = regauge(o, holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
+        wp.atomic_add(energy, slot, o.value)
+        scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
+
+    return bend_kernel
+
+
+BEND_KERNELS = {False: make_bend_kernel(False), True: make_bend_kernel(True)}
+"""The bend kernel of the linear law (False) and of the tanh law (True)."""
 
 
 @register_effect
@@ -206,7 +228,7 @@ class BendEffect(Effect):
         self.coef = wp.array(coef, dtype=wp.vec2d, device=dev)
         self.voronoi = wp.array(rod.voronoi_length, dtype=wp.float64, device=dev)
         law = rod.bend_law
-        self.law = LINEAR if law is None else TANH
+        self.tanh = law is not None
         self.law_ky = wp.vec2d(*(law.kappa_y if law else (0.0, 0.0)))
         self.law_alpha = wp.vec2d(*(law.alpha if law else (0.0, 0.0)))
         self._zero_kappa = wp.array(np.zeros((rod.n_stencils, 2)), dtype=wp.vec2d, device=dev)
@@ -220,9 +242,9 @@ class BendEffect(Effect):
             return
         g = geometry
         k0 = self._zero_kappa if rest_kappa is None else rest_kappa
-        self.launch(bend_kernel, n,
+        self.launch(BEND_KERNELS[self.tanh], n,
                     [self.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.holonomy,
-                     g.holonomy_hess, k0, self.coef, self.voronoi, self.law, self.law_ky,
-                     self.law_alpha, self.dofs, self.positions, self.slot,
+                     g.holonomy_hess, k0, self.coef, self.voronoi, self.law_ky, self.law_alpha,
+                     self.dofs, self.positions, self.slot,
                      int(bool(hessian))],
                     [buffers.energy, buffers.grad, buffers.hess])

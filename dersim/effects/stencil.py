@@ -16,75 +16,88 @@ import numpy as np
 import warp as wp
 
 from dersim.effects.base import Buffers, Effect, add_diff, regauge, scatter_stencil
-from dersim.effects.bend import bend_stencil
+from dersim.effects.bend import bend_stencil, bend_stencil_law
 from dersim.effects.stretch import stretch_energy, stretch_gradient, stretch_hessian
 from dersim.effects.twist import twist_stencil
 
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.kernel
-def stencil_terms_kernel(
-    q: wp.array(dtype=wp.float64),
-    stencil_edges: wp.array2d(dtype=wp.int32),
-    tangent: wp.array(dtype=wp.vec3d),
-    length: wp.array(dtype=wp.float64),
-    d1: wp.array(dtype=wp.vec3d),
-    d2: wp.array(dtype=wp.vec3d),
-    kb: wp.array(dtype=wp.vec3d),
-    ref_twist: wp.array(dtype=wp.float64),
-    holonomy: wp.array(dtype=wp.vec3d),
-    holonomy_hess: wp.array(dtype=wp.mat33d),
-    rest_kappa: wp.array(dtype=wp.vec2d),
-    bend_coef: wp.array(dtype=wp.vec2d),
-    voronoi: wp.array(dtype=wp.float64),
-    law: int,
-    law_ky: wp.vec2d,
-    law_alpha: wp.vec2d,
-    rest_twist: wp.array(dtype=wp.float64),
-    twist_coef: wp.array(dtype=wp.float64),
-    owns: wp.array(dtype=wp.vec2i),
-    rest_length: wp.array(dtype=wp.float64),
-    stretch_coef: wp.array(dtype=wp.float64),
-    dofs: wp.array2d(dtype=wp.int32),
-    pos: wp.array3d(dtype=wp.int32),
-    slots: wp.vec3i,
-    hessian: int,
-    energy: wp.array(dtype=wp.float64),
-    grad: wp.array(dtype=wp.float64),
-    hess: wp.array(dtype=wp.float64),
-):
-    s = wp.tid()
-    e = stencil_edges[s, 0]
-    f = stencil_edges[s, 1]
-    te = tangent[e]
-    tf = tangent[f]
-    ne = length[e]
-    nf = length[f]
-    b = kb[s]
-    ob = bend_stencil(te, tf, ne, nf, b, d1[e], d1[f], d2[e], d2[f], rest_kappa[s], bend_coef[s],
-                      voronoi[s], law, law_ky, law_alpha, hessian)
-    ot = twist_stencil(b, te, tf, ne, nf, q[4 * f + 3] - q[4 * e + 3] + ref_twist[s], rest_twist[s],
-                       twist_coef[s])
-    wp.atomic_add(energy, slots[0], ob.value)
-    wp.atomic_add(energy, slots[1], ot.value)
-    o = regauge(add_diff(ob, ot), holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
-    own = owns[s]
-    if own[0] != 0:  # the stretch of edge e (an open rod's first edge)
-        ks = stretch_coef[e]
-        rest = rest_length[e]
-        wp.atomic_add(energy, slots[2], stretch_energy(ne, rest, ks))
-        o.ge = o.ge + stretch_gradient(te, ne, rest, ks)
-        if hessian != 0:
-            o.hee = o.hee + stretch_hessian(te, ne, rest, ks)
-    if own[1] != 0:  # the stretch of edge f
-        ks = stretch_coef[f]
-        rest = rest_length[f]
-        wp.atomic_add(energy, slots[2], stretch_energy(nf, rest, ks))
-        o.gf = o.gf + stretch_gradient(tf, nf, rest, ks)
-        if hessian != 0:
-            o.hff = o.hff + stretch_hessian(tf, nf, rest, ks)
-    scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
+def make_stencil_terms_kernel(tanh: bool):
+    """The fused kernel with the bend effect's linear law (``tanh`` False) or its tanh law, specialized
+    at code generation as :func:`dersim.effects.bend.make_bend_kernel` is."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def stencil_terms_kernel(
+        q: wp.array(dtype=wp.float64),
+        stencil_edges: wp.array2d(dtype=wp.int32),
+        tangent: wp.array(dtype=wp.vec3d),
+        length: wp.array(dtype=wp.float64),
+        d1: wp.array(dtype=wp.vec3d),
+        d2: wp.array(dtype=wp.vec3d),
+        kb: wp.array(dtype=wp.vec3d),
+        ref_twist: wp.array(dtype=wp.float64),
+        holonomy: wp.array(dtype=wp.vec3d),
+        holonomy_hess: wp.array(dtype=wp.mat33d),
+        rest_kappa: wp.array(dtype=wp.vec2d),
+        bend_coef: wp.array(dtype=wp.vec2d),
+        voronoi: wp.array(dtype=wp.float64),
+        law_ky: wp.vec2d,
+        law_alpha: wp.vec2d,
+        rest_twist: wp.array(dtype=wp.float64),
+        twist_coef: wp.array(dtype=wp.float64),
+        owns: wp.array(dtype=wp.vec2i),
+        rest_length: wp.array(dtype=wp.float64),
+        stretch_coef: wp.array(dtype=wp.float64),
+        dofs: wp.array2d(dtype=wp.int32),
+        pos: wp.array3d(dtype=wp.int32),
+        slots: wp.vec3i,
+        hessian: int,
+        energy: wp.array(dtype=wp.float64),
+        grad: wp.array(dtype=wp.float64),
+        hess: wp.array(dtype=wp.float64),
+    ):
+        s = wp.tid()
+        e = stencil_edges[s, 0]
+        f = stencil_edges[s, 1]
+        te = tangent[e]
+        tf = tangent[f]
+        ne = length[e]
+        nf = length[f]
+        b = kb[s]
+        if wp.static(tanh):
+            ob = bend_stencil_law(te, tf, ne, nf, b, d1[e], d1[f], d2[e], d2[f], rest_kappa[s], bend_coef[s],
+                                  voronoi[s], law_ky, law_alpha, hessian)
+        else:
+            ob = bend_stencil(te, tf, ne, nf, b, d1[e], d1[f], d2[e], d2[f], rest_kappa[s], bend_coef[s],
+                              hessian)
+        ot = twist_stencil(b, te, tf, ne, nf, q[4 * f + 3] - q[4 * e + 3] + ref_twist[s], rest_twist[s],
+                           twist_coef[s])
+        wp.atomic_add(energy, slots[0], ob.value)
+        wp.atomic_add(energy, slots[1], ot.value)
+        o = regauge(add_diff(ob, ot), holonomy[e], holonomy[f], holonomy_hess[e], holonomy_hess[f], hessian)
+        own = owns[s]
+        if own[0] != 0:  # the stretch of edge e (an open rod's first edge)
+            ks = stretch_coef[e]
+            rest = rest_length[e]
+            wp.atomic_add(energy, slots[2], stretch_energy(ne, rest, ks))
+            o.ge = o.ge + stretch_gradient(te, ne, rest, ks)
+            if hessian != 0:
+                o.hee = o.hee + stretch_hessian(te, ne, rest, ks)
+        if own[1] != 0:  # the stretch of edge f
+            ks = stretch_coef[f]
+            rest = rest_length[f]
+            wp.atomic_add(energy, slots[2], stretch_energy(nf, rest, ks))
+            o.gf = o.gf + stretch_gradient(tf, nf, rest, ks)
+            if hessian != 0:
+                o.hff = o.hff + stretch_hessian(tf, nf, rest, ks)
+        scatter_stencil(s, o, dofs, pos, hessian, grad, hess)
+
+    return stencil_terms_kernel
+
+
+STENCIL_TERMS_KERNELS = {False: make_stencil_terms_kernel(False), True: make_stencil_terms_kernel(True)}
+"""The fused kernel of the linear law (False) and of the tanh law (True)."""
 
 
 def edge_owners(stencil_edges: np.ndarray, n_edges: int) -> np.ndarray | None:
@@ -125,9 +138,9 @@ class StencilTerms:
     def accumulate(self, geometry, rest_kappa, buffers: Buffers, hessian: bool) -> None:
         b, t, g = self.bend, self.twist, geometry
         k0 = b._zero_kappa if rest_kappa is None else rest_kappa
-        b.launch(stencil_terms_kernel, b.rod.n_stencils,
+        b.launch(STENCIL_TERMS_KERNELS[b.tanh], b.rod.n_stencils,
                  [g.q, b.stencil_edges, g.tangent, g.length, g.d1, g.d2, g.kb, g.ref_twist, g.holonomy,
-                  g.holonomy_hess, k0, b.coef, b.voronoi, b.law, b.law_ky, b.law_alpha, t.rest_twist,
+                  g.holonomy_hess, k0, b.coef, b.voronoi, b.law_ky, b.law_alpha, t.rest_twist,
                   t.coef, self.owns, self.rest_length, self.stretch_coef, b.dofs, b.positions, self.slots,
                   int(bool(hessian))],
                  [buffers.energy, buffers.grad, buffers.hess])
