@@ -6,7 +6,8 @@ Writes under --out: ``atlas.json`` (per n_c: ``branches`` with label, O_c values
 against O_c, one panel per n_c: stable black, unstable grey, folds grey dots, branch points black dots,
 branches named by their label, the judged sample states as squares — filled when stable, red-rimmed
 where the conjugate-point and the discrete index disagree or the discrete Newton failed) and
-``states.png`` (a 3D thumbnail of every stable state at every sample value). Progress goes to stderr. Exit status 0 on success, 2 for
+``states.png`` (a 3D thumbnail of every stable state at every sample value), whose thumbnails are kept
+in ``states.json`` (``studies.atlas_merge`` joins runs of separate crease counts). Progress goes to stderr. Exit status 0 on success, 2 for
 a mistake in the command (one line naming the option, its value and what is allowed).
 
 The crease counts are independent tasks: with ``--workers N`` (N > 1) or ``--scheduler`` they run
@@ -99,7 +100,6 @@ def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = N
         progress: bool = True) -> dict:
     """Compute every crease count, write atlas.json, atlas.png and states.png under ``out``;
     ``progress``: a bar over the crease counts (studies.progress) on stderr."""
-    from studies.atlas import config_record
     from studies.executor import Executor
     from studies.progress import StepProgress
 
@@ -108,12 +108,8 @@ def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = N
     results: dict[int, dict] = {}
 
     def write() -> dict:
-        doc = {"config": config_record(cfg), "executor": "dask" if (workers > 1 or scheduler) else "serial",
-               "wall_s": time.perf_counter() - t0, "finished": sorted(results),
-               "creases": {str(n): {k: v for k, v in results[n].items() if k != "thumbnails"}
-                           for n in cfg.creases if n in results}}
-        (out / "atlas.json").write_text(json.dumps(doc, indent=1, default=_json))
-        return doc
+        return write_results(out, cfg, results, "dask" if (workers > 1 or scheduler) else "serial",
+                             time.perf_counter() - t0)
 
     def done(n: int, result: dict) -> None:  # atlas.json after every crease count: a cut run keeps them
         results[n] = result
@@ -133,6 +129,21 @@ def run(cfg: AtlasConfig, out: Path, workers: int = 1, scheduler: str | None = N
     doc = write()
     draw_atlas(out / "atlas.png", results, cfg)
     draw_states(out / "states.png", results, cfg)
+    return doc
+
+
+def write_results(out: Path, cfg: AtlasConfig, results: dict[int, dict], executor: str, wall_s: float) -> dict:
+    """out/atlas.json (the config, the executor, the wall time, the finished crease counts and their
+    results without the thumbnails) and out/states.json (per n_c the thumbnails of the stable sample
+    states: label, ε, centreline x and director d2 at 240 points); returns the atlas.json document."""
+    from studies.atlas import config_record
+
+    doc = {"config": config_record(cfg), "executor": executor, "wall_s": wall_s, "finished": sorted(results),
+           "creases": {str(n): {k: v for k, v in results[n].items() if k != "thumbnails"}
+                       for n in cfg.creases if n in results}}
+    (out / "atlas.json").write_text(json.dumps(doc, indent=1, default=_json))
+    (out / "states.json").write_text(json.dumps(
+        {str(n): results[n].get("thumbnails", {}) for n in cfg.creases if n in results}, default=_json))
     return doc
 
 

@@ -51,10 +51,18 @@ class DiscoverySettings:
     rest in the right basin; at 10⁻² and at the engine's 10⁻³ the same starts reach the same states, in
     1.04× less time: ``benchmarks/discovery_settling.py``, n_c = 3, O_c = 1.5, six starts — the cost is
     in the evaluations of the first violent time unit, not in the step count); ``route``: the route's
-    states tried at seeds O_c ≤ ``route_max``."""
+    states tried at seeds O_c ≤ ``route_max``.
 
-    seeds: tuple[int, ...] = (1, 2, 3)
-    amplitudes: tuple[float, ...] = (0.02, 0.1)
+    A run stops before ``duration`` once it is at rest (``at_rest``): checked every time unit from
+    ``rest_after`` time units past the end of its actuation, at rest when the kinetic energy is below
+    ``rest_kinetic``·(1 + |E|) and E moved by less than that over the last time unit (E the elastic
+    energy in the engine's units). Two perturbations (seeds 1, 3 at amplitude 0.02), not six: of the
+    six that seeds 1, 2, 3 × amplitudes 0.02, 0.1 gave, every state the full run of the last round
+    logged (n_c = 1…4 at every seed, n_c = 6 at 0.5) was also reached by seed 1 or 3 at 0.02, a tilt,
+    a pulse or the route (docs/atlas.md)."""
+
+    seeds: tuple[int, ...] = (1, 3)
+    amplitudes: tuple[float, ...] = (0.02,)
     tilts: tuple[float, ...] = (0.6, -0.6)
     pulse_values: tuple[float, ...] = (6.0, -6.0)
     pulse_length: float = 0.5
@@ -66,6 +74,8 @@ class DiscoverySettings:
     dt_max: float = 0.05
     damping_mass: float = 2.0
     error_tolerance: float = 1e-2
+    rest_kinetic: float = 1e-8
+    rest_after: float = 4.0
     energy_tolerance: float = 2e-3
     distance_tolerance: float = 2e-2
     route: tuple[str, ...] = ("folded", "inverted")
@@ -184,8 +194,36 @@ class Settled:
     centreline: NDArray[np.float64]
 
 
-def _settle(sim: Simulation, source: str) -> Settled:
-    sim.run()
+def at_rest(sim: Simulation, cfg: DiscoverySettings, energy_before: float) -> tuple[bool, float]:
+    """(whether the run is at rest, its elastic energy E now, engine units, at the rest curvature the
+    last step was driven to): the kinetic energy and the change of E since the last check both below
+    ``rest_kinetic``·(1 + |E|)."""
+    energy = float(sim.system.evaluate(sim.q, False).energy)
+    scale = cfg.rest_kinetic * (1.0 + abs(energy))
+    return sim.kinetic_energy() < scale and abs(energy - energy_before) < scale, energy
+
+
+def run_to_rest(sim: Simulation, cfg: DiscoverySettings) -> float:
+    """Run the settling dynamics until at rest (checked every time unit from ``rest_after`` past the
+    last actuation time) or to ``duration``; returns the time reached."""
+    end = sim.scene.time.duration
+    drive_end = max((a.kappa20a.times[-1] for a in sim.scene.actuation), default=0.0)
+    t = min(end, drive_end + cfg.rest_after)
+    sim.run(until=t)
+    energy = math.inf
+    while t < end:
+        rest, energy = at_rest(sim, cfg, energy)
+        if rest:
+            break
+        t = min(end, t + 1.0)
+        sim.run(until=t)
+    return sim.t
+
+
+def settle(sim: Simulation, source: str, cfg: DiscoverySettings) -> Settled:
+    """Run ``sim`` to rest (``run_to_rest``) and record its label, ε and centreline (resampled at the
+    scene's vertex count)."""
+    run_to_rest(sim, cfg)
     d1, d2 = sim.material_frames()
     st = discrete_state(sim.model, sim.q, d1, d2, np.zeros(len(sim.scene.actuation)))
     return Settled(source, sim, state_label(sim.model, sim.q, d1, d2),
@@ -282,7 +320,7 @@ def discover(n_c: int, angle_deg: float, overcurvature: float, cfg: DiscoverySet
     settled: list[Settled] = []
     for name, make in dynamic_starts(n_c, angle_deg, overcurvature, cfg, known):
         try:
-            st = _settle(make(), name)
+            st = settle(make(), name, cfg)
         except SimulationError as err:  # one start that the integrator cannot take is not the atlas's end
             if progress:
                 progress(f"  n_c = {n_c}, O_c = {overcurvature}: {name}: the run failed ({err}); start skipped")
@@ -356,6 +394,6 @@ def route_state(n_c: int, angle_deg: float, overcurvature: float, name: str, rs:
                       centreline=rs.state_arrays(X, s_uniform)[1])
 
 
-__all__ = ["DiscoverySettings", "DiscreteStart", "FoundState", "QUICK", "annulus_data", "discover",
-           "dynamic_scene", "dynamic_starts", "pulse_segments", "resample", "same_state", "shape_distance",
-           "statics_for"]
+__all__ = ["DiscoverySettings", "DiscreteStart", "FoundState", "QUICK", "Settled", "annulus_data", "at_rest",
+           "discover", "dynamic_scene", "dynamic_starts", "pulse_segments", "resample", "run_to_rest", "same_state",
+           "settle", "shape_distance", "statics_for"]

@@ -3,12 +3,17 @@ rigid motion, reflection and the cyclic relabelling of equal creases."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from studies.atlas import AtlasConfig, NcAtlas, atlas_for
-from studies.discovery import DiscoverySettings, DiscreteStart, discover, shape_distance
+from studies.atlas_cli import write_results
+from studies.atlas_merge import merge
+from studies.discovery import DiscoverySettings, DiscreteStart, discover, dynamic_starts, settle, shape_distance
 from studies.dynamic_stability import judge_state
 
 
@@ -146,3 +151,54 @@ def test_discovery_deduplicates_a_cyclically_relabelled_copy() -> None:
     again = discover(2, 90.0, 0.7, cfg, known=[copy], progress=logs.append)
     assert len(again) == 1
     assert any("known state 0" in m and "(seen)" in m for m in logs), logs
+
+
+def test_two_default_perturbations_reach_both_three_crease_states_at_3() -> None:
+    """The cut to two perturbations (seeds 1, 3 at amplitude 0.02) keeps both states the perturbations
+    of the last round's full run reached at n_c = 3, O_c = 3: the loop3 (paper Fig. 3 (i)₂, from
+    seed 1) and the flower ((i)₁, from seed 3), each converged by the bridge and stable."""
+    cfg = replace(DiscoverySettings(), tilts=(), pulse_values=(), route=())
+    assert len(dynamic_starts(3, 90.0, 3.0, cfg)) == 2
+    found = {f.label: f for f in discover(3, 90.0, 3.0, cfg)}
+    assert set(found) == {"loop3", "flower"}, found
+    assert found["loop3"].source.startswith("perturbation seed 1")
+    assert found["flower"].source.startswith("perturbation seed 3")
+    # the continuum states the full run continued (docs/atlas.md: ε 4.075 and 8.384)
+    assert abs(found["loop3"].energy - 4.0745) < 1e-3 and abs(found["flower"].energy - 8.3841) < 1e-3
+    assert all(f.stable and f.bridge["converged"] for f in found.values())
+
+
+def test_settling_stops_at_rest_in_the_state_the_full_duration_reaches() -> None:
+    """The at-rest stop: the pulsed start (κ20a = −6 on one gap, off at t = 6) of n_c = 3 at O_c = 3
+    stops well before the 20 time units, in the flower it reaches when run to the end (ε equal to
+    10⁻⁸ relative: the kinetic energy left at the stop is ~10⁻⁸ of E)."""
+    cfg = DiscoverySettings()
+    name = "pulse gap0 kappa20a -6"
+    stopped = settle(dict(dynamic_starts(3, 90.0, 3.0, cfg))[name](), name, cfg)
+    full_cfg = replace(cfg, rest_kinetic=0.0)
+    full = settle(dict(dynamic_starts(3, 90.0, 3.0, full_cfg))[name](), name, full_cfg)
+    assert full.sim.t == pytest.approx(20.0) and 10.0 <= stopped.sim.t <= 15.0, stopped.sim.t
+    assert stopped.label == full.label == "flower"
+    assert abs(stopped.energy - full.energy) < 1e-8 * full.energy
+    assert shape_distance(stopped.centreline, full.centreline, 3, 3.0) < 1e-6
+
+
+def test_merge_joins_runs_of_separate_crease_counts(one_crease: dict, tmp_path) -> None:
+    """studies.atlas_merge: two runs written as `dersim atlas --creases N` writes them are merged into
+    one atlas.json with both counts, their thumbnails and both figures; runs with different settings
+    are refused."""
+    cfg = AtlasConfig(creases=(1,), lo=0.6, hi=1.15, seeds=(0.7,), samples=(0.7,), quick=True, max_steps=60)
+    for d in "abc":
+        (tmp_path / d).mkdir()
+    write_results(tmp_path / "a", cfg, {1: one_crease}, "serial", 1.0)
+    write_results(tmp_path / "b", replace(cfg, creases=(2,)), {2: one_crease | {"n_c": 2}}, "serial", 2.0)
+    doc = merge(tmp_path / "m", [tmp_path / "a", tmp_path / "b"])
+    assert doc["finished"] == [1, 2] and [r["wall_s"] for r in doc["runs"]] == [1.0, 2.0]
+    thumbs = json.loads((tmp_path / "m" / "states.json").read_text())
+    assert {t["label"] for t in thumbs["1"]["0.7"]} == {s["label"] for s in one_crease["stable_states"]["0.7"]}
+    assert (tmp_path / "m" / "atlas.png").stat().st_size > 0 and (tmp_path / "m" / "states.png").stat().st_size > 0
+    write_results(tmp_path / "c", replace(cfg, creases=(3,), switch_depth=2), {3: one_crease}, "serial", 1.0)
+    with pytest.raises(ValueError, match="switch_depth"):
+        merge(tmp_path / "m2", [tmp_path / "a", tmp_path / "c"])
+    table = (tmp_path / "m" / "table.md").read_text().splitlines()
+    assert len(table) == 4 and table[2].startswith("| 1 | ") and table[3].startswith("| 2 | ")
