@@ -182,7 +182,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     bar = StepProgress(None, f"check {scene.name}", unit="step", enabled=not args.quiet)
     try:
         report = check_scene(scene, out, rates=args.rates, mesh_study=args.mesh_study,
-                             step_check=args.step_study,
+                             step_check=args.step_study, step_integrator=args.step_integrator,
                              progress=None if args.quiet else bar.step,
                              judge=check_judge if args.judge_dynamics else None)
     except ValueError as exc:
@@ -368,8 +368,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also judge the discretisation by Richardson extrapolation of the discrete special "
                         "point over these vertex counts (refined by one ratio, e.g. 200,400,800)")
     p.add_argument("--step-study", action="store_true",
-                   help="also rerun the symmetric fitted rates at h/2 and h/4 and judge the onsets' step error "
-                        "(Richardson at the integrator's order, <= 1e-4 relative); doubles the check's cost")
+                   help="also rerun the symmetric fitted rates at fixed steps h, h/2, h/4 (h the scene's dt) and "
+                        "judge the onsets' step error (Richardson at the integrator's order, <= 1e-4 relative); "
+                        "the step-converged onsets are what the symmetric delay law is then fitted to; about "
+                        "doubles the check's cost")
+    p.add_argument("--step-integrator", choices=("generalized_alpha", "implicit_euler", "implicit_midpoint"),
+                   default="generalized_alpha",
+                   help="the integrator of the --step-study ramps (default generalized_alpha: second order, "
+                        "in its asymptotic range from h = 0.01; implicit Euler's onsets are not)")
     p.add_argument("--judge-dynamics", action="store_true",
                    help="judge the landing and the released state of every leg three ways (conjugate-point "
                         "index, discrete Hessian index, damped runs pushed along the softest modes of every "

@@ -14,10 +14,13 @@ fold by ∝ rate^{2/3}, so ``extrapolate_onset`` fits κ_onset(r) = κ_0 + c r^{
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import curve_fit
+from scipy.stats import t as student_t
 
 from dersim.events import SimulationDense, SnapDetector
 from dersim.labels import released_label
@@ -89,13 +92,25 @@ def ramp_scene(scene: Scene, rate: float, kappa_max: float, hold: float, settle:
     return dataclasses.replace(scene, actuation=actuation, time=time, output=output)
 
 
+@dataclass(frozen=True)
+class Refinement:
+    """Fixed steps of ``h`` on [``t_from``, ``t_to``] (the ramp scene's time), the scene's own steps
+    elsewhere: the snap's escape from its branch takes ~0.01 time units (onset to kinetic peak on the
+    one-crease switch), which steps of 0.01 do not resolve, while the slow passage before it is resolved."""
+
+    t_from: float
+    t_to: float
+    h: float
+
+
 def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: float = 5.0,
-             approach: Approach | None = None, start: tuple[NDArray, NDArray] | None = None
-             ) -> RampResult:
+             approach: Approach | None = None, start: tuple[NDArray, NDArray] | None = None,
+             refine: Refinement | None = None) -> RampResult:
     """Run one ramp and return its first snap (None onsets when it never snaps) — with an
     ``approach``, its first departure from the branch on the measured ramp, a snap or a transient (a
     jump to a state of the same name). The detector starts watching when the settling hold ends. ``start`` = (q, d1) replaces the scene's initial
-    state (d1 (E, 3) the directors the twist angles of q are measured from)."""
+    state (d1 (E, 3) the directors the twist angles of q are measured from); ``refine`` integrates one
+    time window at other (fixed) steps."""
     if start is not None:  # the initial state is replaced at once: build the cheapest one
         scene = dataclasses.replace(scene, initial=dataclasses.replace(scene.initial, shape="circle",
                                                                        perturbation=0.0))
@@ -106,10 +121,12 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
     detector = SnapDetector()
     events: list[dict] = []
     trace: list[tuple[float, float, float]] = []
+    last_t = [-math.inf]
 
     def observe(s: Simulation) -> None:
-        if s.t < settle:
+        if s.t < settle or (trace and s.t <= last_t[0]):  # a run resumed at a window's edge: seen
             return
+        last_t[0] = s.t
         energies = s.energies()
         kappa = s.control.kappa20a(s.t)
         trace.append((float(kappa[0]), energies["elastic"], energies["kinetic"]))
@@ -119,7 +136,18 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
             events.append(event)
 
     sim.on_frame = observe
-    stats = sim.run()
+    if refine is None:
+        stats = sim.run()
+    else:
+        own = sim.scene
+        wall = sim.run(until=refine.t_from).wall_seconds
+        sim.scene = dataclasses.replace(own, time=dataclasses.replace(own.time, dt=refine.h, dt_max=refine.h,
+                                                                      adaptive=False))
+        sim.h = refine.h
+        wall += sim.run(until=refine.t_to).wall_seconds
+        sim.scene, sim.h = own, min(own.time.dt, own.time.dt_max or own.time.dt)
+        stats = sim.run()
+        stats.wall_seconds += wall
     snap = next((e for e in events if e["kind"] == "snap" or (approach is not None and _beyond(e, approach))),
                 None)
     final = released_label(sim) if snap is None else ""
@@ -137,8 +165,16 @@ def run_ramp(scene: Scene, rate: float, kappa_max: float, hold: float, settle: f
 
 @dataclass
 class DelayLaw:
-    """κ_onset(r) = κ_0 + c r^p fitted to onsets at rates r, with standard errors (from the fit's
-    covariance, scaled by the residual variance); ``p`` is free (the saddle-node normal form gives 2/3)."""
+    """κ_onset(r) = κ_0 + c r^p fitted to onsets at rates r; ``p`` is free (the saddle-node normal form
+    gives 2/3, a noise-seeded pitchfork 1/2). Units: κ in radians, r in radians per time unit.
+
+    ``*_error`` are standard errors from the fit's covariance scaled by the residual variance
+    (Σ residual² / ``dof``, ``dof`` = rates − 3), ``*_confidence_95`` the half-widths of the 95 %
+    Student-t intervals with ``dof`` degrees of freedom (few rates: t = 4.30 at dof 2, 3.18 at dof 3),
+    ``residuals`` onset − law per rate (in the order given). With ``sigma`` (each onset's own absolute
+    error, e.g. its step error) the fit is weighted by it, ``chi2`` = Σ (residual/σ)², and
+    ``*_error_from_sigma`` propagate the σ alone (absolute): where χ²/dof ≫ 1 the scatter is not the
+    onsets' error but a law that does not fit them."""
 
     kappa0: float
     c: float
@@ -147,13 +183,19 @@ class DelayLaw:
     c_error: float
     p_error: float
     residual_rms: float
+    residuals: list[float] = field(default_factory=list)
+    dof: int = 0
+    kappa0_confidence_95: float = math.nan
+    p_confidence_95: float = math.nan
+    chi2: float | None = None
+    kappa0_error_from_sigma: float | None = None
+    p_error_from_sigma: float | None = None
 
 
-def fit_delay_law(rates: NDArray[np.float64], onsets: NDArray[np.float64]) -> DelayLaw:
+def fit_delay_law(rates: NDArray[np.float64], onsets: NDArray[np.float64],
+                  sigma: NDArray[np.float64] | None = None) -> DelayLaw:
     """Nonlinear least squares for κ_0, c, p (at least four rates); p starts at 2/3 and is bounded to
-    (0.05, 3)."""
-    from scipy.optimize import curve_fit
-
+    (0.05, 3). ``sigma``: the onsets' absolute errors, to weight the fit and report χ² (``DelayLaw``)."""
     r = np.asarray(rates, dtype=np.float64)
     k = np.asarray(onsets, dtype=np.float64)
     if r.size < 4:
@@ -162,12 +204,23 @@ def fit_delay_law(rates: NDArray[np.float64], onsets: NDArray[np.float64]) -> De
     law = lambda rr, a, b, p: a + b * rr ** p  # noqa: E731
     lo = [-np.inf, -np.inf, 0.05]
     hi = [np.inf, np.inf, 3.0]
-    popt, pcov = curve_fit(law, r, k, p0=[k0, c, 2.0 / 3.0], bounds=(lo, hi), maxfev=20000)
-    err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
+    weights = None if sigma is None else np.maximum(np.asarray(sigma, dtype=np.float64), 1e-300)
+    popt, pcov = curve_fit(law, r, k, p0=[k0, c, 2.0 / 3.0], sigma=weights, bounds=(lo, hi), maxfev=20000)
     res = k - law(r, *popt)
-    return DelayLaw(kappa0=float(popt[0]), c=float(popt[1]), p=float(popt[2]), kappa0_error=float(err[0]),
-                    c_error=float(err[1]), p_error=float(err[2]),
-                    residual_rms=float(np.sqrt(np.mean(res ** 2))))
+    dof = int(r.size - 3)
+    # curve_fit scales the covariance by the weighted residual variance: the standard errors of the fit
+    err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
+    t95 = float(student_t.ppf(0.975, dof))
+    out = DelayLaw(kappa0=float(popt[0]), c=float(popt[1]), p=float(popt[2]), kappa0_error=float(err[0]),
+                   c_error=float(err[1]), p_error=float(err[2]),
+                   residual_rms=float(np.sqrt(np.mean(res ** 2))), residuals=[float(x) for x in res], dof=dof,
+                   kappa0_confidence_95=t95 * float(err[0]), p_confidence_95=t95 * float(err[2]))
+    if weights is not None:
+        chi2 = float(np.sum((res / weights) ** 2))
+        scale = chi2 / dof if chi2 > 0.0 else 1.0
+        absolute = np.sqrt(np.clip(np.diag(pcov), 0.0, None) / scale)
+        out.chi2, out.kappa0_error_from_sigma, out.p_error_from_sigma = chi2, float(absolute[0]), float(absolute[2])
+    return out
 
 
 def _beyond(event: dict, approach: Approach) -> bool:

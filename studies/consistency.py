@@ -50,7 +50,7 @@ from dersim.equilibrium import relax_state
 from dersim.initial import edge_tangents, orthonormalize
 from dersim.labels import state_label
 from dersim.model import build_model
-from dersim.ramps import Approach, RampResult, fit_delay_law, run_ramp
+from dersim.ramps import Approach, RampResult, Refinement, fit_delay_law, run_ramp
 from dersim.simulation import Simulation, SimulationError
 from logs.jsonio import write_json
 from scenarios.spec import Scene, ScheduleSpec
@@ -58,7 +58,7 @@ from statics.cli import special_points
 from statics.continuation import Settings
 from statics.route import RodStatics
 from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
-from studies.consistency_judge import match_discretisation, match_dynamics, step_convergence
+from studies.consistency_judge import match_discretisation, match_dynamics, relative, step_convergence
 from studies.consistency_plot import draw
 from studies.discrete_continuation import DiscreteBranch, locate_discrete_specials
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
@@ -79,10 +79,22 @@ SCHEME_ORDER = {"implicit_euler": 1.0, "implicit_midpoint": 2.0, "generalized_al
 STEP_MARGIN = 0.02
 """The step study's ramps end this fraction of the static loss past the onset at the scene's step, then
 hold: up to the onset they are the full ramp, and the onset moves by ~10⁻³ between steps."""
-STEP_HOLD = 3.0
-"""Time units the step study's ramps hold after their end (the snap's kinetic peak comes within it)."""
-
-
+STEP_HOLD = 6.0
+"""Time units the step study's ramps hold after their end: the snap's kinetic peak comes within the
+first, and the detector closes the event only once K < 10⁻⁵ ε has held for one time unit. Under
+generalized-α (ρ∞ = 0.8) the folded state still rings at K/ε ≈ 2×10⁻⁵ three units after the end (the
+one-crease switch at r = 0.5), so a hold of 3 ended every run with the event open and no onset."""
+STEP_INTEGRATOR = "generalized_alpha"
+"""The step study's integrator (second order; ``SCHEME_ORDER``)."""
+WINDOW_BEFORE = 0.25
+"""Time units before the onset at the scene's step where the step study's refined window begins: the
+escape from the branch (onset to kinetic peak) takes ~0.012 on the one-crease switch, which steps of
+0.01 do not resolve (h·σ ≈ 2.5 for its growth rate σ), while the slow passage before it, on the time
+scale r^(−1/3) ≥ 1, is resolved."""
+WINDOW_AFTER = 0.05
+"""Time units past the onset where the refined window ends (past the kinetic peak)."""
+WINDOW_DIVISORS = (4, 8, 16)
+"""The refined window's steps h/4, h/8, h/16 (h the scene's dt), the Richardson ladder of the onset."""
 @dataclass(frozen=True)
 class Tolerances:
     """Agreement required: the extrapolated onset against the matched discrete special point, and that
@@ -259,20 +271,23 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
                 imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = False,
                 variants: tuple[str, ...] = ("symmetric", "imperfect"), mesh_study: tuple[int, ...] | None = None,
-                progress=None, judge=None) -> dict:
+                progress=None, judge=None, step_integrator: str = STEP_INTEGRATOR) -> dict:
     """Check every leg of ``scene``; write consistency.json and consistency.png; return the report.
     ``variants`` are the ramps run at every rate ("symmetric" is always among them); ``judge`` (rs, X, p,
     continuum index → dict with "stable", e.g. ``studies.dynamic_stability.check_judge``) judges the
     landing and the released state, recorded as their "judges" and required stable; ``step_check``
-    reruns the symmetric fitted rates at h/2 and h/4 and judges the step error (off by default: it
-    costs as much again as the rest of the check, and implicit Euler's onsets do not yet meet its 1e-4
-    at h ≤ 0.01, docs/consistency.md); ``mesh_study`` (vertex counts refined by one
+    reruns the symmetric fitted rates under ``step_integrator`` at fixed steps h, h/2, h/4 and judges the
+    step error (off by default: it costs as much again as the rest of the check; implicit Euler's onsets
+    are not in their asymptotic range at h ≤ 0.01 and do not meet its 1e-4, generalized-α's do,
+    docs/consistency.md); ``mesh_study`` (vertex counts refined by one
     ratio, e.g. (200, 400, 800)) judges the discretisation by Richardson over those meshes as well as at
     the scene's own."""
     if mesh_study is not None and len(mesh_study) < 3:
         raise ValueError(f"mesh_study = {mesh_study}: three or more vertex counts refined by one ratio")
     if "symmetric" not in variants or not set(variants) <= {"symmetric", "imperfect"}:
         raise ValueError(f"variants = {variants}: 'symmetric', optionally with 'imperfect'")
+    if step_integrator not in SCHEME_ORDER:
+        raise ValueError(f"step_integrator = {step_integrator!r}: one of {', '.join(SCHEME_ORDER)}")
     say = progress or (lambda msg: None)
     legs = schedule_legs(scene)
     t0 = time.perf_counter()
@@ -282,7 +297,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     for leg in legs:
         try:
             rep, fig = _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold,
-                                  tolerances, step_check, variants, mesh_study, say, judge)
+                                  tolerances, step_check, variants, mesh_study, say, judge, step_integrator)
         except ValueError as exc:  # this leg cannot be checked: said in the report, the rest is kept
             say(f"leg {leg.index}: {exc}")
             reports.append({"leg": leg.index, "scheduled_extreme": leg.extreme, "error": str(exc),
@@ -376,7 +391,8 @@ def ramp_scene_of(scene: Scene) -> Scene:
 
 
 def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_time, hold, tol,
-               step_check, variants, mesh_study, say, judge=None) -> tuple[dict, dict]:
+               step_check, variants, mesh_study, say, judge=None,
+               step_integrator: str = STEP_INTEGRATOR) -> tuple[dict, dict]:
     sign = math.copysign(1.0, leg.extreme)
     say(f"leg {leg.index} ({'+' if sign > 0 else '−'}κ20a): bridging the start state")
     rs, res, start = bridge_sim(scene, sim)
@@ -461,11 +477,11 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     steps = None
     if step_check and "rates_fitted" in fits["symmetric"]:
         steps = _step_study(scene, in_window["symmetric"], fits["symmetric"]["rates_fitted"], k_loss, approach,
-                            start_state, tol.step, say, leg.index, failed)
-        converged_runs = steps.pop("converged_runs")
+                            start_state, tol.step, say, leg.index, failed, step_integrator)
+        converged_runs, step_errors = steps.pop("converged_runs"), steps.pop("step_errors")
         if converged_runs:
-            judged_fits["symmetric"] = {**_fit(converged_runs, first.specials),
-                                        "onsets_from": "step-converged (Richardson in h)"}
+            judged_fits["symmetric"] = {**_fit(converged_runs, first.specials, step_errors),
+                                        "onsets_from": f"step-converged ({step_integrator}, Richardson in h)"}
     judged_fits["symmetric"].setdefault("onsets_from", "the scene's step")
     # (a) each variant's dynamics against the discrete equilibrium of its own scene at the check's mesh
     discrete = {v: _discrete_specials(scenes[v], sp_path, k_loss, say, f"leg {leg.index} {v}") for v in variants}
@@ -601,47 +617,82 @@ def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind
     return out
 
 
+def step_scene(scene: Scene, integrator: str, h: float) -> Scene:
+    """The scene at fixed steps ``h`` under ``integrator``: no error control (a step that Newton fails is
+    still halved), so that h is the step everywhere the onset depends on. With the error control on, the
+    steps near the onset are cut to its tolerance whatever h is, and the onsets cannot converge in h."""
+    return dataclasses.replace(scene, time=dataclasses.replace(scene.time, integrator=integrator, dt=h, dt_max=h,
+                                                               adaptive=False))
+
+
 def _step_study(scene: Scene, runs: list[RampResult], rates: list[float], k_loss: float, approach, start,
-                tolerance: float, say, index: int, failed: list[dict]) -> dict:
-    """Each of ``rates`` (its run at the scene's step h among ``runs``) again at h/2 and h/4, the ramp
-    ending ``STEP_MARGIN`` × |k_loss| past the onset at h and held ``STEP_HOLD`` (up to the onset it is
-    the same ramp); per rate ``step_convergence`` at the integrator's nominal order. Returns the
-    per-rate entries, whether every one passed, the wall time, and ``converged_runs`` (copies of the
-    runs with the step-converged onsets, for the fit; empty unless every rate converged)."""
+                tolerance: float, say, index: int, failed: list[dict], integrator: str) -> dict:
+    """Each of ``rates`` (its run at the scene's step h among ``runs``, onset at t_on) rerun under
+    ``integrator`` at fixed steps h, refined to h/4, h/8, h/16 (``WINDOW_DIVISORS``) on the window
+    [t_on − ``WINDOW_BEFORE``, t_on + ``WINDOW_AFTER``] around the onset; the ramp ends ``STEP_MARGIN`` ×
+    |k_loss| past the onset and holds ``STEP_HOLD`` (up to the onset it is the full ramp). Per rate
+    ``step_convergence`` of the three onsets at the integrator's nominal order, and the onset with the
+    finest window at h/2 outside it (``base_change``: what the steps outside the window still move;
+    it must be within the tolerance too). Returns the per-rate entries (each run's steps, rejections and
+    wall time), whether every one passed, the wall time, ``converged_runs`` (copies of the runs with the
+    step-converged onsets, for the fit; empty unless every rate converged) and ``step_errors`` (rate →
+    the absolute error of its converged onset: the Richardson disagreement plus the base change)."""
     t0 = time.perf_counter()
-    order = SCHEME_ORDER[scene.time.integrator]
-    entries, converged = [], []
+    order = SCHEME_ORDER[integrator]
+    h = scene.time.dt
+    entries, converged, errors = [], [], {}
     for rate in rates:
         base = next(r for r in runs if r.rate == rate)
-        onsets: list[float | None] = [base.onset_kappa20a]
         end = base.onset_kappa20a + math.copysign(STEP_MARGIN * abs(k_loss), k_loss)
-        for div in (2, 4):
-            h = scene.time.dt / div
-            fine = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt=h, dt_max=h))
-            say(f"leg {index}: rate {rate:g} at h/{div}")
+        ramp_approach = dataclasses.replace(approach(rate), finish=None)
+        onsets: list[float | None] = []
+        ladder: list[dict] = []
+        for h_base, div in [(h, d) for d in WINDOW_DIVISORS] + [(h / 2.0, WINDOW_DIVISORS[-1])]:
+            window = Refinement(base.onset_t - WINDOW_BEFORE, base.onset_t + WINDOW_AFTER, h / div)
+            say(f"leg {index}: rate {rate:g}, {integrator} at {h_base:g}, around the onset at h/{div}")
             try:
-                onsets.append(run_ramp(fine, rate, end, STEP_HOLD, settle=1.0,
-                                       approach=dataclasses.replace(approach(rate), finish=None),
-                                       start=start).onset_kappa20a)
+                run = run_ramp(step_scene(scene, integrator, h_base), rate, end, STEP_HOLD, settle=1.0,
+                               approach=ramp_approach, start=start, refine=window)
             except SimulationError as exc:
-                failed.append({"variant": f"h/{div}", "rate": rate, "error": str(exc)})
+                failed.append({"variant": f"{integrator} {h_base:g}, window h/{div}", "rate": rate, "error": str(exc)})
                 onsets.append(None)
-        entry = {"rate": rate, "h": scene.time.dt, **step_convergence(onsets, order, tolerance)}
+                continue
+            onsets.append(run.onset_kappa20a)
+            ladder.append({"h": h_base, "h_window": window.h, "onset_kappa20a": run.onset_kappa20a,
+                           "steps": run.steps, "rejected": run.rejected, "wall_seconds": run.wall_seconds})
+        entry = {"rate": rate, "h": h, "integrator": integrator, "window": [-WINDOW_BEFORE, WINDOW_AFTER],
+                 "window_divisors": list(WINDOW_DIVISORS), "runs": ladder, "onset_scene_step": base.onset_kappa20a,
+                 **step_convergence(onsets[:3], order, tolerance)}
+        finest, half_base = onsets[2], onsets[3]
+        if finest is not None and half_base is not None and "converged" in entry:
+            entry["base_change"] = relative(half_base, finest)
+            entry["passed"] = bool(entry["passed"] and entry["base_change"] <= tolerance)
+        else:
+            entry["passed"] = False
         entries.append(entry)
-        if "converged" in entry:
+        if "base_change" in entry:  # converged, whether within the tolerance or not (judged apart)
             converged.append(dataclasses.replace(base, onset_kappa20a=entry["converged"]))
+            errors[rate] = (entry["relative_error"] + entry["base_change"]) * abs(entry["converged"])
     passed = bool(entries) and all(e["passed"] for e in entries)
-    return {"rates": entries, "passed": passed, "tolerance": tolerance,
+    complete = len(converged) == len(rates)
+    return {"rates": entries, "passed": passed, "tolerance": tolerance, "integrator": integrator,
             "wall_seconds": time.perf_counter() - t0,
-            "converged_runs": converged if len(converged) == len(rates) else []}
+            "converged_runs": converged if complete else [], "step_errors": errors if complete else {}}
 
 
-def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
+def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, float] | None = None) -> dict:
     """The delay law over the fastest rates that follow one law: the four fastest first, then each
     slower rate while its onset lies within max(3 × the fit's residual, 10⁻⁴ |κ|) of the law's
     prediction. A slower onset that falls short of the law left through another instability (a
     symmetry-breaking mode seeded by round-off or the imperfection, which needs time to grow): it and
-    the rates after it are reported as ``excluded``, with the special point they lie nearest."""
+    the rates after it are reported as ``excluded``, with the special point they lie nearest.
+
+    Reported beside the law (``DelayLaw``: standard errors from the covariance scaled by the residuals,
+    the residuals, 95 % Student-t half-widths): how many rates it was fitted over (the issue asks for at
+    least five), p's distance from the normal forms' 2/3 (fold) and 1/2 (noise-seeded branch point) in
+    its standard errors, and κ_0's from the matched special point. ``step_errors`` (rate → absolute
+    error of its onset, from the step study) add χ² of the residuals against them and the law fitted
+    with them as weights, its errors propagated from them alone."""
     snapped = sorted((r for r in runs if r.onset_kappa20a is not None), key=lambda r: -r.rate)
     out: dict = {"rates": [r.rate for r in snapped], "onsets": [r.onset_kappa20a for r in snapped]}
     if len(snapped) < 4:
@@ -658,11 +709,24 @@ def _fit(runs: list[RampResult], specials: list[dict]) -> dict:
         law = fit_delay_law(rates[:used], onsets[:used])
     out.update(dataclasses.asdict(law))
     out["rates_fitted"] = rates[:used].tolist()
+    out["n_rates_fitted"] = used
+    out["at_least_five_rates"] = used >= 5
     out["normal_form_p"] = {"fold": 2.0 / 3.0, "branch": 0.5}
+    out["p_deviation_sigma"] = {kind: (law.p - p_nf) / law.p_error if law.p_error > 0.0 else None
+                                for kind, p_nf in out["normal_form_p"].items()}
+    if step_errors and all(float(r) in step_errors for r in rates[:used]):
+        sigma = np.array([step_errors[float(r)] for r in rates[:used]])
+        weighted = fit_delay_law(rates[:used], onsets[:used], sigma=sigma)
+        out["step_errors"] = sigma.tolist()
+        out["chi2_step_errors"] = float(np.sum((np.array(law.residuals) / np.maximum(sigma, 1e-300)) ** 2))
+        out["weighted_by_step_errors"] = {k: getattr(weighted, k) for k in (
+            "kappa0", "c", "p", "kappa0_error_from_sigma", "p_error_from_sigma", "chi2", "dof")}
     if specials:
         best = min(specials, key=lambda sp: abs(sp["value"] - law.kappa0))
         out["matched"] = {"type": best["type"], "kappa20a": best["value"]}
         out["relative_difference"] = abs(law.kappa0 - best["value"]) / abs(best["value"])
+        out["kappa0_minus_matched_sigma"] = ((law.kappa0 - best["value"]) / law.kappa0_error
+                                             if law.kappa0_error > 0.0 else None)
         out["all_special_points"] = [{"type": sp["type"], "kappa20a": sp["value"],
                                       "relative_difference": abs(law.kappa0 - sp["value"]) / abs(sp["value"])}
                                      for sp in specials]

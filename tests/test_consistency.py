@@ -12,7 +12,8 @@ import pytest
 from dersim.model import build_model
 from scenarios.loader import load_scene
 from scenarios.vocabulary import kabsch_distance
-from studies.consistency import check_scene, schedule_legs
+from dersim.ramps import RampResult, Refinement, fit_delay_law, run_ramp
+from studies.consistency import _fit, check_scene, schedule_legs, step_scene
 from studies.consistency import imperfect_scene
 from studies.consistency_judge import match_discretisation, match_dynamics, mesh_extrapolation, step_convergence
 
@@ -72,17 +73,10 @@ def _assert_leg_is_consistent(leg: dict) -> None:
     judged = leg["judgement"]
     assert judged["dynamics"]["symmetric"]["relative_difference"] <= 0.002
     assert judged["discretisation"]["passed"] and judged["discretisation"]["same_kind"]
-    steps = leg["step_convergence"]  # the fitted onsets converged in the step to 10⁻⁴
-    assert steps["passed"] and all(e["relative_error"] <= 1e-4 for e in steps["rates"])
+    steps = leg["step_convergence"]  # with the step study: the fitted onsets converged in the step to 10⁻⁴
+    assert steps is None or (steps["passed"] and all(e["relative_error"] <= 1e-4 for e in steps["rates"]))
     assert leg["landing"]["converged"] and leg["landing"]["stable"]
     assert leg["released"]["label_statics"] != leg["start"]["label_statics"]
-
-
-STEP_NOT_CONVERGED = (
-    "the two-part judgement passes both legs of the one-crease cycle (dynamics against the discrete folds "
-    "−0.086 %, −0.013 %; imperfect −0.036 %, −0.008 %; discretisation +0.079 %, +0.049 %), but implicit "
-    "Euler's onsets at h, h/2, h/4 do not converge monotonically: step errors 4.7e-5 … 7.4e-4 against "
-    "the 1e-4 bound (docs/consistency.md)")
 
 
 @pytest.mark.slow
@@ -100,14 +94,29 @@ def test_one_crease_switch_agrees_with_statics(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=STEP_NOT_CONVERGED)
 def test_one_crease_onsets_are_converged_in_the_step(tmp_path):
-    """The step study (``step_check``, ``dersim check --step-study``): every symmetric fitted rate rerun
-    at h/2 and h/4, the two order-1 Richardson onsets within 1e-4 of each other. Implicit Euler does
-    not meet it yet; the day it does this xfail turns into a failure and must go."""
-    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, step_check=True)
+    """The step study (``step_check``, ``dersim check --step-study``) of the symmetric ramps: every
+    fitted rate rerun under generalized-α at fixed h = 0.01, the window around the onset refined to h/4,
+    h/8, h/16, and the finest window once more with h/2 outside it. Asserted as measured: the onsets
+    converge monotonically in the window's step (each halving moves the onset less than the one before),
+    the two order-2 Richardson onsets agree to the issue's 1e-4, the steps outside the window move the
+    onset by less than that, and the symmetric delay law is fitted to the converged onsets. (Without the
+    window, implicit Euler's and generalized-α's onsets at fixed h = 0.01, 0.005, 0.0025 do not converge
+    monotonically at r = 0.5: the escape from the branch takes ~0.012 time units; docs/consistency.md.)"""
+    report = check_scene(load_scene("annulus_1crease_switch"), tmp_path, step_check=True, variants=("symmetric",))
     (leg,) = report["legs"]
-    assert leg["checks"]["step_converged"], leg["step_convergence"]
+    steps = leg["step_convergence"]
+    assert steps["integrator"] == "generalized_alpha"
+    assert len(steps["rates"]) == len(leg["delay_law"]["symmetric"]["rates_fitted"]) >= 4
+    for entry in steps["rates"]:
+        k1, k2, k3 = entry["onsets"]
+        assert abs(k3 - k2) < abs(k2 - k1), entry  # the halvings converge
+        assert entry["relative_error"] <= 1e-4 and entry["base_change"] <= 1e-4, entry
+    assert leg["checks"]["step_converged"], steps
+    law = leg["delay_law_judged"]["symmetric"]
+    assert law["onsets_from"].startswith("step-converged")
+    assert sorted(law["rates"]) == sorted(e["rate"] for e in steps["rates"])
+    assert law["onsets"] == pytest.approx([e["converged"] for e in sorted(steps["rates"], key=lambda e: -e["rate"])])
 
 
 def test_one_crease_switch_lands_in_the_folded_static_state(tmp_path):
@@ -200,6 +209,71 @@ def test_step_convergence_by_richardson_at_the_scheme_order():
     assert measured["passed"] and measured["relative_error"] < 1e-5
     assert measured["observed_order"] == pytest.approx(1.0, abs=0.05)
     assert not step_convergence([7.105, None, 7.108], 1.0, 1e-4)["passed"]
+
+
+def test_a_refined_window_takes_its_own_fixed_steps():
+    """``run_ramp(refine=Refinement(t0, t1, h_f))``, what the step study refines the onset with: a window
+    over the whole run is the run at fixed steps h_f (to round-off), a partial one adds exactly
+    (t1 − t0)(1/h_f − 1/h) steps and frames (none seen twice at its edges), h_f apart inside it."""
+    scene = step_scene(load_scene("annulus_1crease_switch", ["rod.vertices=40"]), "generalized_alpha", 0.01)
+    ramp = dict(rate=1.0, kappa_max=0.25, hold=0.05, settle=0.1)  # 0.4 time units
+    fine = run_ramp(step_scene(scene, "generalized_alpha", 0.005), **ramp)
+    whole = run_ramp(scene, **ramp, refine=Refinement(0.0, 0.4, 0.005))
+    assert whole.steps == fine.steps == 80 and np.abs(whole.q - fine.q).max() < 1e-12
+    plain = run_ramp(scene, **ramp)
+    part = run_ramp(scene, **ramp, refine=Refinement(0.15, 0.25, 0.005))
+    assert plain.rejected == part.rejected == 0 and part.steps - plain.steps == 10
+    assert len(part.trace) - len(plain.trace) == 10
+    steps = np.diff(part.trace[:, 0])  # κ20a of every frame on the ramp (rate 1: κ20a steps = time steps)
+    assert np.allclose(steps[(part.trace[1:, 0] > 0.05 + 1e-9) & (part.trace[1:, 0] < 0.15 - 1e-9)], 0.005)
+    assert np.allclose(steps[(part.trace[1:, 0] > 0.15 + 1e-9) & (part.trace[1:, 0] < 0.25 - 1e-9)], 0.01)
+
+
+def test_the_delay_law_uncertainty_is_honest():
+    """κ_onset = κ0 + c r^p fitted with p free over five rates to onsets with a known scatter σ (the
+    one-crease leg 0's law, σ = 2e-4, 300 draws): the errors propagated from σ match the spread of the
+    fitted p and κ0, the 95 % Student-t intervals from the residual-scaled covariance (dof = 2) hold the
+    true values in about 95 % of the draws, and χ² against σ averages its dof."""
+    rates = np.array([1.0, 0.5, 0.25, 0.125, 0.0625])
+    k0, c, p, sigma = 7.0756, 0.03, 2.0 / 3.0, 2e-4
+    rng = np.random.default_rng(7)
+    laws = [fit_delay_law(rates, k0 + c * rates ** p + rng.normal(0.0, sigma, rates.size), sigma=np.full(5, sigma))
+            for _ in range(300)]
+    fitted_p, fitted_k0 = np.array([law.p for law in laws]), np.array([law.kappa0 for law in laws])
+    assert np.median([law.p_error_from_sigma for law in laws]) == pytest.approx(fitted_p.std(), rel=0.15)
+    assert np.median([law.kappa0_error_from_sigma for law in laws]) == pytest.approx(fitted_k0.std(), rel=0.15)
+    covered_p = np.mean([abs(law.p - p) <= law.p_confidence_95 for law in laws])
+    covered_k0 = np.mean([abs(law.kappa0 - k0) <= law.kappa0_confidence_95 for law in laws])
+    assert 0.9 <= covered_p <= 0.99 and 0.9 <= covered_k0 <= 0.99
+    assert np.mean([law.chi2 for law in laws]) == pytest.approx(2.0, rel=0.25)
+    assert all(law.dof == 2 and len(law.residuals) == 5 for law in laws)
+
+
+def _ramp(rate: float, onset: float) -> RampResult:
+    return RampResult(rate=rate, onset_kappa20a=onset, onset_t=None, from_label="inverted", to_label="folded",
+                      settled_elastic=0.0, settled_kappa20a=0.0, q=np.zeros(1), d1=np.zeros((1, 3)), steps=0,
+                      rejected=0, wall_seconds=0.0, trace=np.zeros((0, 3)))
+
+
+def test_the_delay_law_report_puts_p_next_to_the_normal_forms():
+    """The fit over five rates of a fold's law (p = 2/3, κ0 = the continuum fold) reports the rates it
+    used, p in its standard errors from 2/3 and from 1/2, κ0 from the matched point, and with the step
+    errors χ² and the weighted law; a slower onset that falls short of the law is excluded."""
+    rates = [1.0, 0.5, 0.25, 0.125, 0.0625]
+    wiggle = [1.5e-4, -1e-4, -0.5e-4, 1e-4, -1e-4]
+    runs = [_ramp(r, 7.06997 + 0.035 * r ** (2.0 / 3.0) + w) for r, w in zip(rates, wiggle)]
+    fit = _fit(runs, CONTINUUM, {r: 1e-4 for r in rates})
+    assert fit["n_rates_fitted"] == 5 and fit["at_least_five_rates"] and fit["dof"] == 2
+    assert fit["matched"]["type"] == "fold" and abs(fit["kappa0_minus_matched_sigma"]) < 3.0
+    assert abs(fit["p_deviation_sigma"]["fold"]) < 3.0 < abs(fit["p_deviation_sigma"]["branch"])
+    assert fit["p_confidence_95"] == pytest.approx(4.303 * fit["p_error"], rel=1e-3)
+    assert fit["residuals"] == pytest.approx([o - (fit["kappa0"] + fit["c"] * r ** fit["p"])
+                                              for r, o in zip(fit["rates"], fit["onsets"])], abs=1e-12)
+    assert fit["chi2_step_errors"] == pytest.approx(sum((x / 1e-4) ** 2 for x in fit["residuals"]))
+    assert fit["weighted_by_step_errors"]["p_error_from_sigma"] > 0.0
+    short = _fit(runs[:4] + [_ramp(0.0625, 7.0450)], CONTINUUM)  # left early: another instability
+    assert short["n_rates_fitted"] == 4 and not short["at_least_five_rates"]
+    assert [e["rate"] for e in short["excluded"]] == [0.0625]
 
 
 @pytest.mark.slow
