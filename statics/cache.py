@@ -4,7 +4,8 @@ A state is stored as ``<dir>/<name>-<key>.npz`` (``allow_pickle=False`` on readi
 integer arrays and a JSON text inside) with the collocation mesh, the unknowns, the parameters and the
 mesh settings, so it is reproduced exactly on load. The key is a SHA-256 of everything that determines
 the equilibrium: length, a, b, every crease (centre, angle, C, plateau, sign), every actuated segment
-(begin, end, C) with the κ20a value at t = 0, the overcurvature, the mesh settings and a format version.
+(begin, end, C) with the κ20a value at t = 0, the overcurvature, the mesh settings (with the order of the
+D_n-symmetric mesh where the scene has one) and a format version.
 The directory is ``$DERSIM_STATICS_CACHE``, else ``~/.cache/dersim/statics``.
 """
 
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 
 from scenarios.spec import Scene
 from statics.rest import rest_curvature
-from statics.route import MeshSettings, RodStatics, paper_route
+from statics.route import MeshSettings, RodStatics, mesh_symmetry, paper_route
 
 FORMAT = 3  # 3: unequal creases keep their own angles in the statics (crease_weights)
 STATE_NAMES = ("folded", "inverted", "circle", "cone_plus", "cone_minus")
@@ -40,10 +41,21 @@ def scene_key(scene: Scene, ms: MeshSettings) -> str:
         "format": FORMAT, "length": scene.rod.length, "a": scene.section.a, "b": scene.section.b,
         "creases": [[c.centre, c.angle, c.C, c.plateau, c.sign] for c in scene.rest.creases],
         "actuation": [[a.begin, a.end, a.C] for a in scene.actuation], "kappa20a": rest.kappa20a,
-        "overcurvature": scene.rest.overcurvature, "mesh": asdict(ms),
+        "overcurvature": scene.rest.overcurvature, "mesh": _mesh_key(scene, ms),
     }
     text = json.dumps(data, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _mesh_key(scene: Scene, ms: MeshSettings) -> dict:
+    """The mesh settings as the key sees them: ``symmetric`` as the order n of the D_n-symmetric mesh
+    where the scene gets one ("dihedral"), absent where it does not, so the keys of the other scenes
+    are those from before the symmetric mesh."""
+    out = {k: v for k, v in asdict(ms).items() if k != "symmetric"}
+    n = mesh_symmetry(scene, ms)
+    if n:
+        out["dihedral"] = n
+    return out
 
 
 def _path(scene: Scene, name: str, ms: MeshSettings, directory) -> Path:

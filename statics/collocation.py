@@ -132,6 +132,29 @@ def graded_mesh(length: float, features: list[float], h_max: float, h_min: float
     return Mesh(t, m)
 
 
+def dihedral_mesh(length: float, n: int, h_max: float, h_min: float, ratio: float = 1.15, core: float = 0.0,
+                  m: int = 4) -> Mesh:
+    """A mesh of the ring [0, length] with n creases at (j + ½) length/n that the dihedral group D_n maps
+    onto itself: every facet cell [j L, (j + 1) L] (L = length/n, from one facet middle to the next, its
+    crease in the middle) is meshed alike and mirror-symmetric about its crease, so the mesh is invariant
+    under s → s + L and s → −s (mod length), up to round-off. The crease centres are mesh points; the half
+    cell has ``graded_mesh``'s spacing from the crease (h_min within ``core``, growing by ``ratio`` to
+    h_max), its last interval shrunk to fit rather than dropped, so no interval is longer than that spacing.
+    With Gauss collocation (nodes symmetric in every interval) the discrete problem then has the
+    continuum's D_n symmetry exactly, and mode pairs forced by it are degenerate to round-off."""
+    if n < 1:
+        raise ValueError(f"dihedral_mesh: n = {n}, needs at least one crease")
+    cell = length / n
+    d = [0.0]  # distance from the crease
+    while d[-1] < 0.5 * cell:
+        d.append(d[-1] + min(h_max, h_min + (ratio - 1.0) * max(d[-1] - core, 0.0)))
+    d = np.array(d) * (0.5 * cell / d[-1])
+    d[-1] = 0.5 * cell
+    one = np.concatenate([0.5 * cell - d[:0:-1], 0.5 * cell + d[:-1]])  # [0, L) with the crease at L/2
+    t = np.concatenate([j * cell + one for j in range(n)] + [np.array([length])])
+    return Mesh(t, m)
+
+
 class Collocation:
     """The discretized problem on one mesh: residual, sparse Jacobian, Newton, and interpolation."""
 

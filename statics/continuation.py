@@ -301,10 +301,14 @@ class Continuer:
                 guess = (1 - w) * u0 + w * u
                 guess[-1] = to
                 uf, okf = self.solve_fixed(guess)
+                inside = [e for e in events if (e.point.lam - cur.lam) * (e.point.lam - to) <= 0]
                 if okf:
                     new = self.make_point(uf, cur.t)
+                    if len(inside) < len(events):
+                        # an unlocated point sits at the full step's end, past the target: look again
+                        inside = self._step_events(cur, new, ds * w) or inside
                 self._detect(br, cur, new, ds * w, locate)
-                self._record(br, [e for e in events if (e.point.lam - cur.lam) * (e.point.lam - to) <= 0])
+                self._record(br, inside)
                 br.points.append(new)
                 br.stop_reason = "target"
                 break
@@ -371,13 +375,16 @@ class Continuer:
         """The zeros of the crossing ς(l) (``window(ς(l), w)[k]`` for k in ``positions``) on the step
         length σ ∈ (0, ds), each trial a corrector from the nearest solution found so far followed by the
         caller's analysis. First the zero of their mean (smooth through a double zero, where the sorted ς
-        themselves have a kink), then each one's own zero from the brackets found so far (Illinois both).
-        Zeros within ``multiple_tol`` in λ are one branch point of that multiplicity, located at their
-        mean λ, with ``split`` the spread of the zeros; None when a zero stands apart (the step is
-        halved). A trial that fails once the bracket is below 10⁻⁴ ds ends the iteration on that bracket
-        (the corrector converges only linearly right at the point: on the n_c = 6 folded branch at
-        refine = 1 it failed at a bracket of 10⁻⁸); where one fails earlier the point is recorded at b,
-        unlocated."""
+        themselves have a kink), then each one's own zero, extrapolated from the two nearest trials on one
+        side. Zeros within ``multiple_tol`` in λ are one branch point of that multiplicity, located at the
+        zero of their mean, with ``split`` the spread of the zeros; None when a zero stands apart (the
+        step is halved). The point is the zero of the straight line through the mean at the final
+        bracket's two ends, on the chord between their solutions (error of the order of the bracket
+        squared: the ς are smooth through a double zero). A trial that fails once the bracket is below
+        10⁻² ds, or the trial lies within 10⁻⁴ ds of an end, ends the iteration on that bracket: the
+        corrector converges only linearly near the point and fails within about 10⁻⁵ of the n_c = 5
+        folded double point, 10⁻⁸ of the n_c = 6 one at refine = 1. Where one fails earlier the point
+        is recorded at b, unlocated."""
         ua, ub = np.concatenate([a.X, [a.lam]]), np.concatenate([b.X, [b.lam]])
         wa = window(np.asarray(a.info["sigma_end"]), w)
         evals = [(0.0, ua, wa), (ds, ub, window(np.asarray(b.info["sigma_end"]), w))]
@@ -417,7 +424,7 @@ class Continuer:
                 try:
                     e = trial(x, lo, hi)
                 except RuntimeError:
-                    if hi[0] - lo[0] < 1e-4 * ds:
+                    if hi[0] - lo[0] < 1e-2 * ds or min(x - lo[0], hi[0] - x) < 1e-4 * ds:
                         break  # Newton is only linear right at the point: keep the bracket so far
                     raise
                 fx = f(e[2])
@@ -433,7 +440,10 @@ class Continuer:
                     if side == 1:
                         flo *= 0.5
                     side = 1
-            return min((lo, hi), key=lambda e: abs(f(e[2])))
+            # the zero of the straight line through f at the bracket's ends, on the chord between their
+            # solutions: f is smooth through the point, so its error is of the order of the bracket²
+            w = f(lo[2]) / (f(lo[2]) - f(hi[2]))
+            return (lo[0] + w * (hi[0] - lo[0]), (1.0 - w) * lo[1] + w * hi[1], (1.0 - w) * lo[2] + w * hi[2])
 
         try:
             if len(positions) == 1:
@@ -442,19 +452,24 @@ class Continuer:
         except (RuntimeError, ValueError):
             pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False, multiplicity=len(positions)))
             return [Special("branch", -1, pt, len(positions))]
-        # each ς's own zero, to first order from the located point (their slopes from the nearest trials
-        # on either side): the spread of these is the split of the pair
-        below = max((e for e in evals if e[1][-1] < mid[1][-1]), key=lambda e: e[1][-1], default=evals[0])
-        above = min((e for e in evals if e[1][-1] > mid[1][-1]), key=lambda e: e[1][-1], default=evals[1])
-        slopes = (above[2][positions] - below[2][positions]) / (above[1][-1] - below[1][-1])
-        zeros = mid[1][-1] - mid[2][positions] / slopes
+        # each ς's own zero, extrapolated linearly from the two nearest trials on one side of the point
+        # (the sorted ς swap order where they cross with different slopes, so a line through trials on
+        # either side would pair them wrongly): the spread of these is the split of the pair
+        below = sorted((e for e in evals if e[1][-1] < mid[1][-1]), key=lambda e: mid[1][-1] - e[1][-1])
+        above = sorted((e for e in evals if e[1][-1] > mid[1][-1]), key=lambda e: e[1][-1] - mid[1][-1])
+        sides = [side[:2] for side in (below, above) if len(side) >= 2]
+        if not sides or not below or not above:
+            return None
+        near, far = min(sides, key=lambda pair: abs(pair[1][1][-1] - mid[1][-1]))
+        slopes = (far[2][positions] - near[2][positions]) / (far[1][-1] - near[1][-1])
+        zeros = near[1][-1] - near[2][positions] / slopes
         split = float(np.max(zeros) - np.min(zeros))
         if not split <= self.set.multiple_tol:
             return None
         pt = self.make_point(mid[1], a.t)
         pt.t = self.normalize(a.t + b.t)  # the bordered matrix is singular here (see _detect)
         pt.info.update(located=True, multiplicity=len(positions), split=split,
-                       bracket=float(abs(above[1][-1] - below[1][-1])))
+                       bracket=float(above[0][1][-1] - below[0][1][-1]))
         return [Special("branch", -1, pt, len(positions))]
 
     @staticmethod

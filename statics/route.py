@@ -21,10 +21,11 @@ from numpy.typing import NDArray
 
 from scenarios import vocabulary
 from scenarios.spec import Scene
-from statics.collocation import Collocation, Mesh, graded_mesh
+from statics.collocation import Collocation, Mesh, dihedral_mesh, graded_mesh
 from statics.continuation import Branch, Continuer, Settings
 from statics.rod import PARAMS, ClosedRod, body_state, frames
 from statics.stability import conjugate_point_test
+from statics.symmetry import crease_symmetry
 
 if TYPE_CHECKING:
     from statics.scene_key import SceneKey
@@ -33,7 +34,10 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class MeshSettings:
     """Crease-refined mesh: spacing h_min within ``core`` of a crease centre (and of an actuation
-    boundary), growing by ``ratio`` per interval to h_max; degree m; ``refine`` halvings on top."""
+    boundary), growing by ``ratio`` per interval to h_max; degree m; ``refine`` halvings on top.
+    ``symmetric``: a scene with n equal, equally spaced creases and no actuation gets the D_n-symmetric
+    mesh (``statics.collocation.dihedral_mesh``: every facet meshed alike, mirror-symmetric about its
+    crease); False keeps the mesh graded from s = 0, which is symmetric only to about 3×10⁻⁴."""
 
     h_max: float = 1.0 / 24.0
     h_min_over_C: float = 0.5
@@ -41,21 +45,33 @@ class MeshSettings:
     ratio: float = 1.2
     m: int = 4
     refine: int = 0
+    symmetric: bool = True
+
+
+def mesh_symmetry(scene: Scene, ms: MeshSettings) -> int:
+    """n when ``scene_mesh`` gives the scene the D_n-symmetric mesh, else 0."""
+    return crease_symmetry(scene) if ms.symmetric else 0
 
 
 def scene_mesh(scene: Scene, ms: MeshSettings = MeshSettings()) -> Mesh:
-    feats, widths = [], []
-    for c in scene.rest.creases:
-        feats.append(c.centre)
-        widths.append(c.C)
-    for a in scene.actuation:
-        for s in (a.begin, a.end):
-            feats.append(math.fmod(s, scene.rod.length))
-            widths.append(a.C)
-    C = min(widths) if widths else 0.05
-    mesh = graded_mesh(scene.rod.length, feats, ms.h_max, ms.h_min_over_C * C, ms.ratio,
-                       core=ms.core_over_C * C + 0.5 * max([c.plateau for c in scene.rest.creases] + [0.0]),
-                       m=ms.m)
+    n = mesh_symmetry(scene, ms)
+    if n:
+        c = scene.rest.creases[0]
+        mesh = dihedral_mesh(scene.rod.length, n, ms.h_max, ms.h_min_over_C * c.C, ms.ratio,
+                             core=ms.core_over_C * c.C + 0.5 * c.plateau, m=ms.m)
+    else:
+        feats, widths = [], []
+        for c in scene.rest.creases:
+            feats.append(c.centre)
+            widths.append(c.C)
+        for a in scene.actuation:
+            for s in (a.begin, a.end):
+                feats.append(math.fmod(s, scene.rod.length))
+                widths.append(a.C)
+        C = min(widths) if widths else 0.05
+        mesh = graded_mesh(scene.rod.length, feats, ms.h_max, ms.h_min_over_C * C, ms.ratio,
+                           core=ms.core_over_C * C + 0.5 * max([c.plateau for c in scene.rest.creases] + [0.0]),
+                           m=ms.m)
     for _ in range(ms.refine):
         mesh = mesh.doubled()
     return mesh

@@ -31,7 +31,8 @@ does not force) and the classes are R's two eigenvectors.
 
 The representation is measured, not assumed: the fields are sampled on a grid that T (a roll) and R (a
 reversal) map onto itself, the 2×2 matrices are the projections onto the kernel, and their distance
-from an exact dihedral action is reported (the collocation mesh is only nearly n-fold symmetric).
+from an exact dihedral action is reported: round-off on the default, D_n-symmetric collocation mesh
+(``statics.collocation.dihedral_mesh``), of the order of the mesh's asymmetry on any other.
 """
 
 from __future__ import annotations
@@ -57,9 +58,17 @@ real one."""
 def dihedral_order(scene) -> int:
     """n when ``scene`` (a creased annulus) is D_n-symmetric about the clamp at s = 0 as described
     above: n ≥ 2 equal creases (angle, C, plateau, sign) centred at (j + ½) l/n, no actuation; else 0."""
+    n = crease_symmetry(scene)
+    return n if n >= 2 else 0
+
+
+def crease_symmetry(scene) -> int:
+    """n when ``scene`` is a closed annulus with n ≥ 1 equal creases (angle, C, plateau, sign) centred at
+    (j + ½) l/n and no actuation, so that D_n (for n = 1 the mirror about the crease) maps it onto
+    itself; else 0. The scenes that ``statics.collocation.dihedral_mesh`` meshes."""
     creases = scene.rest.creases
     n = len(creases)
-    if n < 2 or scene.actuation or not scene.rod.closed:
+    if n < 1 or scene.actuation or not scene.rod.closed:
         return 0
     l = scene.rod.length
     first = creases[0]

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from statics.continuation import Settings
-from statics.route import RodStatics
+from statics.route import MeshSettings, RodStatics
 from statics.scenes import annulus_scene
 from statics.symmetry import (_fields, _half_line_classes, _reflect, _shift, classify, dihedral_order,
-                              state_isotropy)
+                              state_asymmetry, state_isotropy)
 
 
 def _classes(n, k):
@@ -145,3 +145,33 @@ def test_run_statics_switches_at_a_symmetric_double_point(tmp_path):
     with open(tmp_path / "branches.csv", newline="") as fh:
         names = {r["branch"] for r in csv.DictReader(fh)}
     assert names == {"circle", "circle:bp0+", "circle:bp0-", "circle:bp0c1+", "circle:bp0c1-"}
+
+
+def test_symmetric_mesh_is_dihedral_and_makes_the_pair_degenerate():
+    """The D_n-symmetric collocation mesh (``statics.collocation.dihedral_mesh``, the default for equal,
+    equally spaced creases): every facet meshed alike and mirror-symmetric, so on the ring of length 4
+    with 4 creases at γ = 178° the creased state is T- and R-symmetric to round-off, and the first mode
+    pair (k = 1) goes critical at one O_c: the double point is located with the two zeros of ς(l) within
+    1e-9 of each other and D_4 acting on its kernel to 1e-8. On the mesh graded from s = 0
+    (``symmetric=False``, the default before) the same state is asymmetric at 4e-7 and the continuation
+    does not locate the point as double (measured: recorded unlocated). About 10 s."""
+    scene = annulus_scene(4, 0.9937, crease_angle_deg=178.0)
+    old = RodStatics(scene, MeshSettings(symmetric=False))
+    X_old, ok, _ = old.col.newton(old.circle_X(0.9937), old.rod.scene_params())
+    assert ok and min(state_asymmetry(old.col, X_old, 4)) > 1e-8
+
+    rs = RodStatics(scene, settings=Settings(ds=0.002, dlam_max=0.0005))
+    h = rs.mesh.h
+    assert rs.mesh.N % 4 == 0 and np.max(np.abs(h - np.roll(h, rs.mesh.N // 4))) < 1e-15
+    assert np.max(np.abs(h - h[::-1])) < 1e-15
+    p = rs.rod.scene_params()
+    X, ok, _ = rs.col.newton(rs.circle_X(0.9937), p)
+    assert ok and max(state_asymmetry(rs.col, X, 4)) < 1e-10
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, 0.9937, -1.0), "creased", "overcurvature", lam_bounds=(0.9931, 0.9938),
+                  to=0.9931)
+    (sp,) = br.specials
+    assert sp.multiplicity == 2 and sp.point.info["located"] and sp.point.info["split"] < 1e-9
+    assert [q.info["index"] for q in (br.points[0], br.points[-1])] == [1, 3]
+    ks = classify(cont, sp.point)
+    assert ks.k == 1 and ks.defect < 1e-8 and ks.gap > 1e3
