@@ -1,28 +1,32 @@
-"""What the statics continuation costs, before and after the condensed solver, in one run.
+"""What the statics continuation costs, before and after, in one run.
 
-    python benchmarks/statics_cost.py [--quick] [--repeats R]      (or: dersim bench statics_cost)
+    python benchmarks/statics_cost.py [--quick] [--repeats R] [--after REV]   (or: dersim bench statics_cost)
 
 Writes benchmarks/results/statics_cost.json. The "before" code is the last commit before the condensed
-solver (``BEFORE``) and "previous" the condensed solver before the chord corrector, the batched
-conjugate-point test and the states-only route (``PREVIOUS``), each checked out with ``git worktree``
-into a temporary directory and timed in a subprocess; "after" is this checkout (or, with ``--after REV``,
-that commit in a further worktree, which keeps other uncommitted work out of the measurement), timed the
-same way by the same worker code, alternately with the others repeat by repeat, in an order that rotates
-from repeat to repeat (the machine is shared; ratios are taken within this one run). Without ``--quick`` the old code is timed a second time with
-OpenBLAS limited to one thread (the new code sets that limit itself), to show how much of the gain that
-limit alone explains.
+solver (``BEFORE``) and "previous" the code of the last round (``PREVIOUS``: the chord corrector and the
+batched conjugate-point test, before the test only where ς(l) may have crossed, the stage inverses and
+the route's switch from the circle), each checked out with ``git worktree`` into a temporary directory
+and timed in a subprocess; "after" is this checkout (or, with ``--after REV``, that commit in a further
+worktree, which keeps other uncommitted work out of the measurement), timed the same way by the same
+worker code, alternately with the others repeat by repeat, in an order that rotates from repeat to
+repeat (the machine is shared; ratios are taken within this one run). Without ``--quick`` the old code
+is timed a second time with OpenBLAS limited to one thread (the new code sets that limit itself), to
+show how much of the gain that limit alone explains.
 
-Cases (n_c = 2: γ = 90°, C = 0.002, default mesh, 143 intervals; the state is computed once by the
-route at O_c = 0.3 and given to every run):
+Cases (n_c = 2: γ = 90°, C = 0.002, default mesh; the state is computed by each version's own route at
+O_c = 0.3, so that each runs on its own default mesh):
 
 * ``inverted_Oc``: the inverted branch from O_c = 0.3 up through its fold (O_c = 0.684) and back down
-  until it leaves [0.3, 1.5]; points, wall time, and the share spent in the conjugate-point test
-  (``RodStatics.analyse``), so that a point's cost is reported with and without it.
+  until it leaves [0.3, 1.5]; points, wall time, and the share spent in the analysis of the points
+  (``RodStatics.analyse``, and ``analyse_after`` where the code has it), so that a point's cost is
+  reported with and without it, and the number of full conjugate-point tests.
 * ``folded_Oc``: the folded branch from O_c = 0.3 to 1.5 (no special point).
 * ``static_start``: ``statics.cache.static_solution(load_scene("annulus_1crease_switch"), "inverted",
   directory=<empty temporary dir>)``, the quick start's cold static start (n_c = 1, 187 intervals).
 
-Every run also reports the located fold (O_c, energy), so the JSON shows that both codes find the same.
+Every case also counts the factorizations and the solves with their factors (``Collocation.factorize``,
+``CondensedLU.solve``; none for the code before the condensed solver), which do not depend on the load,
+and reports the located fold (O_c, energy), so the JSON shows that every code finds the same.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("DERSIM_BENCH_RESULTS") or ROOT / "benchmarks" / "results") / "statics_cost.json"
 BEFORE = "3c13bdffea37c50dea386d9031870a27b51bdd37"  # the last commit before statics/condensed.py
-PREVIOUS = "3003129910f210107bf80107afa49f729e9375f7"  # condensed, before the chord corrector
+PREVIOUS = "0b7c27126f5bb08211766ea6e325a987d4900f1f"  # the last round: chord corrector, batched test
 TARGETS = {"point_ms": 30.0, "inverted_Oc_s": 5.0, "static_start_s": 5.0}
 
 
@@ -48,39 +52,64 @@ def worker(state_file: str) -> dict:
     """Time the cases with whatever ``statics`` is first on sys.path; returns the measurements."""
     import numpy as np
 
+    import statics.route as route
     from scenarios import load_scene
     from statics.cache import static_solution
     from statics.route import RodStatics
     from statics.scenes import annulus_scene
 
     out: dict = {"statics": str(Path(sys.modules["statics"].__file__).parent)}
-    spent = {"analyse_s": 0.0, "analyses": 0}
-    original = RodStatics.analyse
+    spent = {"analyse_s": 0.0, "analyses": 0, "full_tests": 0, "factorizations": None, "solves": None}
 
-    def timed(self, *args):
-        t = time.perf_counter()
-        try:
-            return original(self, *args)
-        finally:
-            spent["analyse_s"] += time.perf_counter() - t
-            spent["analyses"] += 1
+    def timed(method):
+        def wrapper(self, *args):
+            t = time.perf_counter()
+            try:
+                return method(self, *args)
+            finally:
+                spent["analyse_s"] += time.perf_counter() - t
+                spent["analyses"] += 1
+        return wrapper
 
-    RodStatics.analyse = timed
+    def counted(function, key):
+        def wrapper(*args, **kwargs):
+            spent[key] += 1
+            return function(*args, **kwargs)
+        return wrapper
+
+    for name in ("analyse", "analyse_after"):
+        if hasattr(RodStatics, name):
+            setattr(RodStatics, name, timed(getattr(RodStatics, name)))
+    route.conjugate_point_test = counted(route.conjugate_point_test, "full_tests")
+    try:
+        from statics.collocation import Collocation
+        from statics.condensed import CondensedLU
+        counts = True
+        Collocation.factorize = counted(Collocation.factorize, "factorizations")
+        CondensedLU.solve = counted(CondensedLU.solve, "solves")
+    except ImportError:  # the code before the condensed solver
+        counts = False
+
+    def reset() -> None:
+        spent.update(analyse_s=0.0, analyses=0, full_tests=0, factorizations=0 if counts else None,
+                     solves=0 if counts else None)
+
     with np.load(state_file) as f:
         states = {k: (f[k], f[k + "_p"]) for k in ("folded", "inverted")}
     rs = RodStatics(annulus_scene(2, 0.3, 90.0))
     for case, name, kw in (("inverted_Oc", "inverted", {"lam_bounds": (0.3, 1.5)}),
                            ("folded_Oc", "folded", {"to": 1.5, "lam_bounds": (0.3, 1.5)})):
         X, p = states[name]
-        spent.update(analyse_s=0.0, analyses=0)
+        reset()
         t = time.perf_counter()
         cont = rs.continuer("overcurvature", p)
         br = cont.run(cont.start_point(X, p[0], 1.0), name, "overcurvature", **kw)
         wall = time.perf_counter() - t
         out[case] = {"wall_s": wall, "points": len(br.points), "stop": br.stop_reason, **spent,
+                     "intervals": rs.col.N,
                      "specials": [[s.kind, s.point.lam, s.point.info["energy"]] for s in br.specials]}
     with tempfile.TemporaryDirectory() as d:
-        spent.update(analyse_s=0.0, analyses=0)
+        reset()
         t = time.perf_counter()
         _, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted", directory=d)
         out["static_start"] = {"wall_s": time.perf_counter() - t, **spent, "params": list(map(float, p))}
@@ -125,17 +154,20 @@ def median(values: list[float]) -> float:
 
 
 def summarize(runs: list[dict]) -> dict:
-    """Medians over repeats of every timing, plus the per-point costs."""
+    """Medians over repeats of every timing, plus the per-point costs and the counts."""
     s: dict = {}
     for case in ("inverted_Oc", "folded_Oc", "static_start"):
         wall = median([r[case]["wall_s"] for r in runs])
         ana = median([r[case]["analyse_s"] for r in runs])
-        s[case] = {"wall_s": wall, "analyse_s": ana, "analyses": runs[0][case]["analyses"],
+        first = runs[0][case]
+        s[case] = {"wall_s": wall, "analyse_s": ana, "analyses": first["analyses"],
+                   "full_tests": first.get("full_tests"), "factorizations": first.get("factorizations"),
+                   "solves": first.get("solves"),
                    "without_analyse_s": median([r[case]["wall_s"] - r[case]["analyse_s"] for r in runs])}
         if case != "static_start":
-            n = runs[0][case]["points"]
-            s[case].update(points=n, specials=runs[0][case]["specials"], stop=runs[0][case]["stop"],
-                           point_ms=1e3 * wall / n,
+            n = first["points"]
+            s[case].update(points=n, specials=first["specials"], stop=first["stop"],
+                           intervals=first.get("intervals"), point_ms=1e3 * wall / n,
                            point_without_analyse_ms=1e3 * s[case]["without_analyse_s"] / n)
     return s
 
@@ -157,7 +189,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     repeats = 1 if args.quick else args.repeats
     with tempfile.TemporaryDirectory() as tmp:
-        state = Path(tmp) / "nc2_Oc0.3.npz"
         old = checkout(BEFORE, Path(tempfile.gettempdir()) / "statics_before")
         prev = checkout(PREVIOUS, Path(tempfile.gettempdir()) / "statics_previous")
         new = ROOT
@@ -165,7 +196,10 @@ def main(argv: list[str] | None = None) -> int:
             rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", args.after], capture_output=True,
                                  text=True, check=True).stdout.strip()
             new = checkout(rev, Path(tempfile.gettempdir()) / f"statics_after_{rev[:10]}")
-        run_version(new, state, flag="--make-state")  # one common start for both codes
+        states = {}
+        for src in (new, old, prev):  # each version's own route (and so its own default mesh)
+            states[src] = Path(tmp) / f"nc2_Oc0.3_{len(states)}.npz"
+            run_version(src, states[src], flag="--make-state")
         load = [os.getloadavg()[0]]
         runs: dict[str, list[dict]] = {"before": [], "previous": [], "after": []}
         if not args.quick:
@@ -177,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
             # the order rotates from repeat to repeat, so that a load that drifts during the run does not
             # always favour the same version
             for key, src, env in versions[r % len(versions):] + versions[:r % len(versions)]:
-                runs[key].append(run_version(src, state, env))
+                runs[key].append(run_version(src, states[src], env))
             load.append(os.getloadavg()[0])
     res = {k: summarize(v) for k, v in runs.items()}
     b, a = res["before"], res["after"]
@@ -211,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
         line += f"   (without the conjugate-point test: ×{ratios[case + '_without_analyse']:.1f})"
         line += f"   previous {pr[case]['wall_s']:6.2f} s  ×{ratios_previous[case]:.1f}"
         print(line)
+    for case in ("inverted_Oc", "folded_Oc", "static_start"):
+        print(f"{case:13s} factorizations / solves / full tests of analyses: "
+              + ", ".join(f"{k} {res[k][case]['factorizations']} / {res[k][case]['solves']} / "
+                          f"{res[k][case]['full_tests']} of {res[k][case]['analyses']}" for k in ("previous", "after")))
     print(f"point (inverted_Oc): before {b['inverted_Oc']['point_ms']:.0f} ms "
           f"({b['inverted_Oc']['point_without_analyse_ms']:.0f} without the test), after "
           f"{a['inverted_Oc']['point_ms']:.0f} ms ({a['inverted_Oc']['point_without_analyse_ms']:.0f})")

@@ -124,7 +124,12 @@ def stage_order(pattern: NDArray) -> list[NDArray]:
 class StageSolver:
     """S_j = I − h_j (A ⊗ I) blockdiag(J_j1 … J_jm) for all intervals j at once, solved by block forward
     substitution over the component groups of ``stage_order`` (exact for the J given: its zero pattern
-    decides the order). Vectors are (N, m, n, W): interval, stage, component, column."""
+    decides the order). Vectors are (N, m, n, W): interval, stage, component, column.
+
+    Every group's own stage block is inverted once, in one batched call, and every right-hand side (the
+    factorization's columns, then chord corrections and tangents) is multiplied by the inverses: the
+    blocks are well conditioned (condition numbers ≤ 1.5 on the creased states), so this is as accurate
+    as a solve with their LU, and one batched call instead of two."""
 
     def __init__(self, hJ: NDArray, A: NDArray):
         N, m, n, _ = hJ.shape
@@ -133,50 +138,36 @@ class StageSolver:
         key = pattern.tobytes()
         if key not in _PLANS:
             _PLANS[key] = _plan(pattern)
-        self.plan = []  # (rows of the group, its dependencies, h J_l[I, D] or None, stage block or None)
+        self.plan = []  # (rows of the group, its dependencies, h J_l[I, D] or None, stage block or None,
+        #                  its inverse or None)
         for I, D, implicit in _PLANS[key]:
-            S = None
+            S = Sinv = None
             if implicit:
                 d = hJ[:, :, I][:, :, :, I].transpose(0, 2, 1, 3)           # (N, i, l, i')
                 r = d.shape[1]
                 S = (A[None, :, None, :, None] * -d[:, None]).reshape(N, m * r, m * r)
                 S[:, np.arange(m * r), np.arange(m * r)] += 1.0
-            self.plan.append((I, D, hJ[:, :, I][:, :, :, D] if D is not None else None, S))
-        self._inverses: list[NDArray | None] | None = None
+                Sinv = np.linalg.inv(S)
+            self.plan.append((I, D, hJ[:, :, I][:, :, :, D] if D is not None else None, S, Sinv))
 
     def solve(self, R: NDArray) -> NDArray:
-        """X with S_j X_j = R_j for every interval. A single column (the solves after the
-        factorization: chord corrections, tangents) is multiplied by the stage blocks' inverses, formed
-        on the first such call; several columns are solved by LU."""
+        """X with S_j X_j = R_j for every interval."""
         N, m, n, W = R.shape
         X = np.empty_like(R)
-        if W == 1 and self._inverses is None:
-            self._inverses = [None if S is None else np.linalg.inv(S) for *_, S in self.plan]
-        for g, (I, D, hJID, S) in enumerate(self.plan):
+        for I, D, hJID, S, Sinv in self.plan:
             rhs = R[:, :, I]
             if hJID is not None:  # rhs_I + Σ_l A_kl h J_l[I, D] X_l[D]
                 T = hJID @ X[:, :, D]                                        # (N, l, r, W)
                 rhs = rhs + (self.A @ T.reshape(N, m, -1)).reshape(T.shape)
-            if S is None:
+            if Sinv is None:
                 X[:, :, I] = rhs
-                continue
-            r = rhs.shape[2]
-            if W == 1:
-                X[:, :, I] = (self._inverses[g] @ rhs.reshape(N, m * r, 1)).reshape(N, m, r, 1)
-                continue
-            live = np.flatnonzero(np.any(rhs != 0.0, axis=(0, 1, 2)))  # columns that are not all zero
-            if live.size == W:
-                X[:, :, I] = np.linalg.solve(S, rhs.reshape(N, m * r, W)).reshape(N, m, r, W)
             else:
-                sol = np.zeros((N, m, r, W))
-                sol[..., live] = np.linalg.solve(S, rhs[..., live].reshape(N, m * r, live.size)
-                                                 ).reshape(N, m, r, live.size)
-                X[:, :, I] = sol
+                X[:, :, I] = (Sinv @ rhs.reshape(N, -1, W)).reshape(rhs.shape)
         return X
 
     def slogdet(self) -> tuple[float, float]:
         sign, log = 1.0, 0.0
-        for *_, S in self.plan:
+        for *_, S, _ in self.plan:
             if S is not None:
                 sg, ld = np.linalg.slogdet(S)
                 sign *= float(np.prod(sg))

@@ -110,12 +110,14 @@ class Continuer:
     def __init__(self, col: Collocation, p: NDArray, k: int, scales: NDArray,
                  settings: Settings | None = None,
                  analyse: Callable[["Continuer", NDArray, float], dict] | None = None,
-                 progress: Callable[[str], None] | None = None):
+                 progress: Callable[[str], None] | None = None,
+                 analyse_after: Callable[["Continuer", NDArray, float, dict], dict] | None = None):
         self.col = col
         self.p = np.asarray(p, dtype=float).copy()
         self.k = k
         self.set = settings or Settings()
         self.analyse = analyse
+        self.analyse_after = analyse_after
         self.progress = progress
         w_node = 1.0 / np.asarray(scales, dtype=float) ** 2
         nX = col.size
@@ -154,13 +156,6 @@ class Continuer:
         rhs[-1] = 1.0
         t = self.normalize(lu.solve(rhs))
         return t, lu.slogdet()[0]
-
-    def initial_tangent(self, u: NDArray, direction: float = 1.0) -> NDArray:
-        """Tangent at u oriented so that its λ component has the sign of ``direction``."""
-        e = np.zeros(u.size)
-        e[-1] = 1.0
-        t, _ = self.tangent(u, e)
-        return t if direction * t[-1] >= 0 else -t
 
     def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None,
                 strict: bool = True) -> tuple[NDArray, bool, int]:
@@ -213,6 +208,33 @@ class Continuer:
         X, ok, _ = self.col.newton(u_guess[:-1], self.params(u_guess[-1]), tol=self.set.newton_tol)
         return np.concatenate([X, [u_guess[-1]]]), ok
 
+    def fixed_point(self, u_guess: NDArray, t_prev: NDArray, max_iter: int = 30) -> Point | None:
+        """Newton at fixed λ (the stop of ``Collocation.newton``) on the matrix bordered by the row e_λ,
+        whose factors then give the point's tangent as well: A_e t = e_λ is G_X t_X + G_λ t_λ = 0 with
+        t_λ = 1, oriented along ``t_prev``. Its det sign in the convention of ``tangent`` (the border
+        row W t) is sign det A_e · sign t_λ: det of a matrix bordered by the row c is cᵀφ κ for the null
+        vector φ of [G_X, G_λ] and a κ that does not depend on c, and with φ the raw solution (φ_λ = 1)
+        cᵀφ has the sign of t_λ for c = W t. None where Newton fails. The factors are those of the last
+        iterate before the stop (within ``newton_tol`` of the point)."""
+        u = u_guess.copy()
+        e = np.zeros(u.size)
+        e[-1] = 1.0
+        tol = self.set.newton_tol
+        for _ in range(max_iter):
+            r = self.G(u)
+            lu = self.factor(u, e, rhs=-np.concatenate([r, [0.0]]))
+            du = lu.x
+            u[:-1] += du[:-1]
+            if not np.all(np.isfinite(u)):
+                return None
+            if np.max(np.abs(du[:-1])) < tol * (1.0 + np.max(np.abs(u[:-1]))) and np.max(np.abs(r)) < 1e-6:
+                if not np.max(np.abs(self.G(u))) < 1e-8:
+                    return None
+                t = self.normalize(lu.solve(e))
+                sign = 1.0 if self.dot(t, t_prev) >= 0.0 else -1.0
+                return Point(u[:-1].copy(), float(u[-1]), sign * t, lu.slogdet()[0] * sign, {})
+        return None
+
     def make_point(self, u: NDArray, t_prev: NDArray, lu: CondensedLU | None = None,
                    analyse: bool = True) -> Point:
         """The point at u with its tangent and det sign (from ``lu`` when given: the factors the corrector
@@ -229,9 +251,17 @@ class Continuer:
             self.attach(pt)
         return pt
 
-    def attach(self, pt: Point) -> None:
-        """Run the caller's analysis on ``pt`` (energy, stability …) into ``pt.info``."""
-        if self.analyse:
+    def attach(self, pt: Point, prev: Point | None = None) -> None:
+        """Run the caller's analysis on ``pt`` (energy, stability …) into ``pt.info``; where ``pt`` is
+        one regular step from ``prev`` (a point of the branch with its analysis, not a branch point
+        itself, det A and t_λ of the same sign at both), ``analyse_after`` if the caller gave one (an
+        analysis that may reuse prev's)."""
+        if not self.analyse:
+            return
+        if (prev is not None and self.analyse_after is not None and not prev.info.get("critical")
+                and prev.det_sign == pt.det_sign and np.sign(prev.t[-1]) == np.sign(pt.t[-1])):
+            pt.info.update(self.analyse_after(self, pt.X, pt.lam, prev.info))
+        else:
             pt.info.update(self.analyse(self, pt.X, pt.lam))
 
     def predictor(self, u0: NDArray, t0: NDArray, ds: float, prev: NDArray | None) -> NDArray:
@@ -286,7 +316,7 @@ class Continuer:
                 ok = turn < st.max_turn
             events: list[Special] | None = []
             if ok:
-                self.attach(new)
+                self.attach(new, cur)
                 events = self._step_events(cur, new, ds)
                 ok = events is not None
             if not ok:
@@ -613,12 +643,13 @@ class Continuer:
 
     def start_point(self, X: NDArray, lam: float, direction: float = 1.0) -> Point:
         """A converged point at parameter lam (Newton at fixed λ) with tangent along ``direction``."""
-        u, ok = self.solve_fixed(np.concatenate([X, [lam]]))
-        if not ok:
+        e = np.zeros(X.size + 1)
+        e[-1] = direction if direction else 1.0
+        pt = self.fixed_point(np.concatenate([X, [lam]]), e)
+        if pt is None:
             raise RuntimeError(f"Newton failed at the start point λ = {lam}")
-        t = self.initial_tangent(u, direction)
-        info = self.analyse(self, u[:-1], u[-1]) if self.analyse else {}
-        return Point(u[:-1].copy(), lam, t, self.tangent(u, t)[1], info)
+        self.attach(pt)
+        return pt
 
     def switch_directions(self, bp: Point, seed: int = 0) -> list[NDArray]:
         """The k = multiplicity null directions of [G_X, G_λ] at a located double (or higher) branch

@@ -22,9 +22,9 @@ from numpy.typing import NDArray
 from scenarios import vocabulary
 from scenarios.spec import Scene
 from statics.collocation import Collocation, Mesh, dihedral_mesh, graded_mesh
-from statics.continuation import Branch, Continuer, Settings
+from statics.continuation import Branch, Continuer, Point, Settings
 from statics.rod import PARAMS, ClosedRod, body_state, frames
-from statics.stability import conjugate_point_test
+from statics.stability import conjugate_point_test, jacobi_frames, no_end_crossing
 from statics.symmetry import crease_symmetry
 
 if TYPE_CHECKING:
@@ -108,7 +108,7 @@ class RodStatics:
         test, and the steps are ``STATES_ONLY_STEPS`` times longer (the first, ds_max and dlam_max)."""
         if not states_only:
             return Continuer(self.col, p, self.rod.param_names.index(param), self.scales, self.settings,
-                             analyse=self.analyse, progress=self.progress)
+                             analyse=self.analyse, progress=self.progress, analyse_after=self.analyse_after)
         k = STATES_ONLY_STEPS
         st = replace(self.settings, ds=k * self.settings.ds, ds_max=k * self.settings.ds_max,
                      dlam_max=k * self.settings.dlam_max)
@@ -134,10 +134,34 @@ class RodStatics:
     def analyse(self, cont: Continuer, X: NDArray, lam: float) -> dict:
         """``shape_info`` and the conjugate-point test: stable, index, det P(l), ς(l)."""
         p = cont.params(lam)
-        test = conjugate_point_test(self.col, X, lambda s, YY: body_state(self.rod, YY, p, self.col.aux))
+        test = conjugate_point_test(self.col, X, self._body_state(p))
         return {**self.shape_info(cont, X, lam), "stable": test.stable, "index": test.index,
                 "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
                 "backward": test.backward}
+
+    def analyse_after(self, cont: Continuer, X: NDArray, lam: float, prev: dict) -> dict:
+        """``analyse`` of a point one regular step (no fold, no det A sign change) from a point with the
+        info ``prev``. The index changes only where a conjugate point passes s = l, that is where a ς(l)
+        crosses zero (none enters at s = 0, where all ς leave zero upwards, and none crosses
+        downwards). So where the ς(l) of the two points show no crossing (``no_end_crossing``: same
+        signs, each moved by less than ``END_STEP``) and ``prev`` had no backward crossing, the point
+        keeps ``prev``'s index and label, and only its Jacobi frames are computed (ς(l) and det P(l),
+        the same numbers as the full test's); anywhere else it gets the full test, from the same
+        frames."""
+        p = cont.params(lam)
+        frames = jacobi_frames(self.col, X, self._body_state(p))
+        if prev.get("backward") == 0 and "index" in prev and "sigma_end" in prev:
+            sigma_end, logdet_end = frames.end()
+            if no_end_crossing(np.asarray(prev["sigma_end"]), sigma_end):
+                return {**self.shape_info(cont, X, lam), "stable": prev["stable"], "index": prev["index"],
+                        "logdetP_end": logdet_end, "sigma_end": sigma_end, "backward": 0}
+        test = conjugate_point_test(self.col, X, self._body_state(p), frames=frames)
+        return {**self.shape_info(cont, X, lam), "stable": test.stable, "index": test.index,
+                "logdetP_end": float(test.logdet[-1]), "sigma_end": test.sigma[-1].copy(),
+                "backward": test.backward}
+
+    def _body_state(self, p: NDArray) -> Callable:
+        return lambda s, YY: body_state(self.rod, YY, p, self.col.aux)
 
     def circle_X(self, overcurvature: float) -> NDArray:
         p = np.array([overcurvature, math.pi, 0.0])
@@ -187,8 +211,9 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None, states_
     needs only the planar branch point (det A), the cones' κ2 and the folds in γ (t_λ), and every end
     state is a Newton solution at its target. What it gives up is what the test adds to a branch: the
     stability labels and the halving of steps where the index changes by more than det A and t_λ
-    explain, which keeps special points apart for locating them; the route locates none but the first
-    branch point of the planar circle, alone on its branch."""
+    explain, which keeps special points apart for locating them. It locates no special point: it
+    switches onto the cones from the circle just above their known branch point
+    (``circle_switch_point``), and follows and locates the planar branch only where that fails."""
     tgt = dict(zip(PARAMS, rs.rod.scene_params()))
     tgt.update(targets or {})
     ocs = rs.rod.cone_branch_point()
@@ -197,13 +222,15 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None, states_
     base = np.array([1.0, math.pi, 0.0])
     cont = rs.continuer("overcurvature", base, states_only)
     start = cont.start_point(rs.circle_X(1.0), 1.0, direction=-1.0)
-    planar = cont.run(start, "planar", "overcurvature", to=ocs - 0.003)
-    branches.append(planar)
     states["circle"] = (start.X, base.copy())
-    bps = [sp for sp in planar.specials if sp.kind == "branch"]
-    if not bps:
-        raise RuntimeError("no branch point found on the planar circle")
-    bp = bps[0].point
+    bp = circle_switch_point(rs, cont, ocs) if states_only else None
+    if bp is None:
+        planar = cont.run(start, "planar", "overcurvature", to=ocs - 0.003)
+        branches.append(planar)
+        bps = [sp for sp in planar.specials if sp.kind == "branch"]
+        if not bps:
+            raise RuntimeError("no branch point found on the planar circle")
+        bp = bps[0].point
     wall["planar"] = time.perf_counter() - t0
     crease_sign = rs.rod.signs[0] if len(rs.rod.signs) else 1.0
     for sgn in (1.0, -1.0):
@@ -251,6 +278,34 @@ def paper_route(rs: RodStatics, targets: dict[str, float] | None = None, states_
         states[state] = (X, p.copy())
         wall[state] = time.perf_counter() - t1
     return RouteResult(branches, states, wall)
+
+
+CIRCLE_OFFSET = 1e-10  # how far above O_c* the states-only route switches from the circle onto the cones
+
+
+def circle_switch_point(rs: RodStatics, cont: Continuer, ocs: float) -> Point | None:
+    """Where the states-only route leaves the planar circle for the cones. The cones leave it at the
+    known O_c* = 1 − b/a (``ClosedRod.cone_branch_point``; the planar branch's located branch point lies
+    within 10⁻¹⁵ of it), so instead of following the planar branch down and locating the point (about 20
+    factorizations) the switch starts from the circle ``CIRCLE_OFFSET`` above it: Newton at fixed O_c
+    from the exact circle, then the same inverse iteration for the switching direction as at a located
+    point (``Continuer.branch_start``). So close to O_c* the cones' direction dominates that iteration
+    (at 10⁻⁷ above it, on ``annulus_1crease_switch``, it did not); the point is kept only where the first
+    corrector step along it converges, as the cone's first step does, else None (the caller locates the
+    branch point instead). The cones, and every end state, are the same branches as from the located
+    point (end states within 4·10⁻¹⁴ on four scenes)."""
+    o = ocs + CIRCLE_OFFSET
+    e = np.zeros(rs.col.size + 1)
+    e[-1] = -1.0
+    pt = cont.fixed_point(np.concatenate([rs.circle_X(o), [o]]), e)
+    if pt is None:
+        return None
+    first = cont.branch_start(pt, 1.0)
+    u0 = np.concatenate([first.X, [first.lam]])
+    ds = cont.set.ds
+    u, ok, _ = cont.correct(u0, first.t, ds, strict=False)
+    d = u - (u0 + ds * first.t)
+    return pt if ok and math.sqrt(cont.dot(d, d)) < cont.set.max_correction * ds else None
 
 
 def _continue_to(rs: RodStatics, param: str, X: NDArray, p: NDArray, to: float, name: str,

@@ -55,6 +55,7 @@ from statics.collocation import Collocation
 
 WINDOW = 0.5  # ς window (−w, w) of the screen: |θ| < π/3
 BAND = 0.95  # |ς| above which a ς may jump between ±1
+END_STEP = 0.1  # largest move of a ς(l) between two points for which no_end_crossing may say so
 
 
 def _hat(v: NDArray) -> NDArray:
@@ -282,15 +283,30 @@ def _motion(a: NDArray, b: NDArray) -> NDArray:
     return np.where(np.isfinite(out), out, 2.0)
 
 
-def conjugate_point_test(col: Collocation, X: NDArray, body_state, merge_tol: float = 1e-6,
-                         max_depth: int = 8) -> ConjugateTest:
-    """Run the test on the converged collocation solution X.
+@dataclass
+class JacobiFrames:
+    """The Jacobi frames of one equilibrium at the mesh points t_1 … t_N, before any count: the
+    transfers ``tr`` (with their dense output), Z (N, 12, 6) and sign, log|det P| there (accumulated
+    through the re-orthonormalizations), the symplectic shift K(m, n) at every interval's end and the
+    scale of the ς. ``end`` gives ς(l) and log|det P(l)| from these alone (one frame instead of N and no
+    halving): what a point next to one with a full test needs to tell whether its index can differ."""
 
-    ``body_state(s, Y) -> (m, n, u, c)`` maps the problem's variables at the collocation points to the
-    body-basis moments, forces and strains (each (P, 3)) and the stiffnesses c (3,). ``merge_tol``
-    (arclength units) joins crossings into one conjugate point of higher multiplicity; ``max_depth``
-    bounds the halvings of an interval whose count is ambiguous.
-    """
+    tr: _Transfer
+    Z: NDArray
+    signs: NDArray
+    logs: NDArray
+    Kend: NDArray
+    scale: NDArray
+
+    def end(self) -> tuple[NDArray, float]:
+        """(ς(l) (6,), ascending; log|det P(l)|), the same numbers as the full test's last row."""
+        sig = signed_singular_values(self.Z[-1:], self.Kend[-1:], self.scale)[0]
+        return sig, float(self.logs[-1])
+
+
+def jacobi_frames(col: Collocation, X: NDArray, body_state) -> JacobiFrames:
+    """The Jacobi frames of the converged collocation solution X (``body_state`` as for
+    ``conjugate_point_test``)."""
     s, Y = col.stage_values(X)
     m, n, u, c = body_state(s, Y)
     tr = _Transfer(col, m, n, u, c)
@@ -298,12 +314,25 @@ def conjugate_point_test(col: Collocation, X: NDArray, body_state, merge_tol: fl
     Z0[:6] = np.eye(6)
     Z, acc_sign, acc_log = _chain(tr.Phi, Z0)
     sgn, ld = np.linalg.slogdet(Z[:, 6:])
-    signs = sgn * acc_sign
-    logs = ld + acc_log
     Kend = tr.shift_at_end()
     alpha = 1.0 + 0.5 * float(np.max(np.abs(Kend)))
     scale = np.concatenate([np.sqrt(c) * np.sqrt(alpha), np.full(3, np.sqrt(alpha))])
-    sig = signed_singular_values(Z, Kend, scale)
+    return JacobiFrames(tr, Z, sgn * acc_sign, ld + acc_log, Kend, scale)
+
+
+def conjugate_point_test(col: Collocation, X: NDArray, body_state, merge_tol: float = 1e-6,
+                         max_depth: int = 8, frames: JacobiFrames | None = None) -> ConjugateTest:
+    """Run the test on the converged collocation solution X.
+
+    ``body_state(s, Y) -> (m, n, u, c)`` maps the problem's variables at the collocation points to the
+    body-basis moments, forces and strains (each (P, 3)) and the stiffnesses c (3,). ``merge_tol``
+    (arclength units) joins crossings into one conjugate point of higher multiplicity; ``max_depth``
+    bounds the halvings of an interval whose count is ambiguous. ``frames``: those of X, where the
+    caller has them already (``jacobi_frames``).
+    """
+    fr = jacobi_frames(col, X, body_state) if frames is None else frames
+    tr, Z, signs, logs, scale = fr.tr, fr.Z, fr.signs, fr.logs, fr.scale
+    sig = signed_singular_values(Z, fr.Kend, scale)
     t = col.mesh.t[1:]
     det_changes = int(np.count_nonzero(signs[1:] * signs[:-1] < 0))
     lo, hi = _window_counts(sig, WINDOW)
@@ -423,6 +452,17 @@ def end_crossings(a: NDArray, b: NDArray) -> tuple[float, list[int], int] | None
     if net >= 0:
         return w, list(range(la - net, la)), 1
     return w, list(range(la, la - net)), -1
+
+
+def no_end_crossing(a: NDArray, b: NDArray) -> bool:
+    """Whether no ς(l) can have crossed zero between two nearby equilibria (ς(l) ascending, a before
+    and b after): the ς have the same signs at both, each moved by less than ``END_STEP`` (the
+    screen's threshold for a ς that moved: no ς jumped between ±1 and none passed zero and back), and
+    ``end_crossings`` finds none, unambiguously."""
+    if not np.array_equal(np.sign(a), np.sign(b)) or not np.max(np.abs(b - a)) < END_STEP:
+        return False
+    ends = end_crossings(a, b)
+    return ends is not None and not ends[1]
 
 
 def window(sig: NDArray, w: float) -> NDArray:

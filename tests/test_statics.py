@@ -117,6 +117,19 @@ def test_planar_circle_branch_point_is_exact(ring):
     assert [(s.kind, s.multiplicity) for s in planar.specials][0] == ("branch", 1)
 
 
+def test_fixed_point_gives_the_tangent_and_det_sign_of_the_bordered_solve(ring):
+    """Continuer.fixed_point's tangent and det sign (from the matrix bordered by e_λ) are those of
+    Continuer.tangent at the same point (bordered by its own tangent)."""
+    rs, planar, _, _ = ring
+    cont = rs.continuer("overcurvature", np.array([1.0, math.pi, 0.0]))
+    for pt in planar.points[1:3] + planar.points[-2:]:
+        u = np.concatenate([pt.X, [pt.lam]])
+        fixed = cont.fixed_point(u, pt.t)
+        t, sign = cont.tangent(np.concatenate([fixed.X, [fixed.lam]]), fixed.t)
+        assert fixed.det_sign == sign == pt.det_sign
+        assert np.max(np.abs(fixed.t - t)) < 1e-8
+
+
 def test_double_branch_points_of_the_ring_are_located(ring):
     """Below O_c* the ring's cos/sin mode pairs (degenerate by its rotational symmetry) go critical two
     at a time: each is one branch point of multiplicity 2 (det A keeps its sign across it), where the

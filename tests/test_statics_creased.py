@@ -197,3 +197,38 @@ def test_discrete_hessian_agrees_on_the_stable_creased_states(two_crease):
         assert res.converged
         assert res.stable == info["stable"] is True
         assert res.energy == pytest.approx(info["energy"], rel=0.01)
+
+
+def test_states_only_route_switches_from_the_circle_to_the_same_states(two_crease):
+    """The static start's route (states_only) leaves the circle just above the known O_c* instead of
+    locating the planar branch point, and reaches the full route's end states."""
+    rs, route = two_crease
+    fast = paper_route(rs, states_only=True)
+    assert "planar" not in [b.name for b in fast.branches]
+    for name in ("folded", "inverted", "cone_plus", "cone_minus"):
+        X, p = route.states[name]
+        Xf, pf = fast.states[name]
+        assert np.array_equal(p, pf)
+        assert np.max(np.abs(Xf - X)) < 1e-12 * np.max(np.abs(X))
+
+
+def test_points_keep_their_neighbours_index_only_where_the_full_test_agrees(two_crease, monkeypatch):
+    """Along the inverted branch through its fold most points get only ς(l) (analyse_after); every
+    point's labels and ς(l), det P(l) are those of the full conjugate-point test."""
+    import statics.route as route_module
+
+    rs, route = two_crease
+    X, p = route.states["inverted"]
+    full = []
+    test = route_module.conjugate_point_test
+    monkeypatch.setattr(route_module, "conjugate_point_test", lambda *a, **k: full.append(1) or test(*a, **k))
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", lam_bounds=(0.3, 1.5),
+                  stop_after=1)
+    assert len(full) < len(br.points) // 2
+    for pt in br.points:
+        ref = rs.analyse(cont, pt.X, pt.lam)
+        assert (pt.info["index"], pt.info["stable"], pt.info["backward"]) == (ref["index"], ref["stable"],
+                                                                              ref["backward"])
+        assert np.array_equal(pt.info["sigma_end"], ref["sigma_end"])
+        assert pt.info["logdetP_end"] == ref["logdetP_end"]
