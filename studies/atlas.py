@@ -20,6 +20,7 @@ dimensionless; γ in degrees at the interface.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -129,6 +130,27 @@ def _specials(br: Branch) -> list[dict]:
     return out
 
 
+def closed_at(cont: Continuer, br: Branch) -> int | None:
+    """The index of the point where the half-branch ``br`` has come back to its start (a closed curve in
+    (X, O_c), such as the n_c = 3 loop3 branch), or None: the first point k ≥ 3 whose distance from the
+    start (the continuer's metric) is below 1.5 times its step from point k − 1, after the branch has
+    been farther than 5 such steps from its start."""
+    u = [np.concatenate([p.X, [p.lam]]) for p in br.points]
+    far = 0.0
+    for k in range(1, len(u)):
+        d0 = math.sqrt(cont.dot(u[k] - u[0], u[k] - u[0]))
+        step = math.sqrt(cont.dot(u[k] - u[k - 1], u[k] - u[k - 1]))
+        if k >= 3 and far > 5.0 * step and d0 < 1.5 * step:
+            return k
+        far = max(far, d0)
+    return None
+
+
+def truncated(br: Branch, k: int) -> Branch:
+    """The half-branch up to and including point k, with the special points located before it."""
+    return Branch(br.name, br.param, br.points[:k + 1], [sp for sp in br.specials if sp.index <= k], "closed")
+
+
 def _special_list(br: AtlasBranch) -> str:
     return ", ".join(f"{s['type']} {s['value']:.5g}" for s in br.specials)
 
@@ -210,7 +232,12 @@ class NcAtlas:
         halves = []
         for direction in (-1.0, 1.0):
             start = cont.start_point(f.X, float(f.p[0]), direction)
-            halves.append(self._run(cont, start, f"{f.label}@{oc}{'-' if direction < 0 else '+'}"))
+            half = self._run(cont, start, f"{f.label}@{oc}{'-' if direction < 0 else '+'}")
+            k = closed_at(cont, half)
+            if k is not None:  # a closed curve: this half went all the way round, the other would repeat it
+                halves = [truncated(half, k)]
+                break
+            halves.append(half)
         t = time.perf_counter()
         br = self._finish(f"b{len(self.branches)}", rs, cont, halves, f"discovered at O_c = {oc}: {f.source}")
         self.log(f"branch {br.name} ({br.label()}): {len(br.points)} points over O_c ∈ "
@@ -252,6 +279,9 @@ class NcAtlas:
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
                     self.log(f"switch {name} at O_c = {sp['value']:.6g} failed: {err}")
                     continue
+                k = closed_at(br.cont, half)
+                if k is not None:
+                    half = truncated(half, k)
                 new = self._finish(name, br.cont_rs, br.cont, [half],
                                    f"switched at the branch point O_c = {sp['value']:.6g} of {br.name}")
                 if len(new.points) < 3 or self._repeats(new):
@@ -383,4 +413,4 @@ def config_record(cfg: AtlasConfig) -> dict:
     return d
 
 
-__all__ = ["AtlasBranch", "AtlasConfig", "NcAtlas", "atlas_for", "config_record"]
+__all__ = ["AtlasBranch", "AtlasConfig", "NcAtlas", "atlas_for", "closed_at", "config_record", "truncated"]

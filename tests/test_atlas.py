@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from studies.atlas import AtlasConfig, NcAtlas, atlas_for
+from statics.continuation import Branch, Special
+from studies.atlas import AtlasConfig, NcAtlas, atlas_for, closed_at, truncated
 from studies.atlas_cli import write_results
 from studies.atlas_merge import merge
 from studies.discovery import DiscoverySettings, DiscreteStart, discover, dynamic_starts, settle, shape_distance
@@ -202,3 +204,22 @@ def test_merge_joins_runs_of_separate_crease_counts(one_crease: dict, tmp_path) 
         merge(tmp_path / "m2", [tmp_path / "a", tmp_path / "c"])
     table = (tmp_path / "m" / "table.md").read_text().splitlines()
     assert len(table) == 4 and table[2].startswith("| 1 | ") and table[3].startswith("| 2 | ")
+
+
+def test_a_half_branch_that_comes_back_round_a_closed_curve_is_cut_there() -> None:
+    """closed_at / truncated: a half-branch that runs round a closed curve (the n_c = 3 loop3 branch
+    did, and on past its start, so every special point was listed and switched at twice) is cut at
+    its return; an open arc is not cut."""
+    class Metric:
+        def dot(self, a: np.ndarray, b: np.ndarray) -> float:
+            return float(np.dot(a, b))
+
+    phi = np.linspace(0.0, 2.6 * np.pi, 80)  # 1.3 turns round a circle in (X1, X2, λ)
+    pts = [SimpleNamespace(X=np.array([np.cos(f), np.sin(f)]), lam=2.0 + 0.5 * np.sin(2 * f)) for f in phi]
+    specials = [Special("fold", i, pts[i]) for i in (10, 50, 70)]
+    br = Branch("b", "overcurvature", pts, specials)
+    k = closed_at(Metric(), br)
+    assert k is not None and abs(phi[k] - 2 * np.pi) < 2 * (phi[1] - phi[0]), (k, phi[k] if k else None)
+    cut = truncated(br, k)
+    assert len(cut.points) == k + 1 and [sp.index for sp in cut.specials] == [10, 50]
+    assert closed_at(Metric(), Branch("arc", "overcurvature", pts[:60])) is None
