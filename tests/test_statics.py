@@ -119,7 +119,9 @@ def test_planar_circle_branch_point_is_exact(ring):
 
 def test_fixed_point_gives_the_tangent_and_det_sign_of_the_bordered_solve(ring):
     """Continuer.fixed_point's tangent and det sign (from the matrix bordered by e_λ) are those of
-    Continuer.tangent at the same point (bordered by its own tangent)."""
+    Continuer.tangent at the same point (bordered by its own tangent). Its factors are those of Newton's
+    last iterate, up to newton_tol (1 + max|u|) ~ 10⁻⁸ from the point here, hence the 10⁻⁶ on t
+    (measured: 6·10⁻⁸)."""
     rs, planar, _, _ = ring
     cont = rs.continuer("overcurvature", np.array([1.0, math.pi, 0.0]))
     for pt in planar.points[1:3] + planar.points[-2:]:
@@ -127,7 +129,7 @@ def test_fixed_point_gives_the_tangent_and_det_sign_of_the_bordered_solve(ring):
         fixed = cont.fixed_point(u, pt.t)
         t, sign = cont.tangent(np.concatenate([fixed.X, [fixed.lam]]), fixed.t)
         assert fixed.det_sign == sign == pt.det_sign
-        assert np.max(np.abs(fixed.t - t)) < 1e-8
+        assert np.max(np.abs(fixed.t - t)) < 1e-6
 
 
 def test_double_branch_points_of_the_ring_are_located(ring):

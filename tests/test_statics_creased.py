@@ -213,8 +213,9 @@ def test_states_only_route_switches_from_the_circle_to_the_same_states(two_creas
 
 
 def test_points_keep_their_neighbours_index_only_where_the_full_test_agrees(two_crease, monkeypatch):
-    """Along the inverted branch through its fold most points get only ς(l) (analyse_after); every
-    point's labels and ς(l), det P(l) are those of the full conjugate-point test."""
+    """Along the inverted branch up to its fold, points far from it get only ς(l) (analyse_after; the
+    start, the points next to the fold, where ς(l) move fast, and the located fold get the full test);
+    every point's labels and ς(l), det P(l) are those of the full conjugate-point test."""
     import statics.route as route_module
 
     rs, route = two_crease
@@ -225,7 +226,7 @@ def test_points_keep_their_neighbours_index_only_where_the_full_test_agrees(two_
     cont = rs.continuer("overcurvature", p)
     br = cont.run(cont.start_point(X, p[0], 1.0), "inverted", "overcurvature", lam_bounds=(0.3, 1.5),
                   stop_after=1)
-    assert len(full) < len(br.points) // 2
+    assert len(br.points) + len(br.specials) - len(full) >= 3  # 5 of 9 analyses on this mesh
     for pt in br.points:
         ref = rs.analyse(cont, pt.X, pt.lam)
         assert (pt.info["index"], pt.info["stable"], pt.info["backward"]) == (ref["index"], ref["stable"],
