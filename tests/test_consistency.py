@@ -284,12 +284,13 @@ def test_the_delay_law_report_puts_p_next_to_the_normal_forms():
     ("annulus_4crease_switch", []),
     pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
         "leg 0 at the library's 200 vertices: the creases sit off the D3 symmetry, the discrete rod does "
-        "not lose stability at the continuum's double branch point (−2.318) but folds at −2.620; the "
-        "dynamics' κ0 −2.5985 ± 0.015 is 0.83 % from that fold ((a) fails) and the fold has no continuum "
-        "counterpart, 13 % from the branch point ((b) fails); from 400 vertices on the discrete loss is "
-        "the branch point (+0.33 %, +0.15 % at 800) but the noise-seeded delay carries the fast ramps past "
-        "κ_max (no fit); leg 1 lands 3.7 % before its branch point on meshes without the scene's D3 "
-        "symmetry: docs/consistency.md"))),
+        "not lose stability at the continuum's double branch point (−2.318) but folds at −2.620 ((a) fails "
+        "by 0.83 %, (b) by 13 %); on D3-symmetric meshes (N an odd multiple of 3, creases mid-edge) its "
+        "loss is the double crossing, 3.46 % and 0.74 % before the branch point at 201 and 399 vertices, "
+        "but the symmetric ramps are seeded by round-off only and leave more than 12 % past it at "
+        "r ≥ 1/32 (too few onsets in the delay law's window); leg 1's discrete crossing lies 2.21 % and "
+        "1.37 % before its branch point at 201 and 399 vertices (order ≈ 0.7), so (b) fails at any "
+        "affordable mesh: docs/consistency.md"))),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
     report = check_scene(load_scene(name, overrides), tmp_path)
