@@ -49,13 +49,13 @@ def fitted_buckling_load(delta: NDArray[np.float64], force: NDArray[np.float64],
     return float(np.polynomial.polynomial.polyfit(delta[inside], force[inside], degree)[0])
 
 
-def statics_curve(wc_ratio: float, delta_max: float = 0.06, law: str = "linear", ds: float = 0.02
-                  ) -> Curve:
+def statics_curve(wc_ratio: float, delta_max: float = 0.06, law: str = "linear", ds: float = 0.02,
+                  h_max: float = 1.0 / 32.0) -> Curve:
     """The elastica's buckled branch from its first branch point in load control, up to δ_max, with
-    continuation steps ``ds``: (δ, P) in units of the full-width stiffness, and the located branch
-    point P_b."""
+    continuation steps ``ds`` on the collocation mesh of largest interval ``h_max``: (δ, P) in units
+    of the full-width stiffness, and the located branch point P_b."""
     spec = ElasticaSpec(wc_ratio=wc_ratio, law=law)
-    P_b, (cont, bp, col, _) = euler_load(spec)
+    P_b, (cont, bp, col, _) = euler_load(spec, h_max=h_max)
     start = cont.branch_start(bp, 1.0)
     delta, force = [0.0], [P_b]
     cur = start
