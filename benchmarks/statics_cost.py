@@ -141,10 +141,18 @@ def run_version(src: Path, state: Path, env_extra: dict | None = None, flag: str
 
 
 def checkout(rev: str, directory: Path) -> Path:
-    """A detached worktree of ``rev`` at ``directory`` (reused when it is already there)."""
+    """A detached worktree of ``rev`` at ``directory`` (reused when it is already there at ``rev``; one
+    at another commit, such as a former ``PREVIOUS``, is moved to ``rev``)."""
     if not (directory / "statics" / "collocation.py").exists():
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(directory), rev],
                        check=True, capture_output=True)
+    head = subprocess.run(["git", "-C", str(directory), "rev-parse", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    want = subprocess.run(["git", "-C", str(ROOT), "rev-parse", rev], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    if head != want:
+        subprocess.run(["git", "-C", str(directory), "checkout", "--detach", "--quiet", want], check=True,
+                       capture_output=True)
     return directory
 
 
