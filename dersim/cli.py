@@ -222,7 +222,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0 if report["passed"] else 1
 
 
-CHECK_FILES = ("consistency.json", "consistency.png")
+CHECK_FILES = ("consistency.json", "consistency.png", "step_study.png")
 """The files ``dersim check`` writes into its output directory."""
 
 

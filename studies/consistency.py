@@ -30,7 +30,8 @@ and the state the previous leg landed in, released, is where the next one starts
    another name than the start (the switch happened), both engines must name every state alike, and
    it is the next leg's start.
 
-Writes ``consistency.json`` (every figure above, per leg and run) and ``consistency.png`` (per leg:
+Writes ``consistency.json`` (every figure above, per leg and run), with a step study ``step_study.png``
+(``studies.step_study_plot``), and ``consistency.png`` (per leg:
 the dynamic ε(κ20a) traces of the symmetric and imperfect runs over the static branches of the start
 and of the landing state, stable black, unstable grey, special points marked).
 """
@@ -60,6 +61,7 @@ from statics.route import RodStatics
 from studies.bridge import BridgeResult, continuum_from_discrete, discrete_state
 from studies.consistency_judge import match_discretisation, match_dynamics, relative, step_convergence
 from studies.consistency_plot import draw
+from studies.step_study_plot import draw_step_study
 from studies.discrete_continuation import DiscreteBranch, locate_discrete_specials
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
@@ -235,6 +237,12 @@ def imperfect_scene(scene: Scene, amplitude: float) -> Scene:
 
 MAX_HANDOVERS = 3
 """How many times the check follows the dynamics past a static loss of stability they do not leave at."""
+PROBE_REACH = 1.0 + LAW_WINDOW
+"""The probe ramp goes to this multiple of a static loss of stability and holds there. No onset beyond
+the delay law's window is judged, and a probe that went further could snap at a later instability of a
+branch the rod went on along quietly: the three-crease loop's leg 0 passes its double branch point
+(−2.31845) onto a stable bifurcating branch that folds at −2.66897, 15 % past it, which a probe to
+1.25 × the point overshot."""
 
 
 def _holder(scene: Scene, kappa: float, q: NDArray, d1: NDArray) -> Simulation:
@@ -246,9 +254,10 @@ def _holder(scene: Scene, kappa: float, q: NDArray, d1: NDArray) -> Simulation:
 
 def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: float,
               start: tuple[NDArray, NDArray], say) -> Simulation | None:
-    """Ramp at ``rate`` to 1.25 × the static loss of stability and hold: None when the rod leaves its
-    branch on the way (the usual case), else the rod at rest there, on the branch it went on along."""
-    kappa_max = 1.25 * k_loss
+    """Ramp at ``rate`` to ``PROBE_REACH`` × the static loss of stability and hold: None when the rod
+    leaves its branch on the way (the usual case), else the rod at rest there, on the branch it went on
+    along."""
+    kappa_max = PROBE_REACH * k_loss
     probe = run_ramp(scene, rate, kappa_max, 8.0, settle=1.0,
                      approach=Approach(kappa=approach_fraction * k_loss), start=start)
     energy = probe.trace[:, 1] if probe.trace.size else np.zeros(1)
@@ -315,6 +324,7 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     draw(out_dir / "consistency.png", scene, figures, report)
+    draw_step_study(out_dir / "step_study.png", report)
     write_json(out_dir / "consistency.json", report)
     return report
 
@@ -376,7 +386,7 @@ def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: Br
         # the rod went on quietly past this loss of stability (an exchange of stability with a branch
         # that crosses here): the statics continue from where the dynamics are
         rs, res, _ = bridge_sim(scene, handed)
-        branch_kappa, branch_state = 1.25 * k_loss, _state(handed)
+        branch_kappa, branch_state = PROBE_REACH * k_loss, _state(handed)
         say(f"leg {leg.index}: the dynamics pass the static {loss['type']} at κ20a = {k_loss:.5g} without "
             f"leaving; continuing the statics from their state ({rs.label(res.X)}, ε = "
             f"{res.energy_continuum:.6g}) at κ20a = {res.p[2]:.5g}")

@@ -16,6 +16,7 @@ from dersim.ramps import RampResult, Refinement, fit_delay_law, run_ramp
 from studies.consistency import _fit, check_scene, schedule_legs, step_scene
 from studies.consistency import imperfect_scene
 from studies.consistency_judge import match_discretisation, match_dynamics, mesh_extrapolation, step_convergence
+from studies.step_study_plot import draw_step_study
 
 
 def test_kabsch_distance_removes_rigid_motion():
@@ -227,6 +228,22 @@ def test_a_refined_window_takes_its_own_fixed_steps():
     steps = np.diff(part.trace[:, 0])  # κ20a of every frame on the ramp (rate 1: κ20a steps = time steps)
     assert np.allclose(steps[(part.trace[1:, 0] > 0.05 + 1e-9) & (part.trace[1:, 0] < 0.15 - 1e-9)], 0.005)
     assert np.allclose(steps[(part.trace[1:, 0] > 0.15 + 1e-9) & (part.trace[1:, 0] < 0.25 - 1e-9)], 0.01)
+
+
+def test_the_step_study_figure_is_drawn_only_for_a_step_study(tmp_path):
+    rates, onsets = [1.0, 0.5, 0.25, 0.125], [7.1127, 7.09779, 7.08883, 7.08347]
+    law = {"rates": rates, "onsets": onsets, "rates_fitted": rates, "kappa0": 7.07542, "c": 0.0372, "p": 0.737,
+           "p_error": 4e-4}
+    entries = [{"rate": r, "h": 0.01, "converged": k, "observed_order": 2.0,
+                "runs": [{"h": 0.01, "h_window": 0.01 / d, "onset_kappa20a": k - 1e-4 / d ** 2} for d in (4, 8, 16)]}
+               for r, k in zip(rates, onsets)]
+    leg = {"leg": 0, "delay_law": {"symmetric": law}, "delay_law_judged": {"symmetric": law},
+           "judgement": {"dynamics": {"symmetric": {"matched": {"kind": "fold", "kappa20a": 7.075581}}}},
+           "step_convergence": {"integrator": "generalized_alpha", "tolerance": 1e-4, "rates": entries}}
+    assert draw_step_study(tmp_path / "s.png", {"scene": "x", "legs": [leg]})
+    assert (tmp_path / "s.png").stat().st_size > 0
+    assert not draw_step_study(tmp_path / "none.png", {"scene": "x", "legs": [{**leg, "step_convergence": None}]})
+    assert not (tmp_path / "none.png").exists()
 
 
 def test_the_delay_law_uncertainty_is_honest():
