@@ -21,8 +21,9 @@ and the state the previous leg landed in, released, is where the next one starts
    (normal forms: 2/3 at a fold, 1/2 at a noise-seeded branch point) over the fastest rates that
    follow one law (slower ones that leave earlier went through another instability and are reported
    as excluded); κ_0 is matched with the nearest static special point (relative difference, tolerance
-   ``Tolerances.onset`` — tight enough to tell a branch point from a fold 0.8 % later). The fastest
-   rate is rerun at half the step to show the onset converged in the step size.
+   ``Tolerances.onset`` — tight enough to tell a branch point from a fold 0.8 % later). With
+   ``step_check`` every fitted symmetric rate is rerun under generalized-α at fixed steps with the
+   window around its onset refined (``_step_study``) and the law refitted to the onsets as h → 0.
 4. **Landing.** The state each ramp settles in at κ_max is itself bridged to a continuum equilibrium
    (it must converge, be stable by the conjugate-point test, lie within ``Tolerances.shape`` of the
    discrete state); then released (κ20a → 0, with the structural imperfection), settled and bridged
