@@ -24,8 +24,11 @@ The group acts on the kernel through D_m, m = n/gcd(n, k). For m even (k = 1 for
 into two classes, through facet middles and through creases, and a line's two halves are copies of each
 other (T^{m/2} = −1 on the kernel: a pitchfork). For m odd (k = 2 for n = 6, every k for n = 5) all
 lines are conjugate, each fixed by a facet reflection and a crease reflection at once (for odd n every
-axis runs through a facet middle and the opposite crease), and a line's two halves are not: a
-transcritical pair, one branch curve through the point whose two sides are different states.
+axis runs through a facet middle and the opposite crease), and a line's two halves are not: two
+different states. For m = 3 (k = 2 for n = 6) the quadratic equivariant z̄² makes the point
+transcritical, one branch curve through it whose two sides are the two halves; for m ≥ 5 (n = 5) the
+first term that sees the angle is z̄^(m−1), so both halves leave on the same side, pitchfork-like, with
+energies equal to leading order (measured on the n_c = 5 folded branch: docs/statics.md).
 For k = 0 or n/2 the representation splits into two one-dimensional ones (a degeneracy that symmetry
 does not force) and the classes are R's two eigenvectors.
 
