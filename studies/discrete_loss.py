@@ -37,7 +37,7 @@ import time
 from numpy.typing import NDArray
 
 from scenarios.spec import Scene
-from studies.consistency import (bridge_sim, probe_past, ramp_scene_of, schedule_legs, settle,
+from studies.consistency import (PROBE_REACH, bridge_sim, probe_past, ramp_scene_of, schedule_legs, settle,
                                  static_path)
 from studies.discrete_continuation import DiscreteBranch, locate_discrete_loss, mesh_order
 
@@ -58,7 +58,7 @@ def passed_losses(scene: Scene, say) -> tuple[list[float], dict]:
 
 def discrete_start(scene: Scene, passed: list[float], say) -> tuple[float, NDArray, NDArray]:
     """(κ20a, q, d1): the scene's initial state settled at κ20a = 0, taken past each of ``passed`` by
-    the check's probe ramp (rate 1, to 1.25 × it, held); ValueError when the dynamics leave there."""
+    the check's probe ramp (rate 1, to ``PROBE_REACH`` × it, held); ValueError when the dynamics leave there."""
     sim = settle(scene, 10.0)
     kappa, state = 0.0, (sim.q.copy(), sim.system.frames.reference.u.numpy().copy())
     for k in passed:
@@ -66,7 +66,7 @@ def discrete_start(scene: Scene, passed: list[float], say) -> tuple[float, NDArr
         if held is None:
             raise ValueError(f"at {scene.rod.vertices} vertices the dynamics leave their branch near the "
                              f"continuum's κ20a = {k:.6g}: not the path of the check at its own mesh")
-        kappa, state = 1.25 * k, (held.q.copy(), held.system.frames.reference.u.numpy().copy())
+        kappa, state = PROBE_REACH * k, (held.q.copy(), held.system.frames.reference.u.numpy().copy())
     return kappa, state[0], state[1]
 
 
