@@ -330,10 +330,11 @@ class Continuer:
                 w = (to - cur.lam) / (new.lam - cur.lam)
                 guess = (1 - w) * u0 + w * u
                 guess[-1] = to
-                uf, okf = self.solve_fixed(guess)
+                landed = self.fixed_point(guess, cur.t)  # its factors give the tangent and det sign too
                 inside = [e for e in events if (e.point.lam - cur.lam) * (e.point.lam - to) <= 0]
-                if okf:
-                    new = self.make_point(uf, cur.t)
+                if landed is not None:
+                    new = landed
+                    self.attach(new)
                     if len(inside) < len(events):
                         # an unlocated point sits at the full step's end, past the target: look again
                         inside = self._step_events(cur, new, ds * w) or inside
