@@ -2,7 +2,8 @@
 ``ribbon_reduced_width``, 202 vertices, δ ramped to 0.06 over 60 time units with damping 1) against the
 statics' planar elastica: the buckling load P_b within 1 % for w_c/w = 1, 0.5, 0.1 and the
 force–displacement curves within 0.2 % over δ ∈ [0.01, 0.05] (measured: P_b 1e-6, 7e-6, 1.6e-4; curves
-4.8e-5, 4.9e-5, 9.2e-4). ~20 s per case."""
+4.8e-5, 4.9e-5, 9.2e-4). 4–6 s per case (20–40 s at load 19): w_c/w = 0.1, the hardest, runs by
+default, the others under -m slow."""
 
 from __future__ import annotations
 
@@ -13,8 +14,8 @@ import pytest
 from studies.ribbon import compare
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("wc_ratio", [1.0, 0.5, 0.1])
+@pytest.mark.parametrize("wc_ratio", [pytest.param(1.0, marks=pytest.mark.slow),
+                                      pytest.param(0.5, marks=pytest.mark.slow), 0.1])
 def test_ribbon_buckling_load_matches_the_elastica(wc_ratio: float) -> None:
     run = compare(wc_ratio)
     assert abs(run["fit_bias"]) < 1e-5  # the fit itself, on the statics' own branch
