@@ -300,14 +300,13 @@ def test_the_delay_law_report_puts_p_next_to_the_normal_forms():
     # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
     ("annulus_4crease_switch", []),
     pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
-        "leg 0 at the library's 200 vertices: the creases sit off the D3 symmetry, the discrete rod does "
-        "not lose stability at the continuum's double branch point (−2.318) but folds at −2.620 ((a) fails "
-        "by 0.83 %, (b) by 13 %); on D3-symmetric meshes (N an odd multiple of 3, creases mid-edge) its "
-        "loss is the double crossing, 3.46 % and 0.74 % before the branch point at 201 and 399 vertices, "
-        "but the symmetric ramps are seeded by round-off only and leave more than 12 % past it at "
-        "r ≥ 1/32 (too few onsets in the delay law's window); leg 1's discrete crossing lies 2.21 % and "
-        "1.37 % before its branch point at 201 and 399 vertices (order ≈ 0.7), so (b) fails at any "
-        "affordable mesh: docs/consistency.md"))),
+        "leg 0 passes the continuum's double branch point (−2.318) onto a stable bifurcating branch and "
+        "snaps at that branch's fold −2.669, which the check's statics now reach (probe to 1.1 × the loss); "
+        "its discrete fold lies 1.8 % before it at the library's 200 vertices and converges at first order "
+        "(−1.75 %, −0.92 % at 201, 399 vertices with the imperfection), so (b) fails below ~1800 vertices; "
+        "on D3-symmetric meshes the symmetric ramps are seeded by round-off only (no departure within 12 % "
+        "of the double point at r ≥ 1/32); leg 1's discrete crossing lies 2.21 % and 1.37 % before its "
+        "branch point at 201 and 399 vertices: docs/consistency.md"))),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
     report = check_scene(load_scene(name, overrides), tmp_path)
