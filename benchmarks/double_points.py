@@ -2,7 +2,7 @@
 D_n-symmetric collocation mesh, with every interval halved, and on the mesh graded from s = 0, for
 docs/statics.md ("Stability with multiplicity").
 
-    python benchmarks/double_points.py [n_c ...] [--switch]        (default 5 6)
+    python benchmarks/double_points.py [n_c ...] [--switch]        (default 5 6; 4 for its simple point)
 
 Scene ``annulus_2crease`` with rest.count = rod.length = n_c and rest.overcurvature = 0.45: the cached
 folded state (the paper's route) is continued without the conjugate-point test to O_c = START[n_c],
@@ -30,7 +30,7 @@ from statics.symmetry import classify, state_isotropy
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "double_points.json"
-START = {5: 1.22, 6: 1.13}
+START = {4: 1.24, 5: 1.22, 6: 1.13}
 SPAN = 0.06
 MESHES = {"symmetric": MeshSettings(), "symmetric, halved": MeshSettings(refine=1),
           "graded from 0": MeshSettings(symmetric=False)}
