@@ -481,6 +481,22 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     in_window = {v: [r for r in rr if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= window]
                  for v, rr in runs.items()}
     fits = {v: _fit(rs_runs, first.specials) for v, rs_runs in in_window.items()}
+    # the law over at least five rates: where only four follow it (a slower ramp left through another
+    # instability first), rates between the fitted ones fill in
+    for variant in variants:
+        extra = fill_rates(fits[variant].get("rates_fitted", []))
+        for rate in extra:
+            say(f"leg {leg.index}: {variant} ramp at rate {rate:.4g} (a fifth rate for the delay law)")
+            ladders[variant].append(rate)
+            try:
+                runs[variant].append(run_ramp(scenes[variant], rate, kappa_max, hold, settle=1.0,
+                                              approach=approach(rate), start=start_state))
+            except SimulationError as exc:
+                failed.append({"variant": variant, "rate": rate, "error": str(exc)})
+        if extra:
+            in_window[variant] = [r for r in runs[variant]
+                                  if r.onset_kappa20a is not None and abs(r.onset_kappa20a) <= window]
+            fits[variant] = _fit(in_window[variant], first.specials)
     handovers = [{"label": br.label, "kappa20a_from": float(br.kappa[0]), "specials": br.specials}
                  for br in path[:-1]]
     # the onsets as h → 0: the rates the symmetric law was fitted over, again at h/2 and h/4
@@ -689,6 +705,17 @@ def _step_study(scene: Scene, runs: list[RampResult], rates: list[float], k_loss
     return {"rates": entries, "passed": passed, "tolerance": tolerance, "integrator": integrator,
             "wall_seconds": time.perf_counter() - t0,
             "converged_runs": converged if complete else [], "step_errors": errors if complete else {}}
+
+
+def fill_rates(fitted: list[float], needed: int = 5) -> list[float]:
+    """Rates that bring a delay law fitted over ``fitted`` (four or more, fastest first) to ``needed``:
+    the geometric means of consecutive fitted rates, the slowest pair first (where the law's asymptotic
+    regime is); none when there is no fit or it has enough."""
+    if len(fitted) < 4:
+        return []
+    slow_first = sorted(fitted)
+    means = [math.sqrt(a * b) for a, b in zip(slow_first, slow_first[1:])]
+    return means[:max(0, needed - len(fitted))]
 
 
 def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, float] | None = None) -> dict:

@@ -13,7 +13,7 @@ from dersim.model import build_model
 from scenarios.loader import load_scene
 from scenarios.vocabulary import kabsch_distance
 from dersim.ramps import RampResult, Refinement, fit_delay_law, run_ramp
-from studies.consistency import _fit, check_scene, schedule_legs, step_scene
+from studies.consistency import _fit, check_scene, fill_rates, schedule_legs, step_scene
 from studies.consistency import imperfect_scene
 from studies.consistency_judge import match_discretisation, match_dynamics, mesh_extrapolation, step_convergence
 from studies.step_study_plot import draw_step_study
@@ -264,6 +264,13 @@ def test_the_delay_law_uncertainty_is_honest():
     assert 0.9 <= covered_p <= 0.99 and 0.9 <= covered_k0 <= 0.99
     assert np.mean([law.chi2 for law in laws]) == pytest.approx(2.0, rel=0.25)
     assert all(law.dof == 2 and len(law.residuals) == 5 for law in laws)
+
+
+def test_a_fifth_rate_fills_in_between_the_slowest_fitted_pair():
+    """Four rates that follow the law (the one-crease leg 0: r = 0.0625 left early) get their geometric
+    mean of the slowest pair; five or more, or no fit, get none."""
+    assert fill_rates([1.0, 0.5, 0.25, 0.125]) == pytest.approx([0.125 * 2 ** 0.5])
+    assert fill_rates([1.0, 0.5, 0.25, 0.125, 0.0625]) == [] and fill_rates([1.0, 0.5]) == []
 
 
 def _ramp(rate: float, onset: float) -> RampResult:
