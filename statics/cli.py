@@ -33,91 +33,23 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from logs.jsonio import write_json
 from scenarios.spec import Scene
 from statics.cache import static_solution
+from statics.collocation import Collocation
 from statics.continuation import Branch, Continuer, Settings, stderr_progress, switched_branch_name
 from statics.diagram import draw_diagram, scene_title
+from statics.elastica import Elastica, elastica_spec, euler_load
 from statics.judge import Judge, unconverged
-from statics.symmetry import classify
-
-if TYPE_CHECKING:
-    from statics.scene_key import SceneKey
+from statics.params import canonical_param, check_target, is_scene_key, scene_key_target
 from statics.route import MeshSettings, RodStatics
-
-ALIASES = {"overcurvature": "overcurvature", "oc": "overcurvature", "rest.overcurvature": "overcurvature",
-           "crease_angle": "crease_angle", "gamma": "crease_angle", "angle_deg": "crease_angle",
-           "rest.angle_deg": "crease_angle", "kappa20a": "kappa20a", "actuation": "kappa20a",
-           "delta": "delta", "shortening": "delta"}
-
+from statics.symmetry import classify
 
 STATICS_FILES = ("branches.csv", "special_points.json", "diagram.png")
 """The files a continuation writes into its output directory."""
-
-
-def canonical_param(param: str) -> str:
-    """The parameter's canonical name (aliases: oc, gamma, angle_deg, actuation, shortening, …); a
-    dotted name that is no alias is a scene key and is returned as it is."""
-    try:
-        return ALIASES[param.lower()]
-    except KeyError:
-        if "." in param:
-            return param
-        raise ValueError(f"--param {param!r}: one of overcurvature, crease_angle, kappa20a, delta, or a "
-                         "scene key such as rest.crease[0].angle_deg") from None
-
-
-def is_scene_key(name: str) -> bool:
-    """Whether a canonical parameter name is a scene key (continued by ``statics.scene_key``)."""
-    return name not in ALIASES.values()
-
-
-def check_target(scene: Scene, param: str, to: float, source: str | None = None,
-                 overrides: list[str] | tuple[str, ...] = ()) -> str:
-    """``param``'s canonical name, after checking that ``scene`` has it and ``to`` is in its range.
-
-    Ranges are the scene file's: O_c in [0, 1e3], γ in (0, 360) degrees; κ20a and δ any finite number
-    (δ below the rod length); a scene key's own range (``scene`` loaded from ``source`` with
-    ``overrides``, which a scene key needs). Raises ValueError naming the option, the value and what is
-    allowed.
-    """
-    name = canonical_param(param)
-    if not math.isfinite(to):
-        raise ValueError(f"--to {to!r}: must be a finite number")
-    if is_scene_key(name):
-        _scene_key(name, to, source, overrides)
-        return name
-    if name == "delta" and scene.rod.closed:
-        raise ValueError(f"--param {param!r}: delta (end shortening) is for open rods; scene "
-                         f"{scene.name!r} is closed (use overcurvature, crease_angle or kappa20a)")
-    if name != "delta" and not scene.rod.closed:
-        raise ValueError(f"--param {param!r}: an open rod (the clamped–clamped elastica) continues in delta")
-    if name == "overcurvature" and not 0.0 <= to <= 1e3:
-        raise ValueError(f"--to {to!r}: overcurvature O_c must be in [0, 1000]")
-    if name == "crease_angle":
-        if not scene.rest.creases:
-            raise ValueError(f"--param {param!r}: scene {scene.name!r} has no creases")
-        if not 0.0 < to < 360.0:
-            raise ValueError(f"--to {to!r}: the crease angle γ is in degrees, in (0, 360)")
-    if name == "kappa20a" and not scene.actuation:
-        raise ValueError(f"--param {param!r}: scene {scene.name!r} has no [[actuation]] segment")
-    if name == "delta" and not abs(to) < scene.rod.length:
-        raise ValueError(f"--to {to!r}: the end shortening δ must be below the rod length "
-                         f"{scene.rod.length:g}")
-    return name
-
-
-def _scene_key(name: str, to: float, source: str | None, overrides) -> "SceneKey":
-    from statics.scene_key import scene_key
-
-    if source is None:
-        raise ValueError(f"--param {name!r}: a scene key is continued from the scene's file or library "
-                         "name (source), which was not given")
-    return scene_key(source, list(overrides), name, to)
 
 
 def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch: bool = True,
@@ -139,14 +71,14 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     every special point) and the summary gains "disagreements" (``Judge.disagreements``) and
     "unconverged" (the points where it could not decide)."""
     param = canonical_param(param)
-    key = _scene_key(param, to, source, overrides) if is_scene_key(param) else None
+    key = scene_key_target(param, to, source, overrides) if is_scene_key(param) else None
     if key is not None and curve is not None:
         raise ValueError(f"--curve {curve!r}: fold curves are followed from overcurvature, crease_angle "
                          f"or kappa20a, not from the scene key {param!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not scene.rod.closed:
-        branches = _elastica_branches(param, to, progress)
+        branches = _elastica_branches(scene, param, to, progress)
         display = 1.0
     else:
         if starts is None:
@@ -258,23 +190,23 @@ def _switch_all(cont: Continuer, br: Branch, bounds, progress, max_steps: int = 
     return new
 
 
-def _elastica_branches(param: str, to: float, progress) -> list[Branch]:
-    from statics.collocation import Collocation
-    from statics.elastica import Elastica, ElasticaSpec, euler_load
-
+def _elastica_branches(scene: Scene, param: str, to: float, progress) -> list[Branch]:
+    """The straight branch to its first branch point in load control, then the buckled branch in δ to
+    ``to``, for the elastica of the scene's ``[bending]`` (``statics.elastica.elastica_spec``)."""
     if param != "delta":
         raise ValueError(f"--param {param!r}: an open rod (the clamped–clamped elastica) continues in delta")
+    spec = elastica_spec(scene)
     t0 = time.perf_counter()
-    P, (cont, bp, col, _) = euler_load(progress=progress)
+    P, (cont, bp, col, _) = euler_load(spec, progress=progress)
     straight = Branch("straight", "P", [bp])
     straight.specials = []
     straight.wall_s = time.perf_counter() - t0
-    buck = cont.run(cont.branch_start(bp, 1.0), "buckled:P", "P", max_steps=4)
-    prob = Elastica(ElasticaSpec(), "displacement")
+    buck = cont.run(cont.branch_start(bp, 1.0), "buckled:P", "P", ds=0.5, max_steps=4, locate=False)
+    prob = Elastica(spec, "displacement")
     cd = Collocation(prob, col.mesh)
     q = buck.points[-1]
     d0 = 1.0 - col.split(q.X)[0][-1, 4]
-    c2 = Continuer(cd, np.array([0.0, d0, 1.0]), 1, np.ones(6), Settings(ds=0.01, dlam_max=0.02),
+    c2 = Continuer(cd, np.array([0.0, d0, spec.wc_ratio]), 1, np.ones(6), Settings(ds=0.01, dlam_max=0.02),
                    analyse=lambda c, X, lam: {"energy": _elastica_energy(cd, prob, X, c.params(lam)),
                                               "P": Elastica.load(cd.split(X)[0][0])},
                    progress=progress)

@@ -26,7 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scenarios.delta import delta
+from scenarios.spec import Scene
 from statics.collocation import Collocation, Mesh, graded_mesh
+from statics.continuation import Continuer, Settings
 from statics.rest import delta_prime
 
 PARAMS = ("P", "delta", "wc_ratio")
@@ -54,6 +56,40 @@ class ElasticaSpec:
     def features(self) -> list[float]:
         (b1, e1), (b2, e2) = self.plateaus()
         return [b1, e1, b2, e2]
+
+
+def elastica_spec(scene: Scene) -> ElasticaSpec:
+    """The elastica of an open-rod scene: w_c/w, l_c, C and the moment law from its ``[bending]``.
+
+    B ≡ 1 (no profile) gives w_c/w = 1. A profile must be eq. S12's: ``bending.base`` = w_c/w and two
+    ``[[bending.segment]]`` plateaus of value 1 and one width C, laid out as S12 lays them on a unit
+    elastica that starts at an offset o of the rod's arclength (a discrete clamp holds its end edge, so
+    a library ribbon is 1 + h long with o = h/2; ``scenarios/library/ribbon_reduced_width.toml``). The
+    tanh law must act on κ2, the bending the ribbon buckles in. Raises ValueError naming the key, its
+    value and what the statics accept.
+    """
+    b = scene.bending
+    if b.law == "tanh" and "kappa2" not in b.components:
+        raise ValueError(f"bending.components = {list(b.components)!r}: the elastica bends in κ2; the "
+                         "tanh law must include 'kappa2'")
+    law = {"law": b.law, "kappa_y": b.kappa_y, "alpha": b.alpha} if b.law == "tanh" else {}
+    if b.uniform:
+        return ElasticaSpec(**law)
+    if b.table_s:
+        raise ValueError("bending.s: the open-rod statics (SI §6) take B(s) as eq. S12's two full-width "
+                         "plateaus ([[bending.segment]]), not as a table")
+    segs = sorted(b.segments, key=lambda g: g.begin)
+    if len(segs) != 2 or any(g.value != 1.0 or g.C != segs[0].C for g in segs):
+        raise ValueError(f"bending.segment = {[(g.begin, g.end, g.value, g.C) for g in segs]!r}: the statics "
+                         "take eq. S12's two plateaus of value 1 and one width C")
+    offset = 0.5 * (segs[0].begin + segs[1].end - 1.0)
+    spec = ElasticaSpec(wc_ratio=b.base, l_c=segs[0].begin - offset, C=segs[0].C, **law)
+    laid = [x + offset for x in spec.features()]
+    given = [segs[0].begin, segs[0].end, segs[1].begin, segs[1].end]
+    if spec.l_c <= 0.0 or not np.allclose(laid, given, rtol=0.0, atol=1e-9):
+        raise ValueError(f"bending.segment = {given!r}: not eq. S12's layout of a unit elastica (plateaus "
+                         f"[l_c, l_c + (1 − 3l_c)/2], [2l_c + (1 − 3l_c)/2, 1 − l_c] shifted by one offset)")
+    return spec
 
 
 class Elastica:
@@ -156,8 +192,6 @@ def euler_load(spec: ElasticaSpec = ElasticaSpec(), h_max: float = 1.0 / 32.0, P
                progress=None) -> tuple[float, object]:
     """The first branch point on the straight branch in load control, P_b (4π² for w_c/w = 1), and the
     Continuer at it (for switching onto the buckled branch)."""
-    from statics.continuation import Continuer, Settings
-
     prob = Elastica(spec, "load")
     col = Collocation(prob, elastica_mesh(spec, h_max))
     p = np.array([1.0, 0.0, spec.wc_ratio])

@@ -38,6 +38,7 @@ from scenarios.spec import Scene
 from statics.branch_curves import follow_branch
 from statics.continuation import Branch, branch_name_parts
 from statics.fold_curves import FoldCurve, follow_fold
+from statics.params import canonical_param, check_target
 
 REGION_FILES = ("fold_curves.csv", "region.png")
 """The files the two-parameter continuation adds to the output directory."""
@@ -61,8 +62,6 @@ class RegionCurve:
 def check_curve(scene: Scene, param: str, curve: str, to2: float) -> str:
     """``curve``'s canonical name after checking it against the scene and ``to2`` against its range
     (the ranges of ``--to``); it must differ from ``param``. ValueError names option, value and rule."""
-    from statics.cli import canonical_param, check_target
-
     if not scene.rod.closed:
         raise ValueError(f"--curve {curve!r}: fold curves are computed for closed annuli only")
     try:

@@ -57,6 +57,17 @@ def crease_weights(scene: Scene) -> NDArray:
     return turns / turns[0]
 
 
+def check_bending(scene: Scene) -> None:
+    """Raise ValueError unless the scene's bending is the closed-annulus statics' own: B ≡ 1 and
+    f(κ) = κ (a ``[bending]`` profile or the tanh law is for the dynamics and the open-rod elastica)."""
+    bending = scene.bending
+    if not bending.uniform or bending.law != "linear":
+        raise ValueError(f"bending = {{law = {bending.law!r}, base = {bending.base:g}, segments = "
+                         f"{len(bending.segments)}, table = {len(bending.table_s)} knots}}: the closed-annulus "
+                         "statics have B ≡ 1 and f(κ) = κ; a stiffness profile or the tanh law is for the "
+                         "dynamics and the open-rod elastica (SI §6)")
+
+
 class ClosedRod:
     """The BVP (S4, S7) of a closed annulus clamped at s = 0 (the middle of a facet)."""
 
@@ -67,6 +78,7 @@ class ClosedRod:
     def __init__(self, scene: Scene):
         if not scene.rod.closed:
             raise ValueError("rod.closed = false: the Kirchhoff statics treats closed annuli (S7)")
+        check_bending(scene)
         self.scene = scene
         self.rest: RestCurvature = rest_curvature(scene)
         self.l = scene.rod.length

@@ -20,6 +20,7 @@ from typing import Any
 
 from scenarios.errors import SceneError
 from scenarios.loader import parse_override
+from statics.params import canonical_param
 
 TASKS = ("run", "statics", "check")
 MODES = ("product", "zip")
@@ -61,8 +62,6 @@ class Study:
             raise SceneError("grid", {a.key: len(a.values) for a in self.axes},
                              "--zip needs the same number of values for every key")
         if self.task == "statics":
-            from statics.cli import canonical_param
-
             if not {"param", "to"} <= set(self.options):
                 raise SceneError("statics", sorted(self.options), "the statics task needs --param and --to")
             try:
