@@ -87,8 +87,10 @@ def test_dynamics_stays_at_the_stable_state_and_leaves_the_saddle(one_crease_inv
 @pytest.mark.slow
 def test_six_crease_double_point_and_its_two_bifurcating_branches():
     """n_c = 6, γ = 90°, the folded branch from O_c = 0.45: index 0, then 2 past the double branch point
-    at O_c ≈ 1.15272 (two conjugate points entering together); the discrete Hessian (900 vertices)
-    gains its two negative eigenvalues there too.
+    at O_c = 1.1527235 (two conjugate points entering together); the discrete Hessian (900 vertices)
+    gains its two negative eigenvalues there too. On the D_6-symmetric collocation mesh the point is
+    located to 10⁻⁶: 1.1527234928 on the default mesh and 1.1527234994 with every interval halved (432
+    and 864 intervals, continued from O_c = 1.13; docs/statics.md "Stability with multiplicity").
 
     At the double point the kernel carries the wave-number-2 class of D_6 (T rotates it by 120°): all
     fixed lines are conjugate, each fixed by the facet reflection at s = 0 and the crease reflection at
@@ -109,11 +111,8 @@ def test_six_crease_double_point_and_its_two_bifurcating_branches():
                   to=1.2)
     (double,) = [s for s in br.specials if s.kind == "branch" and s.multiplicity == 2]
     bp = double.point
-    assert bp.info["located"] and bp.info["bracket"] < 1e-6 and bp.info["split"] < 1e-5
-    # located, but not to 1e-6: the default mesh splits the pair (the two ς(l) zeros lie ≳ 8e-6 apart) and
-    # near the transcritical point correctors reach the bifurcating branches, so runs whose steps differ
-    # gave 1.1527146 and 1.1527325; the mesh halved gives 1.1527235 (docs/statics.md)
-    assert bp.lam == pytest.approx(1.15272, abs=5e-5)
+    assert bp.info["located"] and bp.info["bracket"] < 1e-4 and bp.info["split"] < 1e-6
+    assert bp.lam == pytest.approx(1.1527235, abs=1e-6)
     seen = _compare(rs, cont, br, vertices=900, lo=1.0)
     assert seen.get(0, 0) >= 1 and seen.get(2, 0) >= 1, seen
     with pytest.raises(RuntimeError, match="multiplicity 2"):
