@@ -36,7 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-from logs.jsonio import write_json
+from logs.jsonio import dumps, write_json
+from logs.output_dir import OutputDirError, prepare
+from scenarios.arguments import finite_float
+from scenarios.errors import SceneError
+from scenarios.loader import load_scene
 from scenarios.spec import Scene
 from statics.cache import static_solution
 from statics.collocation import Collocation
@@ -45,6 +49,7 @@ from statics.diagram import draw_diagram, scene_title
 from statics.elastica import Elastica, elastica_spec, euler_load
 from statics.judge import Judge, unconverged
 from statics.params import canonical_param, check_target, is_scene_key, scene_key_target
+from statics.region import REGION_FILES, check_curve, fold_region
 from statics.route import MeshSettings, RodStatics
 from statics.symmetry import classify
 
@@ -94,8 +99,6 @@ def run_statics(scene: Scene, param: str, to: float, out_dir: str | Path, switch
     draw_diagram(out / "diagram.png", branches, param, display, title=scene_title(scene, param, to))
     region = None
     if curve is not None:
-        from statics.region import fold_region
-
         region = fold_region(branches, starts, param, canonical_param(curve), to2, out, progress)
     mus = [abs(pt.info["mu"]) for b in branches for pt in b.points if "mu" in pt.info]
     max_mu = max(mus) if mus else 0.0
@@ -268,7 +271,6 @@ def _cell(v):
 
 def build_parser() -> argparse.ArgumentParser:
     """The arguments of ``python -m statics.cli`` (those of ``dersim statics`` plus mesh and switching)."""
-    from scenarios.arguments import finite_float
 
     ap = argparse.ArgumentParser(prog="python -m statics.cli", description=__doc__.splitlines()[0])
     ap.add_argument("scene", help="library name or path to a scene file")
@@ -293,10 +295,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Continue a scene's equilibria; a mistake in the input is one line on stderr and exit status 2."""
-    from logs.output_dir import OutputDirError, prepare
-    from logs.jsonio import dumps
-    from scenarios.errors import SceneError
-    from scenarios.loader import load_scene
 
     args = build_parser().parse_args(argv)
     try:
@@ -306,8 +304,6 @@ def main(argv: list[str] | None = None) -> int:
         if (args.curve is None) != (args.to2 is None):
             raise ValueError("--curve and --to2: give both or neither")
         if args.curve is not None:
-            from statics.region import REGION_FILES, check_curve
-
             check_curve(scene, args.param, args.curve, args.to2)
             files = STATICS_FILES + REGION_FILES
         target = prepare(args.out, files, force=args.force)

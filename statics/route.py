@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,11 +24,10 @@ from scenarios.spec import Scene
 from statics.collocation import Collocation, Mesh, dihedral_mesh, graded_mesh
 from statics.continuation import Branch, Continuer, Point, Settings
 from statics.rod import PARAMS, ClosedRod, body_state, frames
+from statics.scene_key import KeyedRod, SceneKey
 from statics.stability import conjugate_point_test, jacobi_frames, no_end_crossing
 from statics.symmetry import crease_symmetry
 
-if TYPE_CHECKING:
-    from statics.scene_key import SceneKey
 
 
 @dataclass(frozen=True)
@@ -88,14 +87,12 @@ class RodStatics:
     mesh_settings: MeshSettings = field(default_factory=MeshSettings)
     settings: Settings = field(default_factory=Settings)
     progress: Callable[[str], None] | None = None
-    key: "SceneKey | None" = None
+    key: SceneKey | None = None
 
     def __post_init__(self) -> None:
         if self.key is None:
             self.rod = ClosedRod(self.scene)
         else:
-            from statics.scene_key import KeyedRod
-
             self.rod = KeyedRod(self.scene, self.key)
         self.mesh = scene_mesh(self.scene, self.mesh_settings)
         self.col = Collocation(self.rod, self.mesh)
