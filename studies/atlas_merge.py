@@ -23,19 +23,25 @@ SHARED = ("angle_deg", "lo", "hi", "seeds", "samples", "quick", "max_steps", "sw
 
 
 def special_points(r: dict) -> list[dict]:
-    """The special points of one crease count's atlas by O_c, each once: a closed branch that both halves
-    of its continuation went round lists every point twice (equal type, branch and O_c to 10⁻⁶)."""
+    """The special points of one crease count's atlas by O_c, each once, with the branches it was found
+    on (``branches``): a closed branch that both halves of its continuation went round, and switched
+    branches that run back over computed ones, find the same point again (equal type and O_c to
+    10⁻³, equal ε to 10⁻² relative). A located copy is preferred to a bracketed one."""
     out: list[dict] = []
-    for s in sorted(r["special_points"], key=lambda s: (s["branch"], s["type"], s["value"])):
-        if not any(o["branch"] == s["branch"] and o["type"] == s["type"] and abs(o["value"] - s["value"]) < 1e-6
-                   for o in out):
-            out.append(s)
+    for s in sorted(r["special_points"], key=lambda s: (not s.get("located", True), s["value"])):
+        same = [o for o in out if o["type"] == s["type"] and abs(o["value"] - s["value"]) < 1e-3
+                and abs(o["energy"] - s["energy"]) <= 1e-2 * abs(o["energy"])]
+        if same:
+            if s["branch"] not in same[0]["branches"]:
+                same[0]["branches"].append(s["branch"])
+        else:
+            out.append(s | {"branches": [s["branch"]]})
     return sorted(out, key=lambda s: s["value"])
 
 
 def table(doc: dict) -> str:
     """The markdown table of docs/atlas.md: per n_c the branches, the special points (type, O_c, ε,
-    multiplicity where > 1, branch), the stable states at each sample value (label, ε; † where the
+    multiplicity where > 1, "not located" where the located point is only bracketed, the branches), the stable states at each sample value (label, ε; † where the
     dynamics decided) and the wall time (total, then discovery / continuation / switching / samples)."""
     samples = [str(v) for v in doc["config"]["samples"]]
     head = ["n_c", "branches", "special points (type O_c, ε; branch)"] + [f"O_c = {v}" for v in samples] + \
@@ -47,7 +53,8 @@ def table(doc: dict) -> str:
             lines.append(f"| {n} | — | failed: {r['error'][:120]} |" + " |" * (len(head) - 3))
             continue
         sp = "; ".join(f"{s['type']} {s['value']:.5g} (ε {s['energy']:.4g}"
-                       f"{', ×' + str(s['multiplicity']) if s.get('multiplicity', 1) > 1 else ''}; {s['branch']})"
+                       f"{', ×' + str(s['multiplicity']) if s.get('multiplicity', 1) > 1 else ''}"
+                       f"{'' if s.get('located', True) else ', not located'}; {', '.join(s['branches'])})"
                        for s in special_points(r)) or "—"
         states = [", ".join(f"{e['label']} {e['energy']:.4g}{'' if e['decided_by'] == 'agree' else ' †'}"
                             for e in r["stable_states"].get(v, [])) or "—" for v in samples]
