@@ -1,10 +1,10 @@
 """Cost of discovery's settling runs under two settings, and whether they reach the same states.
 
     python benchmarks/discovery_settling.py [--compare tolerance|rest|mesh] [--creases 3]
-                                            [--overcurvature 1.5] [--repeats 1]
+                                            [--overcurvature 1.5] [--repeats 1] [--default-starts]
 
 Each start of ``studies.discovery.dynamic_starts`` (the circle perturbed by seed 1 at amplitude 0.05,
-tilted ±0.6 rad, pulsed κ20a = ±6 on one gap) is settled (damped implicit Euler, ``studies.discovery.settle``)
+tilted ±0.6 rad, pulsed κ20a = ±6 on one gap; with ``--default-starts`` discovery's own starts) is settled (damped implicit Euler, ``studies.discovery.settle``)
 under both settings of the comparison, the two alternating start by start so that the machine's load
 falls on both alike:
 
@@ -16,7 +16,7 @@ Records per start and setting the wall time, the final time, the step count, the
 settled state; the summary is the ratio of the total wall times (before/after) and whether every start
 reached the same state (label equal, ε within the deduplication tolerance 2×10⁻³: ε is compared on the
 same mesh only, so ``mesh`` compares the labels and the continuum ε the bridge converges to).
-Writes benchmarks/results/discovery_settling[_rest|_mesh].json.
+Writes benchmarks/results/discovery_settling[_rest|_mesh][_default].json.
 """
 
 from __future__ import annotations
@@ -52,9 +52,12 @@ def main() -> None:
     ap.add_argument("--creases", type=int, default=3)
     ap.add_argument("--overcurvature", type=float, default=1.5)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--default-starts", action="store_true",
+                    help="discovery's own starts (two perturbations, tilts, pulses on one gap and on all)")
     args = ap.parse_args()
     key, values = COMPARISONS[args.compare]
-    base = DiscoverySettings(seeds=(1,), amplitudes=(0.05,), pulse_gaps="one")
+    base = DiscoverySettings() if args.default_starts else DiscoverySettings(seeds=(1,), amplitudes=(0.05,),
+                                                                                 pulse_gaps="one")
     rs = statics_for(args.creases, 90.0, args.overcurvature) if args.compare == "mesh" else None
     rows = []
     for rep in range(args.repeats):
@@ -83,12 +86,12 @@ def main() -> None:
 
     pairs = [(a, b) for a in rows if a[key] == values[0] for b in rows
              if b[key] == values[1] and b["start"] == a["start"] and b["repeat"] == a["repeat"]]
-    doc = {"compare": args.compare, "setting": key, "before": values[0], "after": values[1],
+    doc = {"compare": args.compare, "setting": key, "default_starts": args.default_starts, "before": values[0], "after": values[1],
            "creases": args.creases, "overcurvature": args.overcurvature, "machine": platform.node(),
            "cpus": os.cpu_count(), "rows": rows, "total_wall_s": {str(k): v for k, v in total.items()},
            "speedup": total[values[0]] / total[values[1]], "same_states": all(same(a, b) for a, b in pairs),
            "differing_starts": [a["start"] for a, b in pairs if not same(a, b)]}
-    suffix = "" if args.compare == "tolerance" else f"_{args.compare}"
+    suffix = ("" if args.compare == "tolerance" else f"_{args.compare}") + ("_default" if args.default_starts else "")
     out = Path(__file__).resolve().parent / "results" / f"discovery_settling{suffix}.json"
     out.write_text(json.dumps(doc, indent=1))
     print(f"speed-up {doc['speedup']:.2f}×, same states: {doc['same_states']} "
