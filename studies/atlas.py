@@ -132,9 +132,10 @@ def _specials(br: Branch) -> list[dict]:
 
 def closed_at(cont: Continuer, br: Branch) -> int | None:
     """The index of the point where the half-branch ``br`` has come back to its start (a closed curve in
-    (X, O_c), such as the n_c = 3 loop3 branch), or None: the first point k ≥ 3 whose distance from the
-    start (the continuer's metric) is below 1.5 times its step from point k − 1, after the branch has
-    been farther than 5 such steps from its start."""
+    (X, O_c)), or None: the first point k ≥ 3 whose distance from the start (the continuer's metric) is
+    below 1.5 times its step from point k − 1, after the branch has been farther than 5 such steps from
+    its start. It does not fire on the n_c = 3 loop3 branch, whose returning pass stays farther from
+    the start than that (docs/atlas.md, "Cuts")."""
     u = [np.concatenate([p.X, [p.lam]]) for p in br.points]
     far = 0.0
     for k in range(1, len(u)):
