@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dersim.effects.base import MomentLaw
+from scenarios.delta import delta
 from scenarios.spec import BendingSpec
 
 EDGE_BREAKS = np.array([-40.0, -20.0, -8.0, -3.0, -1.0, 0.0, 1.0, 3.0, 8.0, 20.0, 40.0])
@@ -51,8 +52,8 @@ def profile(bending: BendingSpec, s: NDArray[np.float64], length: float, closed:
     images = (-length, 0.0, length) if closed else (0.0,)
     for seg in bending.segments:
         for shift in images:
-            box = 0.5 * (np.tanh((s - seg.begin - shift) / seg.C) - np.tanh((s - seg.end - shift) / seg.C))
-            out += (seg.value - bending.base) * box
+            plateau = (seg.end - seg.begin) * delta(s - shift, seg.begin, seg.end, seg.C)
+            out += (seg.value - bending.base) * plateau
     return out
 
 
