@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from dersim.simulation import Simulation
 from scenarios.loader import load_scene
 from scenarios.spec import Scene
-from statics.elastica import ElasticaSpec, euler_load
+from statics.elastica import ElasticaSpec, elastica_spec, euler_load
 
 SCENE = "ribbon_reduced_width"
 FIT_WINDOW = (0.01, 0.05)
@@ -49,12 +49,11 @@ def fitted_buckling_load(delta: NDArray[np.float64], force: NDArray[np.float64],
     return float(np.polynomial.polynomial.polyfit(delta[inside], force[inside], degree)[0])
 
 
-def statics_curve(wc_ratio: float, delta_max: float = 0.06, law: str = "linear", ds: float = 0.02,
+def statics_curve(spec: ElasticaSpec, delta_max: float = 0.06, ds: float = 0.02,
                   h_max: float = 1.0 / 32.0) -> Curve:
     """The elastica's buckled branch from its first branch point in load control, up to δ_max, with
     continuation steps ``ds`` on the collocation mesh of largest interval ``h_max``: (δ, P) in units
     of the full-width stiffness, and the located branch point P_b."""
-    spec = ElasticaSpec(wc_ratio=wc_ratio, law=law)
     P_b, (cont, bp, col, _) = euler_load(spec, h_max=h_max)
     start = cont.branch_start(bp, 1.0)
     delta, force = [0.0], [P_b]
@@ -66,7 +65,7 @@ def statics_curve(wc_ratio: float, delta_max: float = 0.06, law: str = "linear",
             delta.append(1.0 - y[-1, 4])
             force.append(pt.lam)
         if len(br.points) < 2:
-            raise RuntimeError(f"the buckled branch of w_c/w = {wc_ratio} stopped at δ = {delta[-1]:.4g}")
+            raise RuntimeError(f"the buckled branch of w_c/w = {spec.wc_ratio} stopped at δ = {delta[-1]:.4g}")
         cur = br.points[-1]
     return Curve(np.array(delta), np.array(force), P_b)
 
@@ -111,7 +110,8 @@ def dynamics_curve(scene: Scene, n_frames: int = 120) -> Curve:
 
 TANH_LAW = ('bending.law="tanh"', "bending.kappa_y=5.0", "bending.alpha=0.05",
             'bending.components=["kappa2"]')
-"""The statics' default tanh law (ElasticaSpec: κ_y = 5, α = 0.05) on the ribbon's soft bending κ2."""
+"""The tanh law of the comparison (κ_y = 5, α = 0.05) on the ribbon's soft bending κ2; the statics read it
+from the scene (``statics.elastica.elastica_spec``)."""
 
 
 def compare(wc_ratio: float, overrides: tuple[str, ...] = (), law: str = "linear"
@@ -123,7 +123,7 @@ def compare(wc_ratio: float, overrides: tuple[str, ...] = (), law: str = "linear
     scene = ribbon_scene(wc_ratio, (*(TANH_LAW if law == "tanh" else ()), *overrides))
     b = scene.section.b
     dyn = dynamics_curve(scene)
-    stat = statics_curve(wc_ratio, float(dyn.delta.max()), law)
+    stat = statics_curve(elastica_spec(scene), float(dyn.delta.max()))
     euler = 4.0 * math.pi ** 2
     fit_on_statics = fitted_buckling_load(stat.delta, stat.force)
     stat_at_dyn = np.interp(dyn.delta, stat.delta, stat.force) * b
