@@ -139,6 +139,20 @@ def check_hessian(gradient: Callable[[np.ndarray], np.ndarray], hessian: Callabl
                   "Hessian")
 
 
+def gradient_jacobian(gradient: Callable[[np.ndarray], np.ndarray], q: np.ndarray, h: float = 1e-5
+                      ) -> np.ndarray:
+    """Dense central-difference Jacobian of ``gradient`` at q, column by column: J[:, i] =
+    (g(q + h e_i) − g(q − h e_i)) / 2h, for checking a Hessian entry by entry (every block)."""
+    q = np.asarray(q, dtype=np.float64)
+    columns = []
+    for i in range(q.size):
+        step = np.zeros_like(q)
+        step[i] = h
+        forward = np.array(gradient(q + step), dtype=np.float64)
+        columns.append((forward - np.asarray(gradient(q - step), dtype=np.float64)) / (2.0 * h))
+    return np.stack(columns, axis=1)
+
+
 def check_second_variation(energy: Callable[[np.ndarray], float], hessian, q: np.ndarray, *,
                            n_dirs: int = 3, eps0: float = 1e-2, n_eps: int = 6, rtol: float = 1e-5,
                            rng=0, mask=None) -> list[float]:

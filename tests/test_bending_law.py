@@ -51,14 +51,12 @@ def test_tanh_law_every_hessian_entry_fd() -> None:
     rig = law_rig(False, LAW, ["bend"], seed=4)
     H = rig.hess()
     base = rig.q.copy()
-    J = np.zeros_like(H)
-    h = 1e-5
-    for i in range(len(base)):
-        rig.q[:] = base
-        rig.q[i] += h
-        gp = rig.grad()
-        rig.q[i] -= 2 * h
-        J[:, i] = (gp - rig.grad()) / (2 * h)
+
+    def gradient_at(x):
+        rig.q[:] = x
+        return rig.grad()
+
+    J = fd.gradient_jacobian(gradient_at, base)
     rig.q[:] = base
     assert np.abs(J - H).max() < 1e-6 * np.abs(H).max()
 

@@ -126,15 +126,12 @@ def test_every_hessian_entry_fd(rig, term):
     try:
         rig.q += 0.03 * np.random.default_rng(11).standard_normal(len(q0))
         H = rig.hess([term])
-        base = rig.q.copy()
-        J = np.zeros_like(H)
-        h = 1e-5
-        for i in range(len(base)):
-            rig.q[:] = base
-            rig.q[i] += h
-            gp = rig.grad([term])
-            rig.q[i] -= 2 * h
-            J[:, i] = (gp - rig.grad([term])) / (2 * h)
+
+        def gradient_at(x):
+            rig.q[:] = x
+            return rig.grad([term])
+
+        J = fd.gradient_jacobian(gradient_at, rig.q.copy())
         assert np.abs(J - H).max() < 1e-6 * np.abs(H).max()
     finally:
         rig.q[:] = q0
