@@ -102,7 +102,8 @@ def _budget(scene, command: str, quiet: bool = False) -> None:
 
 def cmd_statics(args: argparse.Namespace) -> int:
     from logs.jsonio import dumps
-    from statics.cli import STATICS_FILES, check_target, run_statics
+    from statics.cli import STATICS_FILES, run_statics
+    from statics.params import check_target
     from studies.bridge import BridgeError
     from studies.from_run import statics_from_run
 

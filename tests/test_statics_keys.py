@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from scenarios.loader import load_scene
-from statics.cli import check_target, main, run_statics
+from statics.cli import main, run_statics
+from statics.params import check_target
 from statics.collocation import Collocation
 from statics.rod import ClosedRod
 from statics.route import scene_mesh
