@@ -14,12 +14,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from dersim.errors import InitialStateError, UserError
 from scenarios.arguments import finite_float, frame_index, rate_list, vertex_list
 from scenarios.arguments import positive_int, vertex_count
-
-
-class UserError(Exception):
-    """An error caused by the command's input; printed without a traceback."""
 
 
 def write_json_atomic(path: Path, payload: dict) -> None:
@@ -416,7 +413,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     init_warp()
     import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
-    from dersim.initial import InitialStateError
     from dersim.simulation import SimulationError
 
     try:

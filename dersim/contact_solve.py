@@ -20,6 +20,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from dersim.errors import InitialStateError
+
 
 class ContactCoupling:
     """The contact effects among ``effects`` and the solve with their pair Hessians."""
@@ -35,8 +37,6 @@ class ContactCoupling:
     def check_open(self, evaluate, q: NDArray[np.float64]) -> None:
         """Raise ``InitialStateError`` (a ValueError) when a contact gap is not positive at q
         (``evaluate``: the system's)."""
-        from dersim.initial import InitialStateError
-
         evaluate(q, False)
         for e in self.bounded:
             gap = e.min_gap(q)

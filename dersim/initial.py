@@ -22,12 +22,9 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from dersim.errors import InitialStateError
 from dersim.model import Model
 from scenarios.spec import Scene
-
-
-class InitialStateError(ValueError):
-    """An initial state that cannot be built (names the scene key at fault)."""
 
 
 @dataclass

@@ -10,6 +10,8 @@ import argparse
 import sys
 from typing import Any
 
+from dersim.errors import UserError
+
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``sweep`` to the ``dersim`` subcommands."""
@@ -38,7 +40,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from dersim.cli import UserError
     from scenarios.errors import SceneError
     from studies.executor import ExecutorError
     from studies.grid import study_from_args
