@@ -120,22 +120,40 @@ def feature_dofs(model: Model, margin: int = 3) -> NDArray[np.int64]:
     return np.sort(np.concatenate([4 * v, 4 * v + 1, 4 * v + 2, 4 * edges + 3])).astype(np.int64)
 
 
+def closed_tangents(t: NDArray, h: NDArray, sweeps: int = 6) -> NDArray:
+    """The unit edge directions nearest ``t`` (E, 3) whose edges of lengths ``h`` close the ring:
+    t_i ← (t_i + P_i c)/|t_i + P_i c| with P_i = I − t_i t_iᵀ and c solving Σ h_i P_i c = −Σ h_i t_i,
+    repeated until the gap Σ h_i t_i is at round-off. Each direction turns by ~|c| (of the order of the
+    gap over l), smoothly along s; no edge changes its length."""
+    for _ in range(sweeps):
+        gap = np.sum(h[:, None] * t, axis=0)
+        if np.linalg.norm(gap) <= 1e-15 * float(np.sum(h)):
+            break
+        P = np.eye(3)[None] - t[:, :, None] * t[:, None, :]
+        c = np.linalg.solve(np.sum(h[:, None, None] * P, axis=0), -gap)
+        t = t + np.einsum("nij,j->ni", P, c)
+        t = t / np.linalg.norm(t, axis=1)[:, None]
+    return t
+
+
 def sampled_start(rs, X: NDArray, model: Model) -> tuple[NDArray, NDArray]:
     """Vertex positions (N, 3) and edge directors d1 (E, 3) of the continuum state X on the model's mesh.
 
-    Each edge is laid along the continuum tangent d3 at its midpoint with its rest length, from the
-    continuum's vertex 0; the closure gap (of the order of the collocation error) is spread linearly in
-    arclength. The turning between consecutive edges is then the continuum's turning over the vertex's
-    Voronoi cell, the quantity the discrete rest curvature integrates, so a crease narrower than the
-    mesh is not split between its vertex and the neighbours as chords of the continuum curve split it.
+    Each edge is laid with its rest length along the continuum tangent d3 at its midpoint, from the
+    continuum's vertex 0, so the turning between consecutive edges is the continuum's turning over the
+    vertex's Voronoi cell, the quantity the discrete rest curvature integrates (a crease narrower than
+    the mesh is not split between its vertex and the neighbours as chords of the continuum curve split
+    it). The midpoint tangents do not close the ring: across a crease of width C < h the midpoint rule
+    misses ∫t ds by up to ~h (gap 3.6×10⁻⁴ at n_c = 1, h = 2.5 C). The directions are turned to close
+    it (``closed_tangents``) instead of spreading the gap over the vertices: spread, it strains the
+    edges by up to the gap over l, a tension EA·strain ~ 10²–10³ GJ/l² that made the start Hessian
+    indefinite (eigenvalues to −10⁴ at h = 7.5 C) and Newton fail (n_c = 1 and 3 at 200 vertices).
     """
     s_mid = model.s[model.edge_vertices[:, 0]] + 0.5 * model.rest_length
     _, x, d1, _ = rs.state_arrays(X, np.append(model.s[:1], s_mid))
-    tangents = frames(rs.col.evaluate(X, s_mid))[3]
+    tangents = closed_tangents(frames(rs.col.evaluate(X, s_mid))[3], model.rest_length)
     steps = model.rest_length[:, None] * tangents
-    ends = np.cumsum(steps, axis=0)
-    share = np.append(0.0, np.cumsum(model.rest_length)[:-1]) / model.length
-    pos = x[0] + np.vstack([np.zeros(3), ends[:-1]]) - share[:, None] * ends[-1][None, :]
+    pos = x[0] + np.vstack([np.zeros(3), np.cumsum(steps, axis=0)[:-1]])
     return pos, orthonormalize(d1[1:], edge_tangents(model, pos))
 
 
