@@ -291,8 +291,9 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     are not in their asymptotic range at h ≤ 0.01 and do not meet its 1e-4, generalized-α's do,
     docs/consistency.md); ``mesh_study`` (vertex counts refined by one
     ratio, e.g. (200, 400, 800)) judges the discretisation by Richardson over those meshes as well as at
-    the scene's own."""
-    if mesh_study is not None and len(mesh_study) < 3:
+    the scene's own; by default (None) a leg whose discrete point misses the continuum's by more than the
+    tolerance at the scene's mesh is judged over ``automatic_mesh_study`` (N, 2N, 4N); () never."""
+    if mesh_study and len(mesh_study) < 3:
         raise ValueError(f"mesh_study = {mesh_study}: three or more vertex counts refined by one ratio")
     if "symmetric" not in variants or not set(variants) <= {"symmetric", "imperfect"}:
         raise ValueError(f"variants = {variants}: 'symmetric', optionally with 'imperfect'")
@@ -519,8 +520,17 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
         matched = {k: discrete["symmetric"][0][k] for k in ("kind", "kappa20a")}
     study = (None if not mesh_study or matched is None else
              _mesh_study(scene, sp_path, mesh_study, matched["kind"], k_loss, say, leg.index))
-    discretisation = match_discretisation(None if matched is None else {**matched, "vertices": scene.rod.vertices},
-                                          first.specials, tol.onset, study)
+    matched_here = None if matched is None else {**matched, "vertices": scene.rod.vertices}
+    discretisation = match_discretisation(matched_here, first.specials, tol.onset, study)
+    # the check's one mesh misses the continuum point by more than the tolerance: its discretisation is
+    # judged by the same point over the mesh refined twice by 2 (unless a study was asked for or refused)
+    if mesh_study is None and matched is not None and discretisation.get("passed_at_mesh") is False:
+        meshes = automatic_mesh_study(scene.rod.vertices)
+        say(f"leg {leg.index}: the discrete {matched['kind']} misses the continuum's by "
+            f"{100 * discretisation['relative_difference_at_mesh']:.3g} % at {scene.rod.vertices} vertices; "
+            f"mesh study over {meshes}")
+        study = {**_mesh_study(scene, sp_path, meshes, matched["kind"], k_loss, say, leg.index), "automatic": True}
+        discretisation = match_discretisation(matched_here, first.specials, tol.onset, study)
     checks = {
         "dynamics_symmetric": dynamics["symmetric"]["passed"],
         **({"dynamics_imperfect": dynamics["imperfect"]["passed"]} if "imperfect" in variants else {}),
@@ -619,7 +629,8 @@ def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind
     """The discrete special point of ``kind`` over ``meshes``: at each, the continuum start of the leg's
     last static branch sampled on the mesh (``sampled_state``) and continued discretely from its κ20a.
     Returns {vertices, kappa20a} of the meshes where that kind of point was found (all of them, or the
-    study carries a note), every mesh's points and the wall time."""
+    study carries a note: it stops at the first mesh without one, where no extrapolation can be made),
+    every mesh's points and the wall time."""
     t0 = time.perf_counter()
     rs, X, kappa0 = sp_path.statics, sp_path.bridged.X, float(sp_path.bridged.p[2])
     points, found = [], []
@@ -631,17 +642,29 @@ def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind
                                            1.6 * k_loss)
         except ValueError as exc:
             points.append({"vertices": n, "error": str(exc)})
-            continue
+            break
         points.append({"vertices": n, "points": [_loss_entry(dl) for dl in dls]})
         same = [dl for dl in dls if dl.kind == kind]
-        if same:
-            found.append((n, same[0].kappa20a))
+        if not same:  # no extrapolation can be made: the finer meshes would cost without judging
+            break
+        found.append((n, same[0].kappa20a))
     out = {"kind": kind, "meshes": list(meshes), "points": points, "wall_seconds": time.perf_counter() - t0}
     if len(found) == len(meshes):
         out.update(vertices=[n for n, _ in found], kappa20a=[k for _, k in found])
     else:
         out["note"] = f"a {kind} was found at {len(found)} of {len(meshes)} meshes"
     return out
+
+
+MESH_STUDY_RATIO = 2
+"""The refinement ratio of the automatic mesh study (the check's mesh, then twice refined by it)."""
+
+
+def automatic_mesh_study(vertices: int) -> tuple[int, int, int]:
+    """The meshes a leg's discretisation is judged over when its one mesh misses the continuum by more
+    than the tolerance: the check's, refined twice by ``MESH_STUDY_RATIO`` (a multiple of the mesh keeps
+    every cyclic symmetry it has: ``studies.discrete_symmetry.mesh_rotations``)."""
+    return vertices, MESH_STUDY_RATIO * vertices, MESH_STUDY_RATIO ** 2 * vertices
 
 
 def step_scene(scene: Scene, integrator: str, h: float) -> Scene:

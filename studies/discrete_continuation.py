@@ -32,9 +32,11 @@ from scipy.sparse.linalg import eigsh, splu
 
 from dersim.convergence import extrapolate, observed_order
 from dersim.equilibrium import rigid_pins, static_scene
+from dersim.initial import edge_tangents, orthonormalize
 from dersim.model import build_model
 from dersim.system import RodSystem
 from scenarios.spec import ScheduleSpec, Scene
+from studies.discrete_symmetry import state_order, symmetrize
 
 
 @dataclass
@@ -49,11 +51,14 @@ class DiscreteLoss:
     energy: float
     evaluations: list[tuple[float, float]] = field(default_factory=list)
     wall_seconds: float = 0.0
+    symmetry_order: int = 1  # the rotation imposed on every Newton iterate (``studies.discrete_symmetry``)
 
 
 class DiscreteBranch:
     """Discrete equilibria of ``scene``'s rod in κ20a (every actuated segment alike), its rigid modes
-    pinned, elastic terms only."""
+    pinned, elastic terms only. With ``order`` > 1 every Newton iterate is projected onto the states with
+    the rotation of that order (``studies.discrete_symmetry``): the branch keeps the symmetry the start
+    has, as a symmetric ramp does, past the branch points where that symmetry breaks."""
 
     def __init__(self, scene: Scene, q: NDArray[np.float64], d1: NDArray[np.float64]) -> None:
         held = tuple(dataclasses.replace(a, kappa20a=ScheduleSpec(times=(0.0,), values=(0.0,)))
@@ -66,6 +71,23 @@ class DiscreteBranch:
         self.system = RodSystem(self.model, q, d1)
         self.free = np.setdiff1d(np.arange(self.model.n_dof), rigid_pins(self.model))
         self.q, self.u = q, self.system.frames.reference.u.numpy().copy()
+        self.order = 1
+
+    def symmetry_of(self, q: NDArray) -> int:
+        """The order of the rotation the state q (with the current frames) has (1: none)."""
+        d1, _ = self.system.material_frames(q)
+        return state_order(self.model, self.model.positions(q), d1)
+
+    def _project(self, q: NDArray) -> NDArray:
+        """q projected onto the states with the rotation of ``order`` (twist angles 0 from the averaged
+        material directors, placed back on the rigid pins); the frames reinitialised there."""
+        d1, _ = self.system.material_frames(q)
+        x, d1 = symmetrize(self.model.positions(q), d1, self.order)
+        sym = np.zeros_like(q)
+        self.model.positions(sym)[:] = x
+        sym, d1 = _edge0_along_x(self.model, sym, orthonormalize(d1, edge_tangents(self.model, x)))
+        self.system.reinitialize(sym, d1)
+        return sym
 
     def _set(self, kappa: float) -> None:
         self.system.set_rest_kappa(self.model.rest.discrete(np.full(len(self.model.scene.actuation), kappa)))
@@ -80,9 +102,12 @@ class DiscreteBranch:
               ) -> tuple[NDArray, NDArray]:
         """The equilibrium (q, its reference directors) at κ20a = ``kappa`` by Newton from q with
         reference directors u (steps halved while the simplified correction does not shrink:
-        Deuflhard's natural monotonicity test); ValueError if none."""
+        Deuflhard's natural monotonicity test; with ``order`` > 1 projected Newton,
+        :meth:`_solve_symmetric`); ValueError if none."""
         self._set(kappa)
         self.system.reinitialize(q, u)
+        if self.order > 1:
+            return self._solve_symmetric(kappa, q, tol, max_iter)
         q = q.copy()
         for _ in range(max_iter):
             g, H = self._hessian(q)
@@ -103,6 +128,51 @@ class DiscreteBranch:
             q = trial
             self.system.commit(q)
         raise ValueError(f"no discrete equilibrium at κ20a = {kappa:.7g} near the previous one")
+
+    def _projected(self, q: NDArray, dq: NDArray) -> tuple[NDArray, float]:
+        """q + dq (dq on the free DoFs) projected (:meth:`_project`; the frames left there), and the size
+        of the projected change from q: the largest change of a position (in units of l) or of a
+        material director. The frames must be those of q on entry."""
+        x0, d0 = self.model.positions(q).copy(), self.system.material_frames(q)[0]
+        trial = q.copy()
+        trial[self.free] += dq
+        trial = self._project(trial)
+        size = max(float(np.max(np.abs(self.model.positions(trial) - x0))) / self.model.length,
+                   float(np.max(np.abs(self.system.frames.reference.u.numpy() - d0))))
+        return trial, size
+
+    def _solve_symmetric(self, kappa: float, q: NDArray, tol: float, max_iter: int) -> tuple[NDArray, NDArray]:
+        """Newton with every iterate projected onto the symmetric states (:meth:`_project`), and its
+        steps measured after the projection (:meth:`_projected`): near a branch point that breaks the
+        symmetry the raw Newton step carries the asymmetric round-off amplified by 1/λ of the critical
+        modes, which the projection removes. Steps halved while the projected simplified correction
+        does not shrink (Deuflhard's natural monotonicity test, as :meth:`solve`); converged when the
+        projected step is below ``tol``. Returns q and its reference directors (E, 3); ValueError if
+        Newton fails."""
+        q = self._project(q)
+        for _ in range(max_iter):
+            u0 = self.system.frames.reference.u.numpy().copy()
+            g, H = self._hessian(q)
+            lu = splu(H)
+            dq = lu.solve(-g)
+            full, norm = self._projected(q, dq)
+            if norm < tol:
+                return full, self.system.frames.reference.u.numpy().copy()
+            lam = 1.0
+            while True:
+                self.system.reinitialize(q, u0)
+                trial, _ = self._projected(q, lam * dq)
+                u_trial = self.system.frames.reference.u.numpy().copy()
+                bar = lu.solve(-self.system.evaluate(trial, False).gradient[self.free])
+                _, bar_size = self._projected(trial, bar)
+                self.system.reinitialize(trial, u_trial)
+                if bar_size <= (1.0 - 0.25 * lam) * norm or lam < 1e-3:
+                    break
+                lam *= 0.5
+            if lam < 1e-3:
+                break
+            q = trial
+        raise ValueError(f"no symmetric discrete equilibrium at κ20a = {kappa:.7g} near the previous one")
 
     def lowest_eigenvalue(self, kappa: float, q: NDArray) -> float:
         """λ_min of the free-DoF Hessian of the equilibrium q at κ20a = ``kappa``."""
@@ -171,7 +241,7 @@ def locate_discrete_specials(branch: DiscreteBranch, kappa0: float, to: float, s
     def done(kind: str, k_loss: float, a, b_kappa: float) -> DiscreteLoss:
         return DiscreteLoss(vertices=n, kind=kind, kappa20a=float(k_loss), bracket=(a[0], b_kappa),
                             energy=branch.energy(a[0], a[2][0]), evaluations=list(evaluations),
-                            wall_seconds=time.perf_counter() - t0)
+                            wall_seconds=time.perf_counter() - t0, symmetry_order=branch.order)
 
     def march(a, watch_crossing: bool):
         """From point a in steps towards ``to``: ("fold", loss) or ("crossing", a, b) with λ_min(a) > 0 ≥
@@ -194,6 +264,11 @@ def locate_discrete_specials(branch: DiscreteBranch, kappa0: float, to: float, s
             a, h = b, min(step, 2.0 * h)
 
     a = measure(kappa0, (branch.q, branch.u))
+    # the start's own rotation is kept all along (a symmetric ramp keeps it): past a branch point that
+    # breaks it, plain Newton drifts off the unstable symmetric branch, which then seems to end early
+    branch.order = branch.symmetry_of(a[2][0])
+    if branch.order > 1:
+        say(f"{n} vertices: the start has the rotation of order {branch.order}; it is imposed on every iterate")
     if a[1] <= 0.0:
         raise ValueError(f"the discrete state at {n} vertices is unstable at κ20a = {kappa0:.6g} "
                          f"(λ_min = {a[1]:.3g})")

@@ -1,0 +1,67 @@
+"""studies.discrete_symmetry: the cyclic symmetry of a discrete closed rod and the projection that keeps
+a symmetric branch symmetric past the branch points where its symmetry breaks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dersim.model import build_model
+from scenarios.loader import load_scene
+from studies.discrete_symmetry import mesh_rotations, rigid_fit, state_order, symmetrize
+
+
+def _random_rotation(rng) -> np.ndarray:
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def _threefold(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """A closed curve of n vertices (n a multiple of 3) with a threefold rotation about z, moved rigidly
+    to an arbitrary place, and unit directors normal to its edges that share the symmetry."""
+    s = np.arange(n) / n * 2.0 * np.pi
+    r = 0.15 + 0.04 * np.cos(3.0 * s)
+    x = np.stack([r * np.cos(s), r * np.sin(s), 0.03 * np.sin(3.0 * s)], axis=1)
+    t = np.roll(x, -1, axis=0) - x
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    d1 = np.cross(t, [0.0, 0.0, 1.0])
+    d1 /= np.linalg.norm(d1, axis=1, keepdims=True)
+    rot = _random_rotation(rng)
+    return x @ rot.T + rng.normal(size=3), d1 @ rot.T
+
+
+def test_the_mesh_has_the_rotation_only_where_the_vertices_repeat_with_the_creases():
+    """The three-crease loop's creases and segments repeat every l/3: relabelling by N/3 maps its mesh
+    onto itself at 201 and 402 vertices, not at the library's 200; one crease has no rotation."""
+    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop", ["rod.vertices=201"]))) == [3]
+    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop", ["rod.vertices=402"]))) == [3]
+    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop"))) == []
+    assert mesh_rotations(build_model(load_scene("annulus_1crease_switch", ["rod.vertices=100"]))) == []
+
+
+def test_rigid_fit_recovers_a_rotation_and_translation():
+    rng = np.random.default_rng(3)
+    y = rng.normal(size=(40, 3))
+    rot, c = _random_rotation(rng), rng.normal(size=3)
+    got_rot, got_c = rigid_fit(y @ rot.T + c, y)
+    assert np.abs(got_rot - rot).max() < 1e-12 and np.abs(got_c - c).max() < 1e-12
+
+
+def test_the_projection_keeps_a_symmetric_state_and_removes_what_breaks_the_symmetry():
+    """A threefold state is found to have its rotation and is returned unchanged; a perturbation that
+    breaks it (random, 10⁻³) is detected, and its projection has the rotation again, lies within the
+    perturbation of the state, and projecting twice changes nothing."""
+    model = build_model(load_scene("annulus_3crease_loop", ["rod.vertices=201"]))
+    rng = np.random.default_rng(5)
+    x, d1 = _threefold(201, rng)
+    assert state_order(model, x, d1) == 3
+    xs, ds = symmetrize(x, d1, 3)
+    assert np.abs(xs - x).max() < 1e-13 and np.abs(ds - d1).max() < 1e-13
+    xp, dp = x + 1e-3 * rng.normal(size=x.shape), d1 + 1e-3 * rng.normal(size=d1.shape)
+    assert state_order(model, xp, dp) == 1
+    xq, dq = symmetrize(xp, dp, 3)
+    assert state_order(model, xq, dq) == 3
+    assert np.abs(xq - x).max() < 5e-3 and np.abs(dq - d1).max() < 5e-3
+    xr, dr = symmetrize(xq, dq, 3)
+    assert np.abs(xr - xq).max() < 1e-13 and np.abs(dr - dq).max() < 1e-13
+    assert symmetrize(xp, dp, 1)[0] == pytest.approx(xp)
