@@ -281,10 +281,11 @@ class Continuer:
     # ---- the continuation loop ------------------------------------------------------------------
     def run(self, start: Point, name: str, param: str, to: float | None = None,
             lam_bounds: tuple[float, float] = (-math.inf, math.inf), ds: float | None = None,
-            max_steps: int | None = None, locate: bool = True, stop_after: int | None = None
-            ) -> Branch:
+            max_steps: int | None = None, locate: bool = True, stop_after: int | None = None,
+            stop: Callable[[Branch], bool] | None = None) -> Branch:
         """Continue from ``start`` along start.t until λ reaches ``to`` (landing exactly on it), leaves
-        ``lam_bounds``, ``max_steps`` points are computed, or ``stop_after`` special points are found."""
+        ``lam_bounds``, ``max_steps`` points are computed, ``stop_after`` special points are found, or
+        ``stop(branch)``, asked after each point is appended, is true (stop reason "stopped")."""
         st = self.set
         br = Branch(name, param, [start])
         ds = ds or st.ds
@@ -351,6 +352,9 @@ class Continuer:
             cur, logdet_cur = new, logdet
             if stop_after is not None and len(br.specials) >= stop_after:
                 br.stop_reason = "special"
+                break
+            if stop is not None and stop(br):
+                br.stop_reason = "stopped"
                 break
             on_point = getattr(self.progress, "point", None)  # a progress bar (studies.progress)
             if on_point is not None:

@@ -7,10 +7,11 @@ For each n_c (l = n_c, equal creases of angle γ):
 2. **continue** each discovered state in O_c both ways over [from, to] (pseudo-arclength, folds and
    branch points located, the conjugate-point test at every point), unless it already lies on a computed
    branch (same ε at the same O_c and the same shape modulo rigid motion, reflection and cyclic
-   relabelling);
+   relabelling); every half-branch is followed a few points at a time and cut where it starts to run
+   over a computed branch, its other half or itself modulo the symmetries (``studies.atlas_follow``);
 3. **switch** at every located branch point onto the bifurcating branch (both directions), to a depth
-   of ``switch_depth``; a switched branch whose ε(O_c) repeats a computed one (a symmetric copy) is
-   dropped;
+   of ``switch_depth``; a switched half-branch that lies on a computed branch as soon as it has left the
+   branch point (a symmetric copy, or the parent itself) is dropped after those few points;
 4. **label** every point by the shared vocabulary (``RodStatics.label``) and collect the stable states
    at the sample values.
 
@@ -20,7 +21,6 @@ dimensionless; γ in degrees at the interface.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from statics.continuation import Branch, Continuer, Point, switched_branch_name
 from statics.route import RodStatics
 from statics.symmetry import classify
+from studies.atlas_follow import DEDUP, Coverage, Curve, Followed, follow
 from studies.discovery import QUICK, DiscoverySettings, DiscreteStart, FoundState, discover, same_state, \
     statics_for
 from studies.dynamic_stability import judge_state
@@ -130,28 +131,6 @@ def _specials(br: Branch) -> list[dict]:
     return out
 
 
-def closed_at(cont: Continuer, br: Branch) -> int | None:
-    """The index of the point where the half-branch ``br`` has come back to its start (a closed curve in
-    (X, O_c)), or None: the first point k ≥ 3 whose distance from the start (the continuer's metric) is
-    below 1.5 times its step from point k − 1, after the branch has been farther than 5 such steps from
-    its start. It does not fire on the n_c = 3 loop3 branch, whose returning pass stays farther from
-    the start than that (docs/atlas.md, "Cuts")."""
-    u = [np.concatenate([p.X, [p.lam]]) for p in br.points]
-    far = 0.0
-    for k in range(1, len(u)):
-        d0 = math.sqrt(cont.dot(u[k] - u[0], u[k] - u[0]))
-        step = math.sqrt(cont.dot(u[k] - u[k - 1], u[k] - u[k - 1]))
-        if k >= 3 and far > 5.0 * step and d0 < 1.5 * step:
-            return k
-        far = max(far, d0)
-    return None
-
-
-def truncated(br: Branch, k: int) -> Branch:
-    """The half-branch up to and including point k, with the special points located before it."""
-    return Branch(br.name, br.param, br.points[:k + 1], [sp for sp in br.specials if sp.index <= k], "closed")
-
-
 def _special_list(br: AtlasBranch) -> str:
     return ", ".join(f"{s['type']} {s['value']:.5g}" for s in br.specials)
 
@@ -167,6 +146,8 @@ class NcAtlas:
         self.statics: dict[float, RodStatics] = {}
         self.P = cfg.discovery.vertices_per_length * n_c
         self.s_uniform = np.arange(self.P) * (n_c / self.P)
+        self.coverage = Coverage(n_c, self.s_uniform)
+        self.follow_log: list[dict] = []
 
     def log(self, msg: str) -> None:
         if self.progress:
@@ -178,39 +159,32 @@ class NcAtlas:
         return self.statics[oc]
 
     def centreline(self, rs: RodStatics, X: NDArray) -> NDArray:
-        return rs.state_arrays(X, self.s_uniform)[1]
+        return self.coverage.centreline(rs, X)
+
+    def curves(self, skip: AtlasBranch | None = None) -> list[Curve]:
+        return [Curve(br.name, br.cont_rs, br.points) for br in self.branches if br is not skip]
 
     # ---- coverage --------------------------------------------------------------------------------
     def on_branch(self, rs: RodStatics, X: NDArray, lam: float, energy: float, skip: AtlasBranch | None = None
                   ) -> AtlasBranch | None:
-        """The computed branch the state (X, λ, ε) lies on, if any."""
-        cfg = DiscoverySettings(energy_tolerance=5e-3, distance_tolerance=5e-2)
-        c = self.centreline(rs, X)
+        """The computed branch the state (X, λ, ε) lies on, if any (``Coverage.lies_on``: the branch's
+        own state at exactly this O_c, so that a curved ε(O_c) between two long steps cannot hide a
+        state that lies on it)."""
         for br in self.branches:
-            if br is skip:
-                continue
-            lams, es = br.values(), br.energies()
-            for i in range(len(lams) - 1):
-                if (lams[i] - lam) * (lams[i + 1] - lam) > 0 or lams[i] == lams[i + 1]:
-                    continue
-                w = (lam - lams[i]) / (lams[i + 1] - lams[i])
-                j = i if w < 0.5 else i + 1
-                # the branch's own state at exactly this O_c (Newton from its nearest point), so that a
-                # curved ε(O_c) between two long steps cannot hide a state that lies on it
-                p = br.cont_rs.rod.scene_params()
-                p[0] = lam
-                Xb, ok, _ = br.cont_rs.col.newton(br.points[j].X, p)
-                if not ok:
-                    Xb = br.points[j].X
-                e = br.cont_rs.energy(Xb) if ok else (1 - w) * es[i] + w * es[i + 1]
-                if same_state(energy, c, e, self.centreline(br.cont_rs, Xb), self.n_c, float(self.n_c), cfg):
-                    return br
+            if br is not skip and self.coverage.lies_on(rs, X, lam, energy, Curve(br.name, br.cont_rs, br.points),
+                                                        cfg=DEDUP) is not None:
+                return br
         return None
 
     # ---- continuation ------------------------------------------------------------------------------
-    def _run(self, cont: Continuer, start: Point, name: str) -> Branch:
-        return cont.run(start, name, "overcurvature", to=None,
-                        lam_bounds=(self.cfg.lo, self.cfg.hi), max_steps=self.cfg.max_steps)
+    def _follow(self, cont: Continuer, rs: RodStatics, start: Point, name: str, other: list[Curve]) -> Followed:
+        """The half-branch from ``start``, cut where it repeats a computed branch, ``other`` or itself
+        (``studies.atlas_follow``)."""
+        fol = follow(cont, rs, start, name, (self.cfg.lo, self.cfg.hi), self.cfg.max_steps, self.coverage,
+                     self.curves() + other, self.log)
+        self.follow_log.append({"half": name, "points": len(fol.branch.points), "repeats": fol.repeats,
+                                "novel": fol.novel, "checks": fol.checks})
+        return fol
 
     def _finish(self, name: str, rs: RodStatics, cont: Continuer, halves: list[Branch], origin: str
                 ) -> AtlasBranch:
@@ -230,15 +204,12 @@ class NcAtlas:
     def continue_state(self, f: FoundState, oc: float) -> AtlasBranch:
         rs = self.rs_at(oc)
         cont = rs.continuer("overcurvature", f.p)
-        halves = []
+        halves: list[Branch] = []
         for direction in (-1.0, 1.0):
             start = cont.start_point(f.X, float(f.p[0]), direction)
-            half = self._run(cont, start, f"{f.label}@{oc}{'-' if direction < 0 else '+'}")
-            k = closed_at(cont, half)
-            if k is not None:  # a closed curve: this half went all the way round, the other would repeat it
-                halves = [truncated(half, k)]
-                break
-            halves.append(half)
+            other = [Curve("its other half", rs, halves[0].points)] if halves else []
+            halves.append(self._follow(cont, rs, start, f"{f.label}@{oc}{'-' if direction < 0 else '+'}",
+                                       other).branch)
         t = time.perf_counter()
         br = self._finish(f"b{len(self.branches)}", rs, cont, halves, f"discovered at O_c = {oc}: {f.source}")
         self.log(f"branch {br.name} ({br.label()}): {len(br.points)} points over O_c ∈ "
@@ -276,16 +247,16 @@ class NcAtlas:
                 continue  # the branch point this branch was switched from
             for name, make in self.switch_starts(br, sp, k):
                 try:
-                    half = self._run(br.cont, make(), name)
+                    fol = self._follow(br.cont, br.cont_rs, make(), name, [])
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
                     self.log(f"switch {name} at O_c = {sp['value']:.6g} failed: {err}")
                     continue
-                k = closed_at(br.cont, half)
-                if k is not None:
-                    half = truncated(half, k)
-                new = self._finish(name, br.cont_rs, br.cont, [half],
+                if fol.repeats not in (None, "itself") and not fol.novel:
+                    self.log(f"switch {name}: lies on {fol.repeats} after {len(fol.branch.points)} points, dropped")
+                    continue
+                new = self._finish(name, br.cont_rs, br.cont, [fol.branch],
                                    f"switched at the branch point O_c = {sp['value']:.6g} of {br.name}")
-                if len(new.points) < 3 or self._repeats(new):
+                if len(new.points) < 3 or (fol.repeats is None and self._repeats(new)):
                     self.log(f"switch {new.name}: repeats a computed branch (or stopped at once), dropped")
                     continue
                 self.branches.append(new)
@@ -346,7 +317,7 @@ class NcAtlas:
                     for br in self.branches for s in br.specials]
         return {"n_c": self.n_c, "branches": [b.record() for b in self.branches], "special_points": specials,
                 "stable_states": stable, "judged": judged, "thumbnails": thumbs, "discovered": self.discovered,
-                "timing": self.timing, "wall_s": wall}
+                "timing": self.timing, "follow": self.follow_log, "wall_s": wall}
 
     def sample_states(self) -> tuple[dict, dict, list[dict]]:
         """Stable states at each sample value: every crossing of a branch with O_c = v next to a point the
@@ -414,4 +385,4 @@ def config_record(cfg: AtlasConfig) -> dict:
     return d
 
 
-__all__ = ["AtlasBranch", "AtlasConfig", "NcAtlas", "atlas_for", "closed_at", "config_record", "truncated"]
+__all__ = ["AtlasBranch", "AtlasConfig", "NcAtlas", "atlas_for", "config_record"]

@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from statics.continuation import Branch, Special
-from studies.atlas import AtlasConfig, NcAtlas, atlas_for, closed_at, truncated
+from studies.atlas import AtlasConfig, NcAtlas, atlas_for
 from studies.atlas_cli import write_results
 from studies.atlas_merge import merge
 from studies.discovery import DiscoverySettings, DiscreteStart, discover, dynamic_starts, settle, shape_distance
@@ -206,20 +204,28 @@ def test_merge_joins_runs_of_separate_crease_counts(one_crease: dict, tmp_path) 
     assert len(table) == 4 and table[2].startswith("| 1 | ") and table[3].startswith("| 2 | ")
 
 
-def test_a_half_branch_that_comes_back_round_a_closed_curve_is_cut_there() -> None:
-    """closed_at / truncated: a half-branch that runs round a closed curve (the n_c = 3 loop3 branch
-    did, and on past its start, so every special point was listed and switched at twice) is cut at
-    its return; an open arc is not cut."""
-    class Metric:
-        def dot(self, a: np.ndarray, b: np.ndarray) -> float:
-            return float(np.dot(a, b))
+def test_the_loop3_branch_is_followed_once_past_its_symmetric_point() -> None:
+    """The n_c = 3 loop3 branch passes a symmetric point (a pitchfork) at O_c = 3.1879, and an unbroken
+    continuation runs on through it over the mirror image of what is already computed: from O_c = 3,
+    its + half goes up to 3.1879 and then back down over the symmetric image of its first stretch and
+    of the − half, so every state below 3 was found twice (the full run's 246 points, each special
+    point listed twice). Followed by the atlas (``atlas_follow``), the + half is cut once two of its
+    points lie on the − half modulo the symmetries (ε to 10⁻⁶, shape to 10⁻⁴): O_c = 2.75 is crossed
+    once, and the branch point is still located and listed once."""
+    cfg = replace(DiscoverySettings(), seeds=(1,), tilts=(), pulse_values=(), route=())
+    found = next(f for f in discover(3, 90.0, 3.0, cfg) if f.label == "loop3")
+    atlas = NcAtlas(3, AtlasConfig(creases=(3,), lo=2.5, hi=3.5, seeds=(3.0,), samples=(3.0,)))
+    br = atlas.continue_state(found, 3.0)
 
-    phi = np.linspace(0.0, 2.6 * np.pi, 80)  # 1.3 turns round a circle in (X1, X2, λ)
-    pts = [SimpleNamespace(X=np.array([np.cos(f), np.sin(f)]), lam=2.0 + 0.5 * np.sin(2 * f)) for f in phi]
-    specials = [Special("fold", i, pts[i]) for i in (10, 50, 70)]
-    br = Branch("b", "overcurvature", pts, specials)
-    k = closed_at(Metric(), br)
-    assert k is not None and abs(phi[k] - 2 * np.pi) < 2 * (phi[1] - phi[0]), (k, phi[k] if k else None)
-    cut = truncated(br, k)
-    assert len(cut.points) == k + 1 and [sp.index for sp in cut.specials] == [10, 50]
-    assert closed_at(Metric(), Branch("arc", "overcurvature", pts[:60])) is None
+    def crossings(values: np.ndarray, lam: float) -> int:
+        return int(sum((a - lam) * (b - lam) <= 0 for a, b in zip(values[:-1], values[1:])))
+
+    # what an unbroken run of the + half does: past the symmetric point it is back below 3
+    cont = br.cont
+    whole = cont.run(cont.start_point(found.X, 3.0, 1.0), "loop3+", "overcurvature", lam_bounds=(2.5, 3.5),
+                     max_steps=50)
+    assert crossings(np.array([p.lam for p in whole.points]), 2.75) == 1
+    assert br.stop == ["bounds", "repeats its other half"], br.stop
+    assert crossings(br.values(), 2.75) == 1
+    assert [(s["type"], round(s["value"], 5)) for s in br.specials] == [("branch", 3.18788)]
+    assert atlas.follow_log[1]["novel"] and atlas.follow_log[1]["repeats"] == "its other half"
