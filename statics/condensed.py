@@ -82,6 +82,8 @@ class Segments:
         self.interval = np.where(self.valid, self.start[:, None] + k[None, :], 0)
         self.interior = (k[None, :] >= 1) & self.valid                           # node s+k interior
         self.nodes = np.concatenate([self.start, [N]])                           # coarse nodes
+        self.inner_steps = self.interior[:, 1:].T                                 # (L − 1, K): step k
+        self.inner_nodes = self.interval[:, 1:].T[self.inner_steps]              # reaches these nodes
         # rows: interior block rows (row j solves for y_{j+1}), segment-end rows, boundary, border
         last = self.start + self.length - 1
         inner = np.setdiff1d(np.arange(N), last)
@@ -129,7 +131,9 @@ class StageSolver:
     Every group's own stage block is inverted once, in one batched call, and every right-hand side (the
     factorization's columns, then chord corrections and tangents) is multiplied by the inverses: the
     blocks are well conditioned (condition numbers ≤ 1.5 on the creased states), so this is as accurate
-    as a solve with their LU, and one batched call instead of two."""
+    as a solve with their LU, and one batched call instead of two. A group's coupling to earlier ones,
+    Σ_l A_kl h J_l[I, D] X_l[D], is one (N, m r, m d) matrix per interval, premultiplied by the group's
+    inverse: a group costs two batched matrix products per right-hand side."""
 
     def __init__(self, hJ: NDArray, A: NDArray):
         N, m, n, _ = hJ.shape
@@ -138,36 +142,40 @@ class StageSolver:
         key = pattern.tobytes()
         if key not in _PLANS:
             _PLANS[key] = _plan(pattern)
-        self.plan = []  # (rows of the group, its dependencies, h J_l[I, D] or None, stage block or None,
-        #                  its inverse or None)
+        self.plan = []  # (rows of the group, its dependencies, its stage block's inverse or None, the
+        #                  coupling to the dependencies (times the inverse) or None, the stage block or None)
         for I, D, implicit in _PLANS[key]:
-            S = Sinv = None
+            S = Sinv = G = None
             if implicit:
                 d = hJ[:, :, I][:, :, :, I].transpose(0, 2, 1, 3)           # (N, i, l, i')
                 r = d.shape[1]
                 S = (A[None, :, None, :, None] * -d[:, None]).reshape(N, m * r, m * r)
                 S[:, np.arange(m * r), np.arange(m * r)] += 1.0
                 Sinv = np.linalg.inv(S)
-            self.plan.append((I, D, hJ[:, :, I][:, :, :, D] if D is not None else None, S, Sinv))
+            if D is not None:  # (N, (k, i), (l, i')): A_kl h J_l[i, i'] for i in I, i' in D
+                hJID = hJ[:, :, I][:, :, :, D]                                  # (N, l, i, i')
+                r, d = hJID.shape[2:]
+                G = (A[None, :, None, :, None] * hJID.transpose(0, 2, 1, 3)[:, None]).reshape(N, m * r, m * d)
+                if Sinv is not None:
+                    G = Sinv @ G
+            self.plan.append((I, D, Sinv, G, S))
 
     def solve(self, R: NDArray) -> NDArray:
         """X with S_j X_j = R_j for every interval."""
         N, m, n, W = R.shape
         X = np.empty_like(R)
-        for I, D, hJID, S, Sinv in self.plan:
-            rhs = R[:, :, I]
-            if hJID is not None:  # rhs_I + Σ_l A_kl h J_l[I, D] X_l[D]
-                T = hJID @ X[:, :, D]                                        # (N, l, r, W)
-                rhs = rhs + (self.A @ T.reshape(N, m, -1)).reshape(T.shape)
-            if Sinv is None:
-                X[:, :, I] = rhs
-            else:
-                X[:, :, I] = (Sinv @ rhs.reshape(N, -1, W)).reshape(rhs.shape)
+        for I, D, Sinv, G, _ in self.plan:
+            x = R[:, :, I].reshape(N, -1, W)
+            if Sinv is not None:
+                x = Sinv @ x
+            if G is not None:  # S_I⁻¹ (R_I + Σ_l A_kl h J_l[I, D] X_l[D])
+                x = x + G @ X[:, :, D].reshape(N, -1, W)
+            X[:, :, I] = x.reshape(N, m, -1, W)
         return X
 
     def slogdet(self) -> tuple[float, float]:
         sign, log = 1.0, 0.0
-        for *_, S, _ in self.plan:
+        for *_, S in self.plan:
             if S is not None:
                 sg, ld = np.linalg.slogdet(S)
                 sign *= float(np.prod(sg))
@@ -264,24 +272,23 @@ class CondensedLU:
             Fp[~seg.valid] = 0.0
             Wp = np.where(seg.interior[..., None], omega[seg.interval], 0.0)
             K = seg.K
-            Phi = np.broadcast_to(np.eye(n), (K, n, n)).copy()
+            minusG = np.ascontiguousarray(-Gp.transpose(1, 0, 2, 3))  # (L, K, n, n): step k of every segment
+            Phis = np.empty((seg.L, K, n, n))  # the segments' transfers and drives after every step
+            Psis = np.empty((seg.L, K, n, nw))
+            Phi = np.broadcast_to(np.eye(n), (K, n, n))
             Psi = np.zeros((K, n, nw))
-            Wc = omega[seg.start].copy()
-            Ww = np.zeros((K, nw))
-            growth = np.zeros(K)
             for k in range(seg.L):
-                if k:
-                    Wc += np.einsum("ka,kab->kb", Wp[:, k], Phi)
-                    Ww += np.einsum("ka,kab->kb", Wp[:, k], Psi)
-                Phi = -Gp[:, k] @ Phi
-                Psi = -Gp[:, k] @ Psi - Fp[:, k]
-                growth = np.maximum(growth, np.abs(Phi).max(axis=(1, 2)))
-            if growth.max() <= MAX_GROWTH or seg.L == 1:
+                Phi = Phis[k] = minusG[k] @ Phi
+                Psi = Psis[k] = minusG[k] @ Psi - Fp[:, k]
+            if np.abs(Phis).max() <= MAX_GROWTH or seg.L == 1:
                 break
             L = max(1, seg.L // 2)
-        self.seg, self.Fp = seg, Fp
-        self.minusG = np.ascontiguousarray(-Gp.transpose(1, 0, 2, 3))   # (L, K, n, n): step k of every segment
+        self.seg, self.Fp, self.minusG = seg, Fp, minusG
         self.Wp = np.ascontiguousarray(Wp.transpose(1, 0, 2))            # (L, K, n)
+        # the border row on the coarse nodes: ω at the segment starts plus ω at the interior nodes
+        # carried back through the transfers from the start
+        Wc = omega[seg.start] + np.einsum("kja,kjab->jb", self.Wp[1:], Phis[:-1])
+        Ww = np.einsum("kja,kjab->jb", self.Wp[1:], Psis[:-1])
         nbc = Ba.shape[0]
         size = n * (K + 1) + nw
         M = np.zeros((size, size))
@@ -305,15 +312,13 @@ class CondensedLU:
         (and border) right-hand sides cb."""
         seg, n, N = self.seg, self.col.n, self.col.N
         cp = np.where(seg.valid[..., None], c[seg.interval], 0.0).transpose(1, 0, 2)[..., None]  # (L, K, n, 1)
+        phis = np.empty((seg.L, seg.K, n, 1))  # the recursion's value after every step
         phi = np.zeros((seg.K, n, 1))
-        cb = cb.copy()
-        border = 0.0
         for k in range(seg.L):
-            if k and self.n_b:
-                border += float(np.vdot(self.Wp[k], phi))
-            phi = self.minusG[k] @ phi + cp[k]
+            phi = phis[k] = self.minusG[k] @ phi + cp[k]
+        cb = cb.copy()
         if self.n_b:
-            cb[-1] -= border
+            cb[-1] -= float(np.einsum("kja,kja->", self.Wp[1:], phis[:-1, ..., 0]))
         v = lu_solve(self.lu, np.concatenate([phi.ravel(), cb]), check_finite=False)
         yc = v[:n * (seg.K + 1)].reshape(seg.K + 1, n)
         w = v[n * (seg.K + 1):]
@@ -321,10 +326,10 @@ class CondensedLU:
         y[seg.nodes] = yc
         cur = yc[:-1, :, None]
         drive = cp - (self.Fp @ w).transpose(1, 0, 2)[..., None]                    # (L, K, n, 1)
+        curs = np.empty((seg.L - 1, seg.K, n, 1))
         for k in range(seg.L - 1):
-            cur = self.minusG[k] @ cur + drive[k]
-            inner = seg.interior[:, k + 1]
-            y[seg.interval[inner, k + 1]] = cur[inner, :, 0]
+            cur = curs[k] = self.minusG[k] @ cur + drive[k]
+        y[seg.inner_nodes] = curs[seg.inner_steps][..., 0]
         return y, w
 
     # ---- layout ---------------------------------------------------------------------------------
@@ -351,8 +356,8 @@ class CondensedLU:
         cb = np.array(rhs[N * col.block:], dtype=float)  # boundary rows, then the border row
         if self.n_b:
             cb[-1] -= float(np.einsum("ja,ja->", self.ws, a))
-        y, w = self._mesh_solve(rc - np.einsum("jia,ja->ji", self.C, a), cb)
-        dY = a + np.einsum("jab,jb->ja", self.Ty, y[:N]) + self.Tw @ w
+        y, w = self._mesh_solve(rc - (self.C @ a[..., None])[..., 0], cb)
+        dY = a + (self.Ty @ y[:N, :, None])[..., 0] + self.Tw @ w
         out = np.empty(col.size + self.n_b)
         body = out[:N * col.block].reshape(N, col.m + 1, n)
         body[:, 0] = y[:N]

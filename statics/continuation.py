@@ -158,7 +158,7 @@ class Continuer:
         return t, lu.slogdet()[0]
 
     def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None,
-                strict: bool = True) -> tuple[NDArray, bool, int]:
+                strict: bool = True, lu: CondensedLU | None = None) -> tuple[NDArray, bool, int]:
         """Newton on (G, arclength) from ``u_guess`` (default the tangent predictor u0 + ds t0); the
         factors used last are kept in ``self.last_lu``.
 
@@ -174,13 +174,15 @@ class Continuer:
         ``CHORD_REFACTOR`` (a chord solve costs about a fifth of a factorization, so a slower contraction
         is cheaper to restart than to iterate out). The
         kept factors are then those of the predictor, within the predictor's error of the solution:
-        good for the next tangent and the det sign, not for locating a special point."""
+        good for the next tangent and the det sign, not for locating a special point. ``lu``: the
+        chord's first factors (those of a nearby point with the border row W t0) instead of a
+        factorization at the guess."""
         u = (u0 + ds * t0) if u_guess is None else u_guess.copy()
         row = self.W * t0
         self.last_lu = None
         tol = self.set.newton_tol
         prev = math.inf
-        lu = None
+        floor = CHORD_MARGIN * tol * (1.0 + np.max(np.abs(u))) if lu is not None else 0.0
         for it in range(1, self.set.max_newton + 1):
             r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
             if strict or lu is None:
@@ -194,7 +196,10 @@ class Continuer:
             scale = 1.0 + np.max(np.abs(u))
             size = float(np.max(np.abs(du)))
             theta = size / prev
-            if (size < tol * scale if strict else  # the chord's error after this correction: ≈ θ|Δu|/(1 − θ)
+            # the chord's error after this correction: ≈ θ|Δu|/(1 − θ); from given factors (a locator's
+            # trial next to a solution) a correction already below the chord's margin ends it too (a
+            # guess within rounding of the solution, where θ is noise)
+            if (size < tol * scale if strict else size < floor or
                     it > 1 and theta < 0.5 and theta * size < CHORD_MARGIN * (1.0 - theta) * tol * scale):
                 res = np.max(np.abs(self.G(u)))
                 self.last_lu = lu
@@ -203,6 +208,25 @@ class Continuer:
                 lu = None
             prev = size
         return u, False, self.set.max_newton
+
+    def correct_at(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray, lu: CondensedLU | None
+                   ) -> tuple[NDArray, bool, int]:
+        """The special-point locators' corrector: the chord from ``lu`` (factors of a nearby point with
+        the border row W t0, as ``correct``), then one Newton correction factorized at the chord's
+        point, whose factors are kept in ``self.last_lu``: those of a point within the chord's stop
+        (``CHORD_MARGIN`` times the tolerance) of the solution, where the strict corrector keeps those of
+        its last iterate, within the tolerance. One factorization a trial where the strict corrector
+        takes one per iteration; the chord refactorizes by itself where ``lu`` is too far away."""
+        u, ok, it = self.correct(u0, t0, ds, u_guess, strict=False, lu=lu)
+        if not ok:
+            return u, False, it
+        r = np.concatenate([self.G(u), [self.dot(t0, u - u0) - ds]])
+        lu = self.factor(u, self.W * t0, rhs=-r)
+        u = u + lu.x
+        self.last_lu = lu
+        ok = bool(np.all(np.isfinite(u))
+                  and np.max(np.abs(lu.x)) < self.set.newton_tol * (1.0 + np.max(np.abs(u))))
+        return u, ok, it + 1
 
     def solve_fixed(self, u_guess: NDArray) -> tuple[NDArray, bool]:
         X, ok, _ = self.col.newton(u_guess[:-1], self.params(u_guess[-1]), tol=self.set.newton_tol)
@@ -345,7 +369,7 @@ class Continuer:
                 br.stop_reason = "target"
                 break
             if not cur.info.get("critical"):  # the orientation at a branch point itself is undefined
-                self._detect(br, cur, new, ds, locate)
+                self._detect(br, cur, new, ds, locate, lu)
             self._record(br, events)
             br.points.append(new)
             prev = None if cur.info.get("critical") else u0
@@ -497,7 +521,11 @@ class Continuer:
             return None
         near, far = min(sides, key=lambda pair: abs(pair[1][1][-1] - mid[1][-1]))
         slopes = (far[2][positions] - near[2][positions]) / (far[1][-1] - near[1][-1])
-        zeros = near[1][-1] - near[2][positions] / slopes
+        # a ς that is exactly 0 at the nearer trial (PᵀP's eigenvalue clipped at 0: ς below ~10⁻⁸ is at
+        # rounding level there) has its zero there, whatever its slope (which may be 0 too)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zeros = np.where(near[2][positions] == 0.0, near[1][-1],
+                             near[1][-1] - near[2][positions] / slopes)
         split = float(np.max(zeros) - np.min(zeros))
         if not split <= self.set.multiple_tol:
             return None
@@ -514,7 +542,10 @@ class Continuer:
             e.index = len(br.points)
             br.specials.append(e)
 
-    def _detect(self, br: Branch, a: Point, b: Point, ds: float, locate: bool) -> None:
+    def _detect(self, br: Branch, a: Point, b: Point, ds: float, locate: bool,
+                lu: CondensedLU | None = None) -> None:
+        """Locate the fold or branch point between a and b, the step of length ds from a along a.t
+        (``lu``: the step's factors, with its border row W a.t, where the caller has them)."""
         ua = np.concatenate([a.X, [a.lam]])
         kind = None
         if a.det_sign != b.det_sign:
@@ -526,7 +557,7 @@ class Continuer:
         sp_pt = b
         if locate:
             try:
-                sp_pt = self._locate(ua, a, np.concatenate([b.X, [b.lam]]), ds, kind)
+                sp_pt = self._locate(ua, a, np.concatenate([b.X, [b.lam]]), ds, kind, lu)
             except (RuntimeError, ValueError, ZeroDivisionError):
                 sp_pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False))
         if kind == "branch":
@@ -535,7 +566,8 @@ class Continuer:
             sp_pt.t = self.normalize(a.t + b.t)
         br.specials.append(Special(kind, len(br.points), sp_pt))
 
-    def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str) -> Point:
+    def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str,
+                lu_b: CondensedLU | None = None) -> Point:
         """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
         Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
         the trials), moved along a.t onto the trial's hyperplane. Where it fails at the bracket's end
@@ -547,7 +579,7 @@ class Continuer:
         there on the chord between their solutions (det A crosses zero linearly: the error is of the
         order of the bracket squared); a fold is the last trial."""
         ref = None
-        known = [(0.0, ua), (ds, ub)]
+        known = [(0.0, ua, None), (ds, ub, lu_b)]  # (σ, solution, factors of a point next to it)
 
         def g(sigma: float, shifts: tuple[float, ...] = (0.0, 1e-4, -1e-4, 1e-3)
               ) -> tuple[float, NDArray, float]:
@@ -557,10 +589,12 @@ class Continuer:
             try:
                 for shift in shifts:
                     s = sigma * (1.0 + shift)
-                    s_near, u_near = min(known, key=lambda q: abs(q[0] - s))
-                    u, ok, _ = self.correct(ua, a.t, s, u_near + (s - s_near) * a.t)
+                    s_near, u_near, _ = min(known, key=lambda q: abs(q[0] - s))
+                    lu_near = min((q for q in known if q[2] is not None), key=lambda q: abs(q[0] - s),
+                                  default=(0.0, None, None))[2]
+                    u, ok, _ = self.correct_at(ua, a.t, s, u_near + (s - s_near) * a.t, lu_near)
                     if ok:
-                        known.append((s, u))
+                        known.append((s, u, self.last_lu))
                         break
             finally:
                 self.set.max_newton = saved
@@ -629,7 +663,9 @@ class Continuer:
         if kind == "branch" and not exact and np.sign(f_lo) != np.sign(f_hi):
             w = f_lo / (f_lo - f_hi)
             u_best = u_lo + w * (u_hi - u_lo)
-        pt = self.make_point(u_best, a.t)
+        # the factors of the trial that gave u_best (none for the interpolated branch point)
+        lu_best = next((q[2] for q in known if q[1] is u_best), None)
+        pt = self.make_point(u_best, a.t, lu_best)
         pt.info["located"] = bool(converged or abs(hi - lo) < 1e-4 * ds)
         pt.info["bracket"] = float(abs(hi - lo))
         return pt

@@ -50,6 +50,7 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 from statics.collocation import Collocation
 
@@ -216,21 +217,22 @@ def _chain(Phi: NDArray, Z0: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         for i in range(1, L):
             C[:, i] = Pb[:, i] @ C[:, i - 1]
         starts = np.empty((nb, 12, 6))
-        sgn = np.empty(nb)
-        lg = np.empty(nb)
-        Z, acc_s, acc_l = Z0, 1.0, 0.0
-        worst = 0.0
+        diag = np.empty((nb, 6))  # diag R of every block end's QR
+        Z = Z0
         for b in range(nb):
-            starts[b], sgn[b], lg[b] = Z, acc_s, acc_l
-            Q, R = np.linalg.qr(C[b, -1] @ Z)
-            d = np.abs(np.diag(R))
-            worst = max(worst, float(np.log(d.max() / d.min())))
-            acc_s *= float(np.prod(np.sign(np.diag(R))))
-            acc_l += float(np.sum(np.log(d)))
-            Z = Q
-        if worst < np.log(1e6) or L == 1:
+            starts[b] = Z
+            # LAPACK's QR directly (numpy's np.linalg.qr calls the same two routines, with an overhead
+            # eight times their cost at this size)
+            qr, tau = lapack.dgeqrf(C[b, -1] @ Z)[:2]
+            diag[b] = np.diag(qr)
+            Z = lapack.dorgqr(qr, tau)[0]
+        d = np.abs(diag)
+        if np.max(np.log(d.max(axis=1) / d.min(axis=1))) < np.log(1e6) or L == 1:
             break
         L = max(1, L // 2)
+    # the sign and log of the R factors accumulated before every block
+    sgn = np.concatenate([[1.0], np.cumprod(np.prod(np.sign(diag), axis=1))[:-1]])
+    lg = np.concatenate([[0.0], np.cumsum(np.sum(np.log(d), axis=1))[:-1]])
     Zall = (C @ starts[:, None]).reshape(nb * L, 12, 6)[:N]
     return Zall, np.repeat(sgn, L)[:N], np.repeat(lg, L)[:N]
 
