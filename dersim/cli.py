@@ -364,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "stability by more than 10 %% is replaced by one at half the slowest rate")
     p.add_argument("--mesh-study", type=vertex_list, metavar="N1,N2,N3",
                    help="also judge the discretisation by Richardson extrapolation of the discrete special "
-                        "point over these vertex counts (refined by one ratio, e.g. 200,400,800)")
+                        "point over these vertex counts (refined by one ratio, e.g. 200,400,800); without it, a "
+                        "leg whose discrete point misses the continuum's by more than 0.2 %% at the scene's mesh N "
+                        "is judged over N, 2N, 4N")
     p.add_argument("--step-study", action="store_true",
                    help="also rerun the symmetric fitted rates at fixed steps h, h/2, h/4 (h the scene's dt) and "
                         "judge the onsets' step error (Richardson at the integrator's order, <= 1e-4 relative); "
