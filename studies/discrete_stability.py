@@ -35,7 +35,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
+from scipy.linalg import eigvals_banded
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.linalg import eigsh, splu
 from numpy.typing import NDArray
 
 from dersim.control import Control
@@ -49,6 +51,12 @@ from statics.cache import static_solution
 from statics.judge import Judge
 from statics.rod import crease_weights, frames
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
+
+
+ROUNDOFF_FLOOR = 100.0
+"""A state converged in an invariant subspace is an equilibrium when max|∂ε/∂q| over the free DoFs is
+below this many machine epsilons times the largest row sum of |H||q| (the force error of positions
+rounded to machine precision; measured ratios at converged states 0.17–6.5)."""
 
 
 @dataclass
@@ -100,19 +108,19 @@ def discrete_scene(scene: Scene, p: NDArray, vertices: int | None = None) -> Sce
 
 
 def feature_dofs(model: Model, margin: int = 3) -> NDArray[np.int64]:
-    """DoFs (positions of the vertices, twist of the edges) within ``margin`` vertices plus 4C of each
-    sharp feature of the rest curvature: every crease centre and every actuation end."""
+    """DoFs (positions of the vertices, twist of the edges) within ``margin`` + ½ vertex spacings plus 4C
+    of each sharp feature of the rest curvature: every crease centre and every actuation end. The
+    window is a distance, not a count from the nearest vertex, so that features equal under a rotation
+    of the mesh get windows equal under it (``cyclic_symmetry``)."""
     scene = model.scene
     features = [(c.centre, c.C + 0.5 * c.plateau) for c in scene.rest.creases]
     features += [(math.fmod(s, model.length), a.C) for a in scene.actuation for s in (a.begin, a.end)]
-    n = model.n_vertices
     h = float(np.min(model.rest_length))
     vertices = []
     for centre, width in features:
         d = np.abs((model.s - centre + 0.5 * model.length) % model.length - 0.5 * model.length)
-        c = int(np.argmin(d))
         w = margin + int(math.ceil(4.0 * width / h))
-        vertices.append(np.arange(c - w, c + w + 1) % n)
+        vertices.append(np.flatnonzero(d <= (w + 0.5) * h))
     if not vertices:
         return np.zeros(0, dtype=np.int64)
     v = np.unique(np.concatenate(vertices))
@@ -157,6 +165,141 @@ def sampled_start(rs, X: NDArray, model: Model) -> tuple[NDArray, NDArray]:
     return pos, orthonormalize(d1[1:], edge_tangents(model, pos))
 
 
+@dataclass
+class CyclicSymmetry:
+    """The rotation by which the sampled state maps onto itself shifted by ``shift`` vertices:
+    x_{i+shift} − c = R (x_i − c), d1_{e+shift} = R d1_e, with the rest curvature, rest lengths and
+    stiffnesses of the mesh invariant under the shift (``order`` = N/shift copies)."""
+
+    shift: int
+    order: int
+    rotation: NDArray
+    centre: NDArray
+
+    def basis(self, model: Model, x: NDArray) -> sp.csc_matrix:
+        """Columns (n_dof, ·) spanning the invariant displacements (vertex i + k·shift moves by R^k δx_i,
+        edge twists repeat) with the two rigid motions that commute with R (translation along its axis,
+        rotation about it) removed: vertex 0 moves only radially, off the axis."""
+        w, v = np.linalg.eig(self.rotation)
+        axis = np.real(v[:, int(np.argmin(np.abs(w - 1.0)))])
+        y0 = x[0] - self.centre
+        radial = y0 - (y0 @ axis) * axis
+        powers = [np.linalg.matrix_power(self.rotation, k) for k in range(self.order)]
+        rows, cols, vals = [], [], []
+        col = 0
+        for i in range(self.shift):
+            directions = [radial / np.linalg.norm(radial)] if i == 0 else list(np.eye(3))
+            for d in directions:
+                for k, Rk in enumerate(powers):
+                    rows += [4 * (i + k * self.shift) + a for a in range(3)]
+                    cols += [col] * 3
+                    vals += list(Rk @ d)
+                col += 1
+            rows += [4 * (i + k * self.shift) + 3 for k in range(self.order)]
+            cols += [col] * self.order
+            vals += [1.0] * self.order
+            col += 1
+        return sp.csc_matrix((vals, (rows, cols)), shape=(model.n_dof, col))
+
+
+def cyclic_symmetry(model: Model, x: NDArray, d1: NDArray, rest_kappa: NDArray, tol: float = 1e-9
+                    ) -> CyclicSymmetry | None:
+    """The largest rotation symmetry of the sampled state (x, d1) on this mesh: for each order m ≥ 2
+    dividing the crease count and the vertex count, from the largest, the shift N/m must leave the
+    mesh (rest curvature, rest lengths, stiffnesses) unchanged and map the state onto itself by one
+    rotation (Kabsch fit about the centroid) to ``tol`` times l. None for a closed rod without one
+    (or an open rod)."""
+    n = model.n_vertices
+    if not model.closed:
+        return None
+    n_c = max(len(model.scene.rest.creases), 1)
+    y = x - x.mean(axis=0)
+    for m in range(n_c, 1, -1):
+        if n_c % m or n % m:
+            continue
+        k = n // m
+        fields = (rest_kappa, model.rest_length, model.bend_stiffness, model.stretch_stiffness,
+                  model.twist_stiffness)
+        if not all(np.allclose(np.roll(f, -k, axis=0), f, rtol=1e-12, atol=1e-14) for f in fields):
+            continue
+        yr = np.roll(y, -k, axis=0)
+        u, _, vt = np.linalg.svd(y.T @ yr)
+        R = vt.T @ np.diag([1.0, 1.0, np.linalg.det(vt.T @ u.T)]) @ u.T
+        if (np.max(np.abs(yr - y @ R.T)) < tol * model.length
+                and np.max(np.abs(np.roll(d1, -k, axis=0) - d1 @ R.T)) < tol * 1e3
+                and np.allclose(np.linalg.matrix_power(R, m), np.eye(3), atol=1e-9)):
+            return CyclicSymmetry(k, m, R, x.mean(axis=0))
+    return None
+
+
+def _newton(system: RodSystem, model: Model, q: NDArray, B: sp.csc_matrix, tol: float, max_iter: int
+            ) -> tuple[NDArray, bool, int]:
+    """Newton on Bᵀ∇ε = 0 over the displacements q + B y (B: the free DoFs, or an invariant subspace)
+    with Deuflhard's error-oriented damping (module docstring); (q, converged, iterations)."""
+    BT = B.T.tocsr()
+
+    def reduced(qq: NDArray) -> tuple[NDArray, sp.csc_matrix]:
+        ev = system.evaluate(qq, True)
+        H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
+                          shape=(model.n_dof, model.n_dof))
+        return BT @ ev.gradient, (BT @ H @ B).tocsc()
+
+    g, H = reduced(q)
+    converged, lam, it = False, 1.0, 0
+    for it in range(1, max_iter + 1):
+        lu = splu(H)
+        dy = lu.solve(-g)
+        dq = B @ dy
+        norm = float(np.linalg.norm(dy))
+        if np.max(np.abs(dq)) < tol * max(1.0, float(np.max(np.abs(q)))):
+            converged = True
+            break
+        lam = min(1.0, 2.0 * lam)
+        while True:
+            trial = q + lam * dq
+            bar = lu.solve(-(BT @ system.evaluate(trial, False).gradient))
+            if np.linalg.norm(bar) <= (1.0 - 0.25 * lam) * norm or lam < 1e-4:
+                break
+            # Deuflhard's prediction of the damping from the observed nonlinearity, at least halved
+            estimate = 0.5 * norm * lam * lam / max(float(np.linalg.norm(bar - (1.0 - lam) * dy)), 1e-300)
+            lam = max(min(estimate, 0.5 * lam), 0.1 * lam)
+        q = trial
+        system.commit(q)
+        g, H = reduced(q)
+        if lam < 1e-4:
+            break
+    return q, converged, it
+
+
+def _band(H: sp.spmatrix) -> tuple[NDArray, NDArray]:
+    """The lower band storage (LAPACK's) of the symmetric part of H under a reverse Cuthill–McKee
+    ordering, and the ordering: a closed rod's Hessian couples each DoF to those of the next two
+    vertices, so the ordering leaves a bandwidth of ~20 whatever the vertex count."""
+    H = (0.5 * (H + H.T)).tocsr()
+    perm = reverse_cuthill_mckee(H, symmetric_mode=True)
+    P = H[perm][:, perm].tocoo()
+    lower = P.row >= P.col
+    ab = np.zeros((int(np.max(P.row[lower] - P.col[lower])) + 1, H.shape[0]))
+    ab[P.row[lower] - P.col[lower], P.col[lower]] = P.data[lower]
+    return ab, perm
+
+
+def negative_count(H: sp.spmatrix) -> int:
+    """The number of negative eigenvalues of the symmetric sparse H (banded symmetric eigenvalues,
+    O(n b²) instead of a dense eigensolve's O(n³): 7 s instead of 96 s at 4000 DoFs)."""
+    return int(np.sum(eigvals_banded(_band(H)[0], lower=True, select="v", select_range=(-np.inf, 0.0)) < 0.0))
+
+
+def lowest_modes(H: sp.spmatrix, k: int) -> tuple[NDArray, NDArray]:
+    """The k lowest eigenvalues (ascending) of the symmetric sparse H and their eigenvectors (n, k):
+    the lowest from the banded solver, then shift-invert Lanczos just below it."""
+    k = min(k, H.shape[0] - 1)
+    low = float(eigvals_banded(_band(H)[0], lower=True, select="i", select_range=(0, 0))[0])
+    w, v = eigsh(0.5 * (H + H.T), k=k, sigma=low - 1e-3 * max(1.0, abs(low)), which="LM")
+    order = np.argsort(w)
+    return w[order], v[:, order]
+
+
 def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = None, n_eigs: int = 6,
                           tol: float = 1e-10, max_iter: int = 60) -> DiscreteStability:
     """Discrete stability of the continuum state X (of ``rs``: a RodStatics) at parameters p."""
@@ -166,8 +309,10 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     q = np.zeros(model.n_dof)
     model.positions(q)[:] = x
     system = RodSystem(model, q, d1)
-    system.set_rest_kappa(Control.from_initial(model, q).rest_kappa(0.0))
+    rest_kappa = Control.from_initial(model, q).rest_kappa(0.0)
+    system.set_rest_kappa(rest_kappa)
     free = np.setdiff1d(np.arange(model.n_dof), rigid_pins(model))
+    symmetry = cyclic_symmetry(model, x, d1, rest_kappa)
 
     local = feature_dofs(model)
     if local.size:
@@ -178,54 +323,43 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
             pass  # the global Newton starts from the sampled state; ``converged`` tells how it ended
         system.commit(q)
 
-    def hessian(qq: NDArray) -> tuple[NDArray, sp.csc_matrix]:
+    def free_hessian(qq: NDArray) -> tuple[NDArray, sp.csr_matrix]:
+        ev = system.evaluate(qq, True)
+        H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
+                          shape=(model.n_dof, model.n_dof))[free][:, free]
+        return ev.gradient[free].copy(), H
+
+    def at_floor(qq: NDArray) -> bool:
+        # the full gradient at its round-off floor: ~ machine epsilon times the largest |H||q| row sum
         ev = system.evaluate(qq, True)
         H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
                           shape=(model.n_dof, model.n_dof))
-        return ev.gradient[free].copy(), H[free][:, free].tocsc()
+        floor = ROUNDOFF_FLOOR * np.finfo(float).eps * float(np.max(abs(H) @ np.abs(qq)))
+        return float(np.max(np.abs(ev.gradient[free]))) <= floor
 
-    def index_of(H: sp.csc_matrix) -> tuple[NDArray, int]:
-        w = np.linalg.eigvalsh(0.5 * (H + H.T).toarray())
-        return w, int(np.sum(w < 0.0))
-
-    def modes_of(H: sp.csc_matrix) -> tuple[NDArray, NDArray]:
-        w, V = np.linalg.eigh(0.5 * (H + H.T).toarray())
-        full = np.zeros((model.n_dof, n_eigs))
-        full[free] = V[:, :n_eigs]
-        return w, full
-
-    g, H = hessian(q)
-    start_index = index_of(H)[1]
-    converged, lam, it = False, 1.0, 0
-    for it in range(1, max_iter + 1):
-        lu = splu(H)
-        dq = lu.solve(-g)
-        norm = float(np.linalg.norm(dq))
-        if np.max(np.abs(dq)) < tol * max(1.0, float(np.max(np.abs(q)))):
-            converged = True
-            break
-        lam = min(1.0, 2.0 * lam)
-        while True:
-            trial = q.copy()
-            trial[free] += lam * dq
-            bar = lu.solve(-system.evaluate(trial, False).gradient[free])
-            if np.linalg.norm(bar) <= (1.0 - 0.25 * lam) * norm or lam < 1e-4:
-                break
-            # Deuflhard's prediction of the damping from the observed nonlinearity, at least halved
-            estimate = 0.5 * norm * lam * lam / max(float(np.linalg.norm(bar - (1.0 - lam) * dq)), 1e-300)
-            lam = max(min(estimate, 0.5 * lam), 0.1 * lam)
-        q = trial
-        system.commit(q)
-        g, H = hessian(q)
-        if lam < 1e-4:
-            break
-    eig_all, modes = modes_of(H)
-    index = int(np.sum(eig_all < 0.0))
+    start_index = negative_count(free_hessian(q)[1])
+    converged = False
+    if symmetry is not None:
+        q0 = q.copy()
+        q, converged, it = _newton(system, model, q, symmetry.basis(model, model.positions(q.copy())), tol,
+                                   max_iter)
+        if not (converged and at_floor(q)):
+            converged = False
+            q = q0
+            system.commit(q)
+    if not converged:
+        q, converged, it = _newton(system, model, q, sp.identity(model.n_dof, format="csc")[:, free], tol,
+                                   max_iter)
+    g, H = free_hessian(q)
+    index = negative_count(H)
+    eigenvalues, V = lowest_modes(H, n_eigs)
+    modes = np.zeros((model.n_dof, n_eigs))
+    modes[free] = V
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
     d1_material, _ = system.material_frames(q)
-    return DiscreteStability(eig_all[:n_eigs], float(np.max(np.abs(g))), it, eps, bool(eig_all[0] > 0.0),
-                             q, converged, index, start_index, d1_material, modes)
+    return DiscreteStability(eigenvalues, float(np.max(np.abs(g))), it, eps, index == 0, q, converged, index,
+                             start_index, d1_material, modes)
 
 
 def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, near: float = 0.0
