@@ -73,8 +73,9 @@ class DiscreteBranch:
         self.q, self.u = q, self.system.frames.reference.u.numpy().copy()
         self.order = 1
 
-    def symmetry_of(self, q: NDArray) -> int:
-        """The order of the rotation the state q (with the current frames) has (1: none)."""
+    def symmetry_of(self, q: NDArray, u: NDArray) -> int:
+        """The order of the rotation the state q (reference directors u) has (1: none)."""
+        self.system.reinitialize(q, u)
         d1, _ = self.system.material_frames(q)
         return state_order(self.model, self.model.positions(q), d1)
 
@@ -266,7 +267,7 @@ def locate_discrete_specials(branch: DiscreteBranch, kappa0: float, to: float, s
     a = measure(kappa0, (branch.q, branch.u))
     # the start's own rotation is kept all along (a symmetric ramp keeps it): past a branch point that
     # breaks it, plain Newton drifts off the unstable symmetric branch, which then seems to end early
-    branch.order = branch.symmetry_of(a[2][0])
+    branch.order = branch.symmetry_of(*a[2])
     if branch.order > 1:
         say(f"{n} vertices: the start has the rotation of order {branch.order}; it is imposed on every iterate")
     if a[1] <= 0.0:

@@ -65,3 +65,31 @@ def test_the_projection_keeps_a_symmetric_state_and_removes_what_breaks_the_symm
     xr, dr = symmetrize(xq, dq, 3)
     assert np.abs(xr - xq).max() < 1e-13 and np.abs(dr - dq).max() < 1e-13
     assert symmetrize(xp, dp, 1)[0] == pytest.approx(xp)
+
+
+def test_projected_newton_finds_the_symmetric_equilibrium_plain_newton_finds():
+    """The three-crease strip relaxed from the plain circle at 201 vertices (a threefold, unstable
+    equilibrium: λ_min ≈ −22) continued to κ20a = 0.5 in one step, with and without the rotation
+    imposed (``DiscreteBranch.order``): both land on the same threefold equilibrium (up to the rigid
+    rotation about the first edge, which the projection re-places), at zero gradient. (Where plain
+    Newton fails, past the double crossing of leg 1, the slow test below.)"""
+    from dersim.simulation import Simulation
+    from scenarios.vocabulary import kabsch_distance
+    from studies.discrete_continuation import DiscreteBranch
+
+    scene = load_scene("annulus_3crease_loop", ["rod.vertices=201", "initial.perturbation=0.0"])
+    sim = Simulation(scene)
+    branch = DiscreteBranch(scene, sim.q, sim.system.frames.reference.u.numpy().copy())
+    q, u = branch.solve(0.0, branch.q, branch.u)
+    assert branch.symmetry_of(q, u) == 3 and branch.lowest_eigenvalue(0.0, q) < -1.0
+    plain, _ = branch.solve(0.5, q, u)
+    branch.order = 3
+    q_sym, u_sym = branch.solve(0.5, q, u)
+    assert branch.symmetry_of(q_sym, u_sym) == 3
+    positions = branch.model.positions
+    assert kabsch_distance(positions(plain), positions(q_sym)) < 1e-8
+    assert kabsch_distance(positions(q), positions(q_sym)) > 1e-6  # it moved (by 6.7e-6)
+    branch._set(0.5)
+    branch.system.reinitialize(q_sym, u_sym)
+    gradient, _ = branch._hessian(q_sym)
+    assert np.max(np.abs(gradient)) < 1e-6
