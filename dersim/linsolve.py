@@ -6,7 +6,9 @@ matrix is banded (half-bandwidth 10) and a closed rod's is banded up to its wrap
 the corner disappears, the band width of the permuted matrix, and the map from each CSR entry to its slot
 in LAPACK's band storage; each solve is then one gather and one banded factorisation (Cholesky when the
 matrix is positive definite, LU with partial pivoting otherwise). ``SuperLUSolver`` is the general
-fallback (SciPy's SuperLU), used for patterns that are not narrow bands.
+fallback (SciPy's SuperLU), used for patterns that are not narrow bands. Where the pattern couples only
+vertices at most two apart along the rod (every elastic term), ``make_solver`` picks the compiled block
+Cholesky of :mod:`dersim.block_cholesky` instead, with the banded LU behind it for indefinite matrices.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dpbsv as _dpbsv
 from threadpoolctl import threadpool_limits
+
+from dersim.block_cholesky import BlockCholeskySolver
 
 # The band solves are far too small to gain from BLAS threads, and on a loaded machine a threaded
 # OpenBLAS spins: limit it to one thread for the whole process.
@@ -105,15 +109,23 @@ class SuperLUSolver:
 
 
 def make_solver(indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int, n_vertices: int,
-                closed: bool, kind: str = "auto") -> BandedSolver | SuperLUSolver:
-    """The banded solver when the (folded, for closed rods) band is narrow, else SuperLU.
+                closed: bool, kind: str = "auto") -> BlockCholeskySolver | BandedSolver | SuperLUSolver:
+    """The solver for this pattern: ``kind`` "auto" takes the block Cholesky where the pattern has its
+    block structure (``BlockCholeskySolver.from_pattern``), else the banded solver when the (folded, for
+    closed rods) band is narrow, else SuperLU; "block", "banded", "superlu" ask for one ("block" where
+    the pattern allows it, else as "auto").
 
-    ``indptr``/``indices`` describe a structurally symmetric pattern (CSR or CSC alike).
+    ``indptr``/``indices`` describe a structurally symmetric CSR pattern, column indices sorted.
     """
     if kind == "superlu":
         return SuperLUSolver(indptr, indices, n)
     perm = fold_permutation(n_vertices, n) if closed else np.arange(n)
-    solver = BandedSolver(indptr, indices, n, perm)
-    if kind == "banded" or solver.bandwidth <= 64:
-        return solver
+    banded = BandedSolver(indptr, indices, n, perm)
+    if kind in ("auto", "block"):
+        block = BlockCholeskySolver.from_pattern(indptr, indices, n, n_vertices, closed)
+        if block is not None:
+            block.fallback = banded
+            return block
+    if kind == "banded" or banded.bandwidth <= 64:
+        return banded
     return SuperLUSolver(indptr, indices, n)

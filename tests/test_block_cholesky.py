@@ -1,0 +1,141 @@
+"""The compiled block Cholesky (dersim/block_cholesky.py) against dense LAPACK on matrices with a rod's
+pattern, its definiteness test, the solver choice from the pattern, and whole trajectories against the
+banded LAPACK solver it replaces."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from dersim.block_cholesky import BlockCholeskySolver
+from dersim.linsolve import BandedSolver, SuperLUSolver, make_solver
+from dersim.simulation import Simulation
+from step_reference import STEPS, cases
+
+
+def rod_matrix(n_vertices: int, closed: bool, rng: np.random.Generator, stretch: float = 1.0) -> np.ndarray:
+    """A random SPD matrix with a discrete rod's pattern (interleaved x_v, θ_v; the open rod's last
+    vertex has no θ): a random rank-3 PSD block on every bend/twist stencil (vertices v − 1, v, v + 1,
+    edges v − 1, v), ``stretch`` × a rank-1 block on every edge's two positions, a positive diagonal."""
+    n = 4 * n_vertices if closed else 4 * n_vertices - 1
+    A = np.zeros((n, n))
+    stencils = range(n_vertices) if closed else range(1, n_vertices - 1)
+    for s in stencils:
+        vs = [(s + k) % n_vertices for k in (-1, 0, 1)]
+        dofs = [4 * v + k for v in vs for k in range(3)] + [4 * vs[0] + 3, 4 * vs[1] + 3]
+        B = rng.standard_normal((len(dofs), 3))
+        A[np.ix_(dofs, dofs)] += B @ B.T
+    for e in range(n_vertices if closed else n_vertices - 1):
+        dofs = [4 * e + k for k in range(3)] + [4 * ((e + 1) % n_vertices) + k for k in range(3)]
+        t = rng.standard_normal(6)
+        A[np.ix_(dofs, dofs)] += stretch * np.outer(t, t)
+    return A + np.diag(rng.uniform(0.1, 1.0, n))
+
+
+def csr(A: np.ndarray) -> sp.csr_matrix:
+    M = sp.csr_matrix(A)
+    M.sort_indices()
+    return M
+
+
+def block_solver(M: sp.csr_matrix, n_vertices: int, closed: bool) -> BlockCholeskySolver:
+    solver = BlockCholeskySolver.from_pattern(M.indptr, M.indices, M.shape[0], n_vertices, closed)
+    assert solver is not None
+    return solver
+
+
+@pytest.mark.parametrize("closed", [True, False], ids=["closed", "open"])
+@pytest.mark.parametrize("n_vertices", [3, 4, 5, 50])
+def test_solves_like_dense_lapack(n_vertices: int, closed: bool) -> None:
+    rng = np.random.default_rng(n_vertices + 100 * closed)
+    A = rod_matrix(n_vertices, closed, rng)
+    M = csr(A)
+    solver = block_solver(M, n_vertices, closed)
+    for _ in range(2):  # the second solve reuses the bound values
+        b = rng.standard_normal(A.shape[0])
+        x = solver.solve_pd(M.data, b)
+        ref = sla.solve(A, b, assume_a="pos")
+        assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("closed", [True, False], ids=["closed", "open"])
+def test_ill_conditioned_stretch_over_bend(closed: bool) -> None:
+    """Stretch 10⁶ × bend, as in a rod with EA/B ≈ 10⁶: the backward error stays at round-off and the
+    solution agrees with dense LAPACK's to the conditioning (both are backward stable)."""
+    rng = np.random.default_rng(7)
+    A = rod_matrix(50, closed, rng, stretch=1e6)
+    M = csr(A)
+    b = rng.standard_normal(A.shape[0])
+    x = block_solver(M, 50, closed).solve_pd(M.data, b)
+    ref = sla.solve(A, b, assume_a="pos")
+    norm = np.max(np.abs(A).sum(axis=1))
+    assert np.max(np.abs(A @ x - b)) <= 1e-14 * norm * np.max(np.abs(x))
+    cond = np.linalg.cond(A)
+    assert cond > 1e6
+    assert np.max(np.abs(x - ref)) <= 10.0 * cond * np.finfo(float).eps * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("closed", [True, False], ids=["closed", "open"])
+@pytest.mark.parametrize("where", [0, 25, 48, 49])
+def test_indefinite_is_reported_and_solve_falls_back(closed: bool, where: int) -> None:
+    """A negative eigenvalue anywhere (the chain's start, middle, the closed rod's border vertices):
+    ``solve_pd`` says None, like dpbsv's info ≠ 0; ``solve`` is the fallback's LU solution."""
+    rng = np.random.default_rng(where)
+    A = rod_matrix(50, closed, rng)
+    dof = 4 * where + 1
+    A[dof, dof] -= 2.0 * (A[dof, dof] + 10.0)
+    assert np.linalg.eigvalsh(A)[0] < 0.0
+    M = csr(A)
+    solver = make_solver(M.indptr, M.indices, M.shape[0], 50, closed)
+    assert isinstance(solver, BlockCholeskySolver)
+    b = rng.standard_normal(A.shape[0])
+    assert solver.solve_pd(M.data, b) is None
+    ref = np.linalg.solve(A, b)
+    assert np.max(np.abs(solver.solve(M.data, b) - ref)) <= 1e-10 * np.max(np.abs(ref))
+    with pytest.raises(np.linalg.LinAlgError):
+        block_solver(M, 50, closed).solve(M.data, b)  # no fallback set
+    A[dof, dof] = np.nan
+    assert solver.solve_pd(csr(A).data, b) is None
+
+
+def test_patterns_it_cannot_hold_go_to_the_other_solvers() -> None:
+    """An entry coupling vertices 0 and 25 (a self-contact pair's) leaves the block structure; the
+    choice is made from the pattern."""
+    rng = np.random.default_rng(1)
+    A = rod_matrix(50, True, rng)
+    A[0, 100] = A[100, 0] = 0.1
+    M = csr(A)
+    assert BlockCholeskySolver.from_pattern(M.indptr, M.indices, M.shape[0], 50, True) is None
+    assert isinstance(make_solver(M.indptr, M.indices, M.shape[0], 50, True), SuperLUSolver)
+    A = rod_matrix(50, False, rng)
+    A[0, 20] = A[20, 0] = 0.1  # 5 vertices apart: still a narrow band
+    M = csr(A)
+    assert isinstance(make_solver(M.indptr, M.indices, M.shape[0], 50, False), BandedSolver)
+    assert BlockCholeskySolver.from_pattern(M.indptr, M.indices, M.shape[0], 49, False) is None  # DoFs
+    assert isinstance(make_solver(M.indptr, M.indices, M.shape[0], 50, False, "banded"), BandedSolver)
+
+
+def run(scene, settle: float, step: float, kind: str):
+    """q after settling and after each of STEPS steps, Newton counts, with the system's solver of kind."""
+    sim = Simulation(scene)
+    s = sim.system
+    s._solver = make_solver(s.indptr, s.indices, s.n_dof, sim.model.n_vertices, sim.model.closed, kind)
+    sim.run(until=settle)
+    qs, newton = [sim.q.copy()], [sim.stats.newton_iterations]
+    for _ in range(STEPS):
+        sim.advance(step)
+        qs.append(sim.q.copy())
+        newton.append(sim.last_newton)
+    return np.array(qs), newton, type(s._solver)
+
+
+@pytest.mark.parametrize("name", ["annulus_euler", "strip_midpoint"])
+def test_trajectory_matches_the_banded_solver(name: str) -> None:
+    """The creased annulus folding its crease (closed rod) and the clamped strip (open rod, fixed DoFs
+    as identity rows, stiffness damping): the same Newton counts and q within 10⁻¹² (relative) of the
+    banded LAPACK solver's (6·10⁻¹⁴ and 10⁻¹⁷ observed)."""
+    q_band, n_band, kind_band = run(*cases()[name], "banded")
+    q_block, n_block, kind_block = run(*cases()[name], "auto")
+    assert (kind_band, kind_block) == (BandedSolver, BlockCholeskySolver)
+    assert n_block == n_band
+    assert np.max(np.abs(q_block - q_band)) <= 1e-12 * np.max(np.abs(q_band))
