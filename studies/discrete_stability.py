@@ -53,6 +53,11 @@ from statics.rod import crease_weights, frames
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
+MINIMIZER_DISTANCE = 2e-2
+"""Largest RMS vertex move (relative to l) of the minimizer fallback from the relaxed start for its
+minimum to be taken as the sampled state's discrete counterpart (the discovery's deduplication
+distance)."""
+
 ROUNDOFF_FLOOR = 100.0
 """A state converged in an invariant subspace is an equilibrium when max|∂ε/∂q| over the free DoFs is
 below this many machine epsilons times the largest row sum of |H||q| (the force error of positions
@@ -68,7 +73,9 @@ class DiscreteStability:
     the start after the local relaxation of stage 1 (a diagnostic: near a critical point, where an
     eigenvalue is small, the two may differ); the material directors d1 (E, 3) from which the twist
     angles in q are measured, and the eigenvectors of ``eigenvalues`` on all DoFs (n_dof, n_eigs; zero
-    on the pins)."""
+    on the pins); ``method``, the stage-2 path that converged ("C<m> subspace", "full", "minimizer
+    start"; empty when none did), and ``reason``, why it did not converge (with the mesh spacing in
+    units of C; empty when it did)."""
 
     eigenvalues: NDArray
     gradient_norm: float
@@ -81,6 +88,8 @@ class DiscreteStability:
     start_index: int = 0
     d1: NDArray | None = None
     modes: NDArray | None = None
+    method: str = ""
+    reason: str = ""
 
 
 def discrete_stability(scene: Scene, state: str, vertices: int | None = None, **kw) -> DiscreteStability:
@@ -311,7 +320,8 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     system = RodSystem(model, q, d1)
     rest_kappa = Control.from_initial(model, q).rest_kappa(0.0)
     system.set_rest_kappa(rest_kappa)
-    free = np.setdiff1d(np.arange(model.n_dof), rigid_pins(model))
+    pins = rigid_pins(model)
+    free = np.setdiff1d(np.arange(model.n_dof), pins)
     symmetry = cyclic_symmetry(model, x, d1, rest_kappa)
 
     local = feature_dofs(model)
@@ -322,35 +332,52 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
         except StepFailure:
             pass  # the global Newton starts from the sampled state; ``converged`` tells how it ended
         system.commit(q)
+    start_q = q.copy()
+    model.thetas(start_q)[:] = 0.0
+    start_d1 = system.material_frames(q)[0]
+
+    def restart() -> tuple[RodSystem, NDArray]:
+        # the relaxed start afresh: Newton's reference frames are transported along its path
+        fresh = RodSystem(model, start_q, start_d1)
+        fresh.set_rest_kappa(rest_kappa)
+        return fresh, start_q.copy()
 
     def free_hessian(qq: NDArray) -> tuple[NDArray, sp.csr_matrix]:
         ev = system.evaluate(qq, True)
         H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
-                          shape=(model.n_dof, model.n_dof))[free][:, free]
-        return ev.gradient[free].copy(), H
+                          shape=(model.n_dof, model.n_dof))
+        return ev.gradient[free].copy(), H[free][:, free], H
 
     def at_floor(qq: NDArray) -> bool:
         # the full gradient at its round-off floor: ~ machine epsilon times the largest |H||q| row sum
-        ev = system.evaluate(qq, True)
-        H = sp.csr_matrix((ev.hessian_data.copy(), system.indices, system.indptr),
-                          shape=(model.n_dof, model.n_dof))
-        floor = ROUNDOFF_FLOOR * np.finfo(float).eps * float(np.max(abs(H) @ np.abs(qq)))
-        return float(np.max(np.abs(ev.gradient[free]))) <= floor
+        g, _, H = free_hessian(qq)
+        return float(np.max(np.abs(g))) <= ROUNDOFF_FLOOR * np.finfo(float).eps * float(np.max(abs(H) @ np.abs(qq)))
 
     start_index = negative_count(free_hessian(q)[1])
-    converged = False
+    all_free = sp.identity(model.n_dof, format="csc")[:, free]
+    converged, method, it = False, "", 0
     if symmetry is not None:
-        q0 = q.copy()
         q, converged, it = _newton(system, model, q, symmetry.basis(model, model.positions(q.copy())), tol,
                                    max_iter)
-        if not (converged and at_floor(q)):
-            converged = False
-            q = q0
-            system.commit(q)
+        converged = converged and at_floor(q)
+        method = f"C{symmetry.order} subspace"
     if not converged:
-        q, converged, it = _newton(system, model, q, sp.identity(model.n_dof, format="csc")[:, free], tol,
-                                   max_iter)
-    g, H = free_hessian(q)
+        system, q = restart()
+        q, converged, it = _newton(system, model, q, all_free, tol, max_iter)
+        method = "full"
+    if not converged:
+        system, q = restart()
+        try:
+            q = newton_on_energy(system, model, q, pins, 1e-9, 200).q.copy()
+            system.commit(q)
+            moved = np.sqrt(np.mean(np.sum((model.positions(q.copy()) - model.positions(start_q.copy())) ** 2,
+                                           axis=1))) / model.length
+            if moved < MINIMIZER_DISTANCE:
+                q, converged, it = _newton(system, model, q, all_free, tol, max_iter)
+                method = "minimizer start"
+        except StepFailure:
+            pass
+    g, H, _ = free_hessian(q)
     index = negative_count(H)
     eigenvalues, V = lowest_modes(H, n_eigs)
     modes = np.zeros((model.n_dof, n_eigs))
@@ -358,8 +385,13 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     terms = system.energy_terms(q)
     eps = terms.get("bend", 0.0) + terms.get("twist", 0.0)
     d1_material, _ = system.material_frames(q)
+    h_over_c = float(np.min(model.rest_length)) / min((c.C for c in rs.scene.rest.creases), default=math.inf)
+    reason = "" if converged else (
+        f"Newton did not converge from the sampled state (max |∂ε/∂q| = {float(np.max(np.abs(g))):.3g}); "
+        f"the mesh spacing is {h_over_c:.3g} C" + (" (coarser than 2.5 C: the crease is under-resolved, ask for "
+                                                   "more vertices)" if h_over_c > 2.5 else ""))
     return DiscreteStability(eigenvalues, float(np.max(np.abs(g))), it, eps, index == 0, q, converged, index,
-                             start_index, d1_material, modes)
+                             start_index, d1_material, modes, method if converged else "", reason)
 
 
 def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, near: float = 0.0
@@ -367,9 +399,10 @@ def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, 
     """Both static judges side by side along a continued branch (``statics.continuation.Branch`` of
     ``cont``): at every ``every``-th point and the last, the continuum conjugate-point index and the
     discrete index. A row is {"lam", "continuum_index", "discrete_index", "converged", "near_special",
-    "agree", "energy" (discrete ε), "continuum_energy", "eigenvalues"}; "near_special" marks points within ``near`` (in the parameter) of a fold or
-    branch point, where the two discretizations place the critical point differently, and "agree" is
-    False only for a converged point away from special points whose indices differ (the failure)."""
+    "agree", "energy" (discrete ε), "continuum_energy", "eigenvalues"}; "near_special" marks points
+    within ``near`` (in the parameter) of a fold or branch point, where the two discretizations place the
+    critical point differently, and "agree" is False for a point away from special points whose indices
+    differ or whose discrete Newton did not converge (both are failures of the bridge)."""
     specials = [s.point.lam for s in branch.specials]
     rows = []
     for i, pt in enumerate(branch.points):
@@ -379,7 +412,7 @@ def judge_branch(rs, cont, branch, vertices: int | None = None, every: int = 1, 
         close = bool(min((abs(pt.lam - s) for s in specials), default=math.inf) < near)
         rows.append({"lam": float(pt.lam), "continuum_index": int(pt.info["index"]),
                      "discrete_index": res.index, "converged": bool(res.converged), "near_special": close,
-                     "agree": bool(close or not res.converged or res.index == pt.info["index"]),
+                     "agree": bool(close or (res.converged and res.index == pt.info["index"])),
                      "energy": float(res.energy), "continuum_energy": float(pt.info["energy"]),
                      "eigenvalues": res.eigenvalues[:3].tolist()})
     return rows
