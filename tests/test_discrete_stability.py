@@ -84,6 +84,71 @@ def test_dynamics_stays_at_the_stable_state_and_leaves_the_saddle(one_crease_inv
     assert verdicts[2].verdict == "leaves", verdicts[2].deviation
 
 
+def test_closed_tangents_close_the_ring_without_stretching():
+    """The sampled start's edge directions are turned to close the ring: the gap Σ h t vanishes to
+    round-off, every direction stays a unit vector, and each turns by no more than a few times the
+    gap over l (a smooth correction, not a kink)."""
+    from studies.discrete_stability import closed_tangents
+
+    n = 200
+    phi = 2.0 * np.pi * (np.arange(n) + 0.5) / n
+    t = np.stack([-np.sin(phi), np.cos(phi), 0.05 * np.sin(3.0 * phi)], axis=1)
+    t[n // 3] = [1.0, 0.0, 0.0]  # one edge misdirected, as a crease narrower than the edge leaves it
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    h = np.full(n, 1.0 / n)
+    gap = np.linalg.norm(np.sum(h[:, None] * t, axis=0))
+    closed = closed_tangents(t, h)
+    assert gap > 1e-3
+    assert np.linalg.norm(np.sum(h[:, None] * closed, axis=0)) < 1e-14
+    assert np.allclose(np.linalg.norm(closed, axis=1), 1.0, atol=1e-14)
+    assert np.max(np.arccos(np.clip(np.sum(closed * t, axis=1), -1.0, 1.0))) < 5.0 * gap
+
+
+def test_one_crease_folded_state_converges_on_a_coarse_mesh():
+    """The atlas' case: the one-crease folded state (γ = 90°) at O_c = 0.7 and, continued, 1.5, on 200
+    vertices (h = 2.5 C). Before the sampled ring was closed by turning its edges the closure gap
+    strained them, and Newton did not converge (index 2 and 1 at its last iterate); now it converges
+    with the continuum's index 0 and an energy within 1 % (a few seconds)."""
+    from scenarios.build import scene_from_dict
+    from studies.discovery import annulus_data
+    from studies.discrete_stability import discrete_stability_of
+
+    rs, X, p = static_solution(scene_from_dict(annulus_data(1, 90.0, 0.7)), "folded")
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "folded", "overcurvature", lam_bounds=(0.6, 1.6), to=1.5)
+    assert br.stop_reason == "target" and not br.specials
+    for pt in (br.points[0], br.points[-1]):
+        res = discrete_stability_of(rs, pt.X, cont.params(pt.lam), vertices=200)
+        assert res.converged and res.reason == "", (pt.lam, res.reason)
+        assert res.index == pt.info["index"] == 0, (pt.lam, res.eigenvalues)
+        assert res.energy == pytest.approx(pt.info["energy"], rel=0.01)
+
+
+@pytest.mark.slow
+def test_five_crease_saddle_past_the_double_point_converges_in_the_symmetric_subspace():
+    """n_c = 5 folded branch at O_c = 1.294, 0.056 past its double branch point (1.2384099), 1000
+    vertices: the continuum index is 2 (a pair of conjugate points). The round-off gradient (~10⁻⁶)
+    along the soft symmetry-breaking pair (eigenvalues ~10⁻³) sent the full Newton off this saddle (60
+    iterations, not converged, index 0 at its last iterate); Newton in the C5-invariant subspace
+    converges, and the full Hessian there has the continuum's two negative eigenvalues (about 20 s)."""
+    from studies.discrete_stability import discrete_stability_of
+
+    scene = load_scene("annulus_2crease", ["rest.count=5", "rod.length=5", "rest.overcurvature=0.45"])
+    rs, X, p = static_solution(scene, "folded")
+    cont = rs.continuer("overcurvature", p)
+    br = cont.run(cont.start_point(X, p[0], 1.0), "folded", "overcurvature", lam_bounds=(p[0] - 1e-9, 1.31),
+                  to=1.31)
+    pt = min(br.points, key=lambda q: abs(q.lam - 1.294))
+    u, ok = cont.solve_fixed(np.append(pt.X, 1.294))
+    assert ok
+    info = rs.analyse(cont, u[:-1], 1.294)
+    res = discrete_stability_of(rs, u[:-1], cont.params(1.294), vertices=1000)
+    assert res.converged and res.method == "C5 subspace", res.reason
+    assert res.index == info["index"] == 2, res.eigenvalues
+    assert res.eigenvalues[1] < 0.0 < res.eigenvalues[2]
+    assert res.energy == pytest.approx(info["energy"], rel=0.01)
+
+
 @pytest.mark.slow
 def test_six_crease_double_point_and_its_two_bifurcating_branches():
     """n_c = 6, γ = 90°, the folded branch from O_c = 0.45: index 0, then 2 past the double branch point
