@@ -161,20 +161,28 @@ def pushed_modes(model: Model, eq: DiscreteStability, n_c: int, per_class: int =
 def judge_state(rs, X: NDArray, p: NDArray, continuum_index: int, n_c: int, vertices: int | None = None,
                 dynamics: str = "disputed") -> dict:
     """The three judges of the continuum state X of ``rs`` at parameters p: {"continuum_index",
-    "discrete_index", "discrete_converged", "eigenvalues" (lowest, of the free-DoF Hessian), "agree"
+    "discrete_index", "discrete_converged", "discrete_reason" (why it did not converge; empty when it
+    did), "vertices", "eigenvalues" (lowest, of the free-DoF Hessian), "agree"
     (the discrete Newton converged and both indices are equal), "dynamics" (one entry per pushed mode:
     mode, eigenvalue, k, class, verdict, growth; where the discrete Newton did not converge one entry per
     wave pushed (``pattern_verdict``); empty when not run), "dynamic_index" (runs that left; None when
     not run), "stable", "decided_by"}. ``dynamics``: "disputed" runs the dynamic
     judge only where the static two do not agree, "always" everywhere, "never" nowhere. "stable" is the
     static judges' common verdict where they agree, else the dynamics' (no pushed mode leaves); with no
-    agreement and no dynamics it is the continuum's, and "decided_by" says which."""
+    agreement and no dynamics it is the continuum's, and "decided_by" says which. ``vertices`` None: the
+    scene's vertex count rounded up to a multiple of ``n_c``, so that the discrete rod has the state's
+    rotation symmetry (the bridge's symmetric Newton needs it: on the six-crease folded branch at 200
+    vertices the saddles at O_c = 1.5 and 3.0 do not converge, at 204 they do, with the continuum's
+    indices 2 and 3)."""
     if dynamics not in ("disputed", "always", "never"):
         raise ValueError(f"dynamics = {dynamics!r}: allowed are 'disputed', 'always', 'never'")
+    if vertices is None:
+        vertices = -(-rs.scene.rod.vertices // n_c) * n_c
     eq = discrete_stability_of(rs, X, p, vertices, n_eigs=2 * n_c + 4)
     agree = bool(eq.converged and eq.index == continuum_index)
     out = {"continuum_index": int(continuum_index), "discrete_index": int(eq.index),
-           "discrete_converged": bool(eq.converged), "eigenvalues": [float(v) for v in eq.eigenvalues],
+           "discrete_converged": bool(eq.converged), "discrete_reason": eq.reason, "vertices": int(vertices),
+           "eigenvalues": [float(v) for v in eq.eigenvalues],
            "agree": agree, "dynamics": [], "dynamic_index": None}
     run = dynamics == "always" or (dynamics == "disputed" and not agree)
     if run and eq.converged:
@@ -197,6 +205,7 @@ def judge_state(rs, X: NDArray, p: NDArray, continuum_index: int, n_c: int, vert
 
 
 def check_judge(rs, X: NDArray, p: NDArray, continuum_index: int) -> dict:
-    """``judge_state`` with the dynamics always run, at the scene's own mesh and crease count (the judge
-    ``dersim check --judge-dynamics`` applies to the landing and the released states)."""
+    """``judge_state`` with the dynamics always run, at the scene's own mesh (rounded up to a multiple of
+    the crease count) and crease count (the judge ``dersim check --judge-dynamics`` applies to the
+    landing and the released states)."""
     return judge_state(rs, X, p, int(continuum_index), max(len(rs.scene.rest.creases), 1), dynamics="always")
