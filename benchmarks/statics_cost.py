@@ -1,13 +1,16 @@
 """What the statics continuation costs, before and after, in one run.
 
-    python benchmarks/statics_cost.py [--quick] [--repeats R] [--after REV]   (or: dersim bench statics_cost)
+    python benchmarks/statics_cost.py [--quick] [--repeats R] [--after REV] [--without-before]
+    (or: dersim bench statics_cost)
 
 Writes benchmarks/results/statics_cost.json. The "before" code is the last commit before the condensed
-solver (``BEFORE``) and "previous" the code of the last round (``PREVIOUS``: the chord corrector and the
-batched conjugate-point test, before the test only where ς(l) may have crossed, the stage inverses and
-the route's switch from the circle), each checked out with ``git worktree`` into a temporary directory
-and timed in a subprocess; "after" is this checkout (or, with ``--after REV``, that commit in a further
-worktree, which keeps other uncommitted work out of the measurement), timed the same way by the same
+solver (``BEFORE``) and "previous" the code of the last round (``PREVIOUS``: the test only where ς(l)
+may have crossed, stage inverses, fixed-λ Newton, the route's switch from the circle, the D_n-symmetric
+mesh; before this round's locator trials with one factorization, cheaper solves and det signs), each
+checked out with ``git worktree`` into a temporary directory and timed in a subprocess; with
+``--without-before`` the "before" code (about 160 s a repeat on a loaded machine) is left out, and the
+JSON compares previous and after only; "after" is this checkout (or, with ``--after REV``, that commit in
+a further worktree, which keeps other uncommitted work out of the measurement), timed the same way by the same
 worker code, alternately with the others repeat by repeat, in an order that rotates from repeat to
 repeat (the machine is shared; ratios are taken within this one run). Without ``--quick`` the old code
 is timed a second time with OpenBLAS limited to one thread (the new code sets that limit itself), to
@@ -26,7 +29,9 @@ O_c = 0.3, so that each runs on its own default mesh):
 
 Every case also counts the factorizations and the solves with their factors (``Collocation.factorize``,
 ``CondensedLU.solve``; none for the code before the condensed solver), which do not depend on the load,
-and reports the located fold (O_c, energy), so the JSON shows that every code finds the same.
+records the worker's CPU time beside the wall time (``cpu_s``: on a machine loaded beyond its cores the
+wall time is several times the CPU time; the CPU time is closer to what a quiet machine takes), and
+reports the located fold (O_c, energy), so the JSON shows that every code finds the same.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("DERSIM_BENCH_RESULTS") or ROOT / "benchmarks" / "results") / "statics_cost.json"
 BEFORE = "3c13bdffea37c50dea386d9031870a27b51bdd37"  # the last commit before statics/condensed.py
-PREVIOUS = "0b7c27126f5bb08211766ea6e325a987d4900f1f"  # the last round: chord corrector, batched test
+PREVIOUS = "a708967d48dde774759970c5059f9b265e7af0a9"  # the last round: the test where ς(l) may cross
 TARGETS = {"point_ms": 30.0, "inverted_Oc_s": 5.0, "static_start_s": 5.0}
 
 
@@ -101,18 +106,19 @@ def worker(state_file: str) -> dict:
                            ("folded_Oc", "folded", {"to": 1.5, "lam_bounds": (0.3, 1.5)})):
         X, p = states[name]
         reset()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         cont = rs.continuer("overcurvature", p)
         br = cont.run(cont.start_point(X, p[0], 1.0), name, "overcurvature", **kw)
-        wall = time.perf_counter() - t
-        out[case] = {"wall_s": wall, "points": len(br.points), "stop": br.stop_reason, **spent,
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        out[case] = {"wall_s": wall, "cpu_s": cpu, "points": len(br.points), "stop": br.stop_reason, **spent,
                      "intervals": rs.col.N,
                      "specials": [[s.kind, s.point.lam, s.point.info["energy"]] for s in br.specials]}
     with tempfile.TemporaryDirectory() as d:
         reset()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         _, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted", directory=d)
-        out["static_start"] = {"wall_s": time.perf_counter() - t, **spent, "params": list(map(float, p))}
+        out["static_start"] = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, **spent,
+                               "params": list(map(float, p))}
     return out
 
 
@@ -168,7 +174,8 @@ def summarize(runs: list[dict]) -> dict:
         wall = median([r[case]["wall_s"] for r in runs])
         ana = median([r[case]["analyse_s"] for r in runs])
         first = runs[0][case]
-        s[case] = {"wall_s": wall, "analyse_s": ana, "analyses": first["analyses"],
+        cpu = median([r[case]["cpu_s"] for r in runs]) if "cpu_s" in first else None
+        s[case] = {"wall_s": wall, "cpu_s": cpu, "analyse_s": ana, "analyses": first["analyses"],
                    "full_tests": first.get("full_tests"), "factorizations": first.get("factorizations"),
                    "solves": first.get("solves"),
                    "without_analyse_s": median([r[case]["wall_s"] - r[case]["analyse_s"] for r in runs])}
@@ -176,6 +183,7 @@ def summarize(runs: list[dict]) -> dict:
             n = first["points"]
             s[case].update(points=n, specials=first["specials"], stop=first["stop"],
                            intervals=first.get("intervals"), point_ms=1e3 * wall / n,
+                           point_cpu_ms=None if cpu is None else 1e3 * cpu / n,
                            point_without_analyse_ms=1e3 * s[case]["without_analyse_s"] / n)
     return s
 
@@ -185,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="one repeat, no single-thread rerun of the old code")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--after", help="time this commit instead of the working tree")
+    ap.add_argument("--without-before", action="store_true",
+                    help="leave out the code before the condensed solver (previous and after only)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--make-state", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -196,25 +206,27 @@ def main(argv: list[str] | None = None) -> int:
         print("{}")
         return 0
     repeats = 1 if args.quick else args.repeats
+    with_before = not args.without_before
     with tempfile.TemporaryDirectory() as tmp:
-        old = checkout(BEFORE, Path(tempfile.gettempdir()) / "statics_before")
         prev = checkout(PREVIOUS, Path(tempfile.gettempdir()) / "statics_previous")
         new = ROOT
         if args.after:
             rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", args.after], capture_output=True,
                                  text=True, check=True).stdout.strip()
             new = checkout(rev, Path(tempfile.gettempdir()) / f"statics_after_{rev[:10]}")
+        versions = [("after", new, None), ("previous", prev, None)]
+        if with_before:
+            old = checkout(BEFORE, Path(tempfile.gettempdir()) / "statics_before")
+            versions.insert(1, ("before", old, None))
+            if not args.quick:
+                versions.append(("before_blas1", old, {"OPENBLAS_NUM_THREADS": "1"}))
         states = {}
-        for src in (new, old, prev):  # each version's own route (and so its own default mesh)
-            states[src] = Path(tmp) / f"nc2_Oc0.3_{len(states)}.npz"
-            run_version(src, states[src], flag="--make-state")
+        for _, src, _ in versions:  # each version's own route (and so its own default mesh)
+            if src not in states:
+                states[src] = Path(tmp) / f"nc2_Oc0.3_{len(states)}.npz"
+                run_version(src, states[src], flag="--make-state")
         load = [os.getloadavg()[0]]
-        runs: dict[str, list[dict]] = {"before": [], "previous": [], "after": []}
-        if not args.quick:
-            runs["before_blas1"] = []
-        versions = [("after", new, None), ("before", old, None), ("previous", prev, None)]
-        if not args.quick:
-            versions.append(("before_blas1", old, {"OPENBLAS_NUM_THREADS": "1"}))
+        runs: dict[str, list[dict]] = {key: [] for key, _, _ in versions}
         for r in range(repeats):
             # the order rotates from repeat to repeat, so that a load that drifts during the run does not
             # always favour the same version
@@ -222,18 +234,15 @@ def main(argv: list[str] | None = None) -> int:
                 runs[key].append(run_version(src, states[src], env))
             load.append(os.getloadavg()[0])
     res = {k: summarize(v) for k, v in runs.items()}
-    b, a = res["before"], res["after"]
-    ratios = {case: b[case]["wall_s"] / a[case]["wall_s"] for case in a}
-    ratios.update({f"{case}_without_analyse": b[case]["without_analyse_s"] / a[case]["without_analyse_s"]
-                   for case in a})
-    ratios["point_without_analyse"] = (b["inverted_Oc"]["point_without_analyse_ms"]
-                                       / a["inverted_Oc"]["point_without_analyse_ms"])
-    pr = res["previous"]
+    a, pr = res["after"], res["previous"]
     ratios_previous = {case: pr[case]["wall_s"] / a[case]["wall_s"] for case in a}
+    ratios_previous.update({f"{case}_cpu": pr[case]["cpu_s"] / a[case]["cpu_s"] for case in a
+                            if pr[case]["cpu_s"] and a[case]["cpu_s"]})
     ratios_previous["point"] = pr["inverted_Oc"]["point_ms"] / a["inverted_Oc"]["point_ms"]
     met = {"point_ms (without the conjugate-point test)": a["inverted_Oc"]["point_without_analyse_ms"]
            <= TARGETS["point_ms"],
            "point_ms (with it)": a["inverted_Oc"]["point_ms"] <= TARGETS["point_ms"],
+           "point_ms (CPU time, with it)": a["inverted_Oc"]["point_cpu_ms"] <= TARGETS["point_ms"],
            "inverted_Oc_s": a["inverted_Oc"]["wall_s"] <= TARGETS["inverted_Oc_s"],
            "static_start_s": a["static_start"]["wall_s"] <= TARGETS["static_start_s"]}
     head = subprocess.run(["git", "-C", str(new), "rev-parse", "HEAD"], capture_output=True,
@@ -242,24 +251,32 @@ def main(argv: list[str] | None = None) -> int:
                                 capture_output=True, text=True).stdout.strip())
     result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                           "load_average_during": load},
-              "before_commit": BEFORE, "previous_commit": PREVIOUS, "after_commit": head,
-              "after_uncommitted_changes": dirty, "repeats": repeats, "results": res,
-              "ratios_before_over_after": ratios, "ratios_previous_over_after": ratios_previous,
-              "targets": TARGETS, "targets_met": met}
+              "before_commit": BEFORE if with_before else None, "previous_commit": PREVIOUS,
+              "after_commit": head, "after_uncommitted_changes": dirty, "repeats": repeats, "results": res,
+              "ratios_previous_over_after": ratios_previous, "targets": TARGETS, "targets_met": met}
+    if with_before:
+        b = res["before"]
+        ratios = {case: b[case]["wall_s"] / a[case]["wall_s"] for case in a}
+        ratios.update({f"{case}_without_analyse": b[case]["without_analyse_s"] / a[case]["without_analyse_s"]
+                       for case in a})
+        ratios["point_without_analyse"] = (b["inverted_Oc"]["point_without_analyse_ms"]
+                                           / a["inverted_Oc"]["point_without_analyse_ms"])
+        result["ratios_before_over_after"] = ratios
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=1))
     for case in ("inverted_Oc", "folded_Oc", "static_start"):
-        line = f"{case:13s} before {b[case]['wall_s']:7.2f} s  after {a[case]['wall_s']:6.2f} s  ×{ratios[case]:.1f}"
-        line += f"   (without the conjugate-point test: ×{ratios[case + '_without_analyse']:.1f})"
-        line += f"   previous {pr[case]['wall_s']:6.2f} s  ×{ratios_previous[case]:.1f}"
+        line = (f"{case:13s} previous {pr[case]['wall_s']:6.2f} s (CPU {pr[case]['cpu_s']:.2f})  after "
+                f"{a[case]['wall_s']:6.2f} s (CPU {a[case]['cpu_s']:.2f})  ×{ratios_previous[case]:.2f}")
+        if with_before:
+            line += f"   before {b[case]['wall_s']:7.2f} s  ×{ratios[case]:.1f}"
         print(line)
     for case in ("inverted_Oc", "folded_Oc", "static_start"):
         print(f"{case:13s} factorizations / solves / full tests of analyses: "
               + ", ".join(f"{k} {res[k][case]['factorizations']} / {res[k][case]['solves']} / "
                           f"{res[k][case]['full_tests']} of {res[k][case]['analyses']}" for k in ("previous", "after")))
-    print(f"point (inverted_Oc): before {b['inverted_Oc']['point_ms']:.0f} ms "
-          f"({b['inverted_Oc']['point_without_analyse_ms']:.0f} without the test), after "
-          f"{a['inverted_Oc']['point_ms']:.0f} ms ({a['inverted_Oc']['point_without_analyse_ms']:.0f})")
+    print(f"point (inverted_Oc): previous {pr['inverted_Oc']['point_ms']:.0f} ms (CPU "
+          f"{pr['inverted_Oc']['point_cpu_ms']:.0f}), after {a['inverted_Oc']['point_ms']:.0f} ms (CPU "
+          f"{a['inverted_Oc']['point_cpu_ms']:.0f})")
     print(f"wrote {OUT}")
     return 0
 

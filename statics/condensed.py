@@ -131,9 +131,7 @@ class StageSolver:
     Every group's own stage block is inverted once, in one batched call, and every right-hand side (the
     factorization's columns, then chord corrections and tangents) is multiplied by the inverses: the
     blocks are well conditioned (condition numbers ≤ 1.5 on the creased states), so this is as accurate
-    as a solve with their LU, and one batched call instead of two. A group's coupling to earlier ones,
-    Σ_l A_kl h J_l[I, D] X_l[D], is one (N, m r, m d) matrix per interval, premultiplied by the group's
-    inverse: a group costs two batched matrix products per right-hand side."""
+    as a solve with their LU, and one batched call instead of two."""
 
     def __init__(self, hJ: NDArray, A: NDArray):
         N, m, n, _ = hJ.shape
@@ -142,40 +140,48 @@ class StageSolver:
         key = pattern.tobytes()
         if key not in _PLANS:
             _PLANS[key] = _plan(pattern)
-        self.plan = []  # (rows of the group, its dependencies, its stage block's inverse or None, the
-        #                  coupling to the dependencies (times the inverse) or None, the stage block or None)
+        self.plan = []  # (rows of the group, its dependencies, h J_l[I, D] or None, stage block or None,
+        #                  its inverse or None)
         for I, D, implicit in _PLANS[key]:
-            S = Sinv = G = None
+            S = Sinv = None
             if implicit:
                 d = hJ[:, :, I][:, :, :, I].transpose(0, 2, 1, 3)           # (N, i, l, i')
                 r = d.shape[1]
                 S = (A[None, :, None, :, None] * -d[:, None]).reshape(N, m * r, m * r)
                 S[:, np.arange(m * r), np.arange(m * r)] += 1.0
                 Sinv = np.linalg.inv(S)
-            if D is not None:  # (N, (k, i), (l, i')): A_kl h J_l[i, i'] for i in I, i' in D
-                hJID = hJ[:, :, I][:, :, :, D]                                  # (N, l, i, i')
-                r, d = hJID.shape[2:]
-                G = (A[None, :, None, :, None] * hJID.transpose(0, 2, 1, 3)[:, None]).reshape(N, m * r, m * d)
-                if Sinv is not None:
-                    G = Sinv @ G
-            self.plan.append((I, D, Sinv, G, S))
+            self.plan.append((I, D, hJ[:, :, I][:, :, :, D] if D is not None else None, S, Sinv))
 
     def solve(self, R: NDArray) -> NDArray:
         """X with S_j X_j = R_j for every interval."""
         N, m, n, W = R.shape
         X = np.empty_like(R)
-        for I, D, Sinv, G, _ in self.plan:
-            x = R[:, :, I].reshape(N, -1, W)
-            if Sinv is not None:
-                x = Sinv @ x
-            if G is not None:  # S_I⁻¹ (R_I + Σ_l A_kl h J_l[I, D] X_l[D])
-                x = x + G @ X[:, :, D].reshape(N, -1, W)
-            X[:, :, I] = x.reshape(N, m, -1, W)
+        for I, D, hJID, S, Sinv in self.plan:
+            rhs = R[:, :, I]
+            if hJID is not None:  # rhs_I + Σ_l A_kl h J_l[I, D] X_l[D]
+                T = hJID @ X[:, :, D]                                        # (N, l, r, W)
+                rhs = rhs + (self.A @ T.reshape(N, m, -1)).reshape(T.shape)
+            if Sinv is None:
+                X[:, :, I] = rhs
+            else:
+                X[:, :, I] = (Sinv @ rhs.reshape(N, -1, W)).reshape(rhs.shape)
         return X
+
+    def positive(self) -> bool:
+        """Whether det S_j > 0 for every block, certified by ‖I − S_j‖∞ < 1: every eigenvalue of S_j then
+        lies in the disc |z − 1| < 1, so the real ones are positive and the complex ones come in
+        conjugate pairs (one batched sum of |entries| per group instead of the LU of ``slogdet``)."""
+        for *_, S, _ in self.plan:
+            if S is not None:
+                diag = np.diagonal(S, axis1=1, axis2=2)
+                rows = np.abs(S).sum(axis=2) - np.abs(diag) + np.abs(1.0 - diag)
+                if not np.max(rows) < 1.0:
+                    return False
+        return True
 
     def slogdet(self) -> tuple[float, float]:
         sign, log = 1.0, 0.0
-        for *_, S in self.plan:
+        for *_, S, _ in self.plan:
             if S is not None:
                 sg, ld = np.linalg.slogdet(S)
                 sign *= float(np.prod(sg))
@@ -311,14 +317,18 @@ class CondensedLU:
         """Mesh values (N+1, n) and w from the block-row right-hand sides c (N, n) and the boundary
         (and border) right-hand sides cb."""
         seg, n, N = self.seg, self.col.n, self.col.N
-        cp = np.where(seg.valid[..., None], c[seg.interval], 0.0).transpose(1, 0, 2)[..., None]  # (L, K, n, 1)
-        phis = np.empty((seg.L, seg.K, n, 1))  # the recursion's value after every step
         phi = np.zeros((seg.K, n, 1))
-        for k in range(seg.L):
-            phi = phis[k] = self.minusG[k] @ phi + cp[k]
         cb = cb.copy()
-        if self.n_b:
-            cb[-1] -= float(np.einsum("kja,kja->", self.Wp[1:], phis[:-1, ..., 0]))
+        if np.any(c):  # (a tangent's c is zero: its segment ends are zero)
+            # (L, K, n, 1)
+            cp = np.where(seg.valid[..., None], c[seg.interval], 0.0).transpose(1, 0, 2)[..., None]
+            phis = np.empty((seg.L, seg.K, n, 1))  # the recursion's value after every step
+            for k in range(seg.L):
+                phi = phis[k] = self.minusG[k] @ phi + cp[k]
+            if self.n_b:
+                cb[-1] -= float(np.einsum("kja,kja->", self.Wp[1:], phis[:-1, ..., 0]))
+        else:
+            cp = 0.0
         v = lu_solve(self.lu, np.concatenate([phi.ravel(), cb]), check_finite=False)
         yc = v[:n * (seg.K + 1)].reshape(seg.K + 1, n)
         w = v[n * (seg.K + 1):]
@@ -344,20 +354,23 @@ class CondensedLU:
         """The solution x of (bordered) J x = rhs."""
         _, rs, _ = self._body(rhs)
         col = self.col
-        a = (self.stages.solve(rs.reshape(col.N, col.m, col.n, 1)).reshape(col.N, -1) if np.any(rs)
-             else np.zeros_like(rs))
+        a = self.stages.solve(rs.reshape(col.N, col.m, col.n, 1)).reshape(col.N, -1) if np.any(rs) else None
         return self._finish(rhs, a)
 
     def _finish(self, rhs: NDArray, a: NDArray) -> NDArray:
-        """Given a_j = S_j⁻¹ r_s, solve the mesh system and recover the stages."""
+        """Given a_j = S_j⁻¹ r_s (None where r_s = 0), solve the mesh system and recover the stages."""
         col = self.col
         n, N = col.n, col.N
         _, _, rc = self._body(rhs)
         cb = np.array(rhs[N * col.block:], dtype=float)  # boundary rows, then the border row
-        if self.n_b:
-            cb[-1] -= float(np.einsum("ja,ja->", self.ws, a))
-        y, w = self._mesh_solve(rc - (self.C @ a[..., None])[..., 0], cb)
-        dY = a + (self.Ty @ y[:N, :, None])[..., 0] + self.Tw @ w
+        if a is None:
+            y, w = self._mesh_solve(rc, cb)
+            dY = (self.Ty @ y[:N, :, None])[..., 0] + self.Tw @ w
+        else:
+            if self.n_b:
+                cb[-1] -= float(np.einsum("ja,ja->", self.ws, a))
+            y, w = self._mesh_solve(rc - (self.C @ a[..., None])[..., 0], cb)
+            dY = a + (self.Ty @ y[:N, :, None])[..., 0] + self.Tw @ w
         out = np.empty(col.size + self.n_b)
         body = out[:N * col.block].reshape(N, col.m + 1, n)
         body[:, 0] = y[:N]
@@ -372,7 +385,24 @@ class CondensedLU:
         if self._logdet_S is None:
             self._logdet_S = self.stages.slogdet()
         s1, l1 = self._logdet_S
+        s2, l2 = self._coarse_slogdet()
+        return s1 * s2 * self.seg.sign, l1 + l2
+
+    def det_sign(self) -> float:
+        """sign det of the full (bordered) matrix, as ``slogdet``'s, without the stage blocks' LU where
+        ``StageSolver.positive`` certifies their determinants positive."""
+        if self._logdet_S is None and self.stages.positive():
+            return self._coarse_slogdet()[0] * self.seg.sign
+        return self.slogdet()[0]
+
+    def mesh_logdet(self) -> float:
+        """log|det| of the mesh system (the coarse LU's), the part of log|det| that vanishes where the
+        matrix becomes singular: the stage blocks stay well conditioned (‖I − S_j‖∞ ≤ 0.38 on the
+        creased states) and add an almost constant Σ log det S_j (≈ −0.1 there)."""
+        return self._coarse_slogdet()[1]
+
+    def _coarse_slogdet(self) -> tuple[float, float]:
         lu, piv = self.lu
         d = np.diag(lu)
         s2 = float(np.prod(np.sign(d))) * (-1.0 if np.count_nonzero(piv != np.arange(piv.size)) % 2 else 1.0)
-        return s1 * s2 * self.seg.sign, l1 + float(np.sum(np.log(np.abs(d))))
+        return s2, float(np.sum(np.log(np.abs(d))))

@@ -4,7 +4,8 @@ u = (X, λ) with X the collocation unknowns and λ one parameter. Tangent and co
 inner product ⟨u, v⟩ = Σ w_i u_i v_i + u_λ v_λ (w from the problem's variable scales, averaged over the
 collocation points, so ‖·‖ is an RMS over the rod). A step predicts along the parabola through the
 previous point tangent to t0 at u0 (u0 + ds t0 + ½ds² c; u0 + ds t0 on a branch's first step) and
-corrects (a chord iteration on ordinary steps, Newton where a special point is located) on
+corrects (a chord iteration on ordinary steps and in the fold and branch-point locator, whose trials then
+take one Newton correction factorized at the chord's point; Newton where a multiple point is located) on
 
     G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
 
@@ -91,7 +92,8 @@ class Settings:
 CHORD_REFACTOR = 0.2  # chord contraction above which the corrector refactorizes at its iterate
 CHORD_MARGIN = 1e-2  # the chord stops when its predicted error is this fraction of newton_tol
 TURN_AIM = 0.7  # the next step aims at this fraction of max_turn, from the last step's turn per length
-DET_DROP = 2.0  # a fall of log|det A| by more than this (or a sign change) refactorizes at the point
+DET_DROP = 2.0  # a fall of log|det| of A's mesh system (``CondensedLU.mesh_logdet``) by more than this
+#                (or a sign change of det A) refactorizes at the point
 
 
 def adapt_step(ds: float, newton_iterations: int, ds_max: float) -> float:
@@ -155,15 +157,15 @@ class Continuer:
         rhs = np.zeros(u.size)
         rhs[-1] = 1.0
         t = self.normalize(lu.solve(rhs))
-        return t, lu.slogdet()[0]
+        return t, lu.det_sign()
 
     def correct(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray | None = None,
                 strict: bool = True, lu: CondensedLU | None = None) -> tuple[NDArray, bool, int]:
         """Newton on (G, arclength) from ``u_guess`` (default the tangent predictor u0 + ds t0); the
         factors used last are kept in ``self.last_lu``.
 
-        With ``strict`` (the special-point locator) every iteration factorizes at its iterate, and it is
-        converged when the last correction is below ``newton_tol`` (relative): the kept factors are those
+        With ``strict`` (the multiple branch points' locator) every iteration factorizes at its iterate,
+        and it is converged when the last correction is below ``newton_tol`` (relative): the kept factors are those
         of a point within that tolerance. Without it (ordinary steps) it is a chord iteration: the bordered
         matrix is factorized once, at the predictor, and every further correction is a residual and a
         solve with those factors (about a fifth of a factorization); it contracts at a rate θ of the
@@ -201,7 +203,9 @@ class Continuer:
             # guess within rounding of the solution, where θ is noise)
             if (size < tol * scale if strict else size < floor or
                     it > 1 and theta < 0.5 and theta * size < CHORD_MARGIN * (1.0 - theta) * tol * scale):
-                res = np.max(np.abs(self.G(u)))
+                # the residual where the last correction started (the chord's: one residual fewer a
+                # step; its correction is below the tolerance, so the point's residual is below it too)
+                res = np.max(np.abs(self.G(u) if strict else r[:-1]))
                 self.last_lu = lu
                 return u, bool(res < 1e-8 * scale), it
             if theta >= CHORD_REFACTOR:
@@ -256,7 +260,7 @@ class Continuer:
                     return None
                 t = self.normalize(lu.solve(e))
                 sign = 1.0 if self.dot(t, t_prev) >= 0.0 else -1.0
-                return Point(u[:-1].copy(), float(u[-1]), sign * t, lu.slogdet()[0] * sign, {})
+                return Point(u[:-1].copy(), float(u[-1]), sign * t, lu.det_sign() * sign, {})
         return None
 
     def make_point(self, u: NDArray, t_prev: NDArray, lu: CondensedLU | None = None,
@@ -269,7 +273,7 @@ class Continuer:
         else:
             rhs = np.zeros(u.size)
             rhs[-1] = 1.0
-            t, sgn = self.normalize(lu.solve(rhs)), lu.slogdet()[0]
+            t, sgn = self.normalize(lu.solve(rhs)), lu.det_sign()
         pt = Point(u[:-1].copy(), float(u[-1]), t, sgn, {})
         if analyse:
             self.attach(pt)
@@ -315,7 +319,8 @@ class Continuer:
         ds = ds or st.ds
         n_max = max_steps or st.max_steps
         cur = start
-        logdet_cur = -math.inf  # log|det A| at cur from the factors its det sign came from (none at the start)
+        logdet_cur = -math.inf  # log|det| of A's mesh system at cur, from the factors its det sign came from
+        #                         (none at the start)
         prev = None  # the point before cur on this branch (for the curvature of the predictor)
         while len(br.points) < n_max:
             u0 = np.concatenate([cur.X, [cur.lam]])
@@ -329,12 +334,12 @@ class Continuer:
                 ok = math.sqrt(self.dot(d, d)) < st.max_correction * ds
             if ok:
                 lu = self.last_lu
-                sign, logdet = lu.slogdet()
+                sign, logdet = lu.det_sign(), lu.mesh_logdet()
                 if sign != cur.det_sign or logdet < logdet_cur - DET_DROP:
                     # det A may vanish between the predictor (where the chord's factors are) and the
                     # point: its sign at the point itself
                     lu = self.factor(u, self.W * cur.t)
-                    logdet = lu.slogdet()[1]
+                    logdet = lu.mesh_logdet()
                 new = self.make_point(u, cur.t, lu, analyse=False)
                 cosang = self.dot(new.t, cur.t)
                 turn = math.acos(max(-1.0, min(1.0, cosang)))
@@ -557,7 +562,7 @@ class Continuer:
         sp_pt = b
         if locate:
             try:
-                sp_pt = self._locate(ua, a, np.concatenate([b.X, [b.lam]]), ds, kind, lu)
+                sp_pt = self._locate(ua, a, np.concatenate([b.X, [b.lam]]), ds, kind, lu, float(b.t[-1]))
             except (RuntimeError, ValueError, ZeroDivisionError):
                 sp_pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False))
         if kind == "branch":
@@ -567,11 +572,15 @@ class Continuer:
         br.specials.append(Special(kind, len(br.points), sp_pt))
 
     def _locate(self, ua: NDArray, a: Point, ub: NDArray, ds: float, kind: str,
-                lu_b: CondensedLU | None = None) -> Point:
+                lu_b: CondensedLU | None = None, b_t_lam: float = 0.0) -> Point:
         """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
         Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
-        the trials), moved along a.t onto the trial's hyperplane. Where it fails at the bracket's end
-        ds it is tried at ds(1 ± 10⁻⁴) and ds(1 + 10⁻³), and the bracket takes the σ actually solved for.
+        the trials), moved along a.t onto the trial's hyperplane; each trial is ``correct_at`` from the
+        factors of the nearest trial (or the step's, ``lu_b``), so that t_λ and det A are those of a
+        point within the chord's stop of the solution. A fold's bracket starts from t_λ at a and b as
+        the step gave them (``b_t_lam``: their signs detected it); a branch point's from trials at
+        10⁻³ ds and at ds, and where the latter fails it is tried at ds(1 ± 10⁻⁴) and ds(1 + 10⁻³),
+        the bracket taking the σ actually solved for.
         Close to a simple branch point Newton may not converge at all (the bordered matrix is singular
         there): a trial that fails is followed by ones that close in from the bracket's farther end,
         halfway there per failure (up to 8 failures), so that the bracket narrows on both sides. A branch
@@ -616,7 +625,9 @@ class Continuer:
         glo = a.t[-1] if kind == "fold" else a.det_sign * math.exp(0.0)
         if kind == "branch":
             glo, u_lo, lo = g(1e-3 * ds)
-        ghi, u_hi, hi = g(hi)
+            ghi, u_hi, hi = g(hi)
+        else:  # t_λ at b as at a: from the step's factors (its sign is what detected the fold)
+            ghi, u_hi = b_t_lam, ub
         f_lo, f_hi = glo, ghi  # det A at the bracket's ends (glo, ghi carry the Illinois halvings)
         u_best = u_hi
         side = 0
@@ -664,7 +675,7 @@ class Continuer:
             w = f_lo / (f_lo - f_hi)
             u_best = u_lo + w * (u_hi - u_lo)
         # the factors of the trial that gave u_best (none for the interpolated branch point)
-        lu_best = next((q[2] for q in known if q[1] is u_best), None)
+        lu_best = next((q[2] for q in known[2:] if q[1] is u_best), None)
         pt = self.make_point(u_best, a.t, lu_best)
         pt.info["located"] = bool(converged or abs(hi - lo) < 1e-4 * ds)
         pt.info["bracket"] = float(abs(hi - lo))

@@ -151,14 +151,17 @@ class _Transfer:
         Dst = np.eye(6) + h[:, None, None, None] * np.einsum("il,jlab->jiab", a_but, KD)
         # P-stages, rotation rows p1 then position rows p2, both with the matrix I + h 𝔸⊗[u]×
         MU = np.linalg.inv(np.eye(3 * k) + (hA * U[:, :, :, None, :]).reshape(N, 3 * k, 3 * k))
-        P0 = np.zeros((6, 12))
-        P0[:, 6:] = np.eye(6)
+        # P(0) = [0 I]: the rotation rows' stages get C⁻¹D − [u]× P1(0), the positions' −[e1]× P1 − [u]× P2(0)
         rhs1 = np.zeros((N, k, 3, 12))
         rhs1[..., :6] = ci[None, None, :, None] * Dst[:, :, 0:3, :]
-        rhs1 -= U @ P0[0:3]
+        rhs1[..., 6:9] = -U
         KP1 = (MU @ rhs1.reshape(N, 3 * k, 12)).reshape(N, k, 3, 12)
-        P1st = P0[0:3] + h[:, None, None, None] * np.einsum("il,jlab->jiab", a_but, KP1)
-        rhs2 = -(E1 @ P1st) - U @ P0[3:6]
+        P1st = h[:, None, None, None] * np.einsum("il,jlab->jiab", a_but, KP1)
+        P1st[..., 6:9] += np.eye(3)
+        rhs2 = np.zeros((N, k, 3, 12))
+        rhs2[..., 1, :] = P1st[..., 2, :]
+        rhs2[..., 2, :] = -P1st[..., 1, :]
+        rhs2[..., 9:12] -= U
         KP2 = (MU @ rhs2.reshape(N, 3 * k, 12)).reshape(N, k, 3, 12)
         K = np.zeros((N, k, 12, 12))
         K[:, :, 0:6, 0:6] = KD

@@ -1,6 +1,6 @@
 """The condensed solve of the bordered collocation Jacobian (statics/condensed.py) against SuperLU on the
 assembled sparse matrix: the solution with the factorization, later single-column solves (stage-block
-inverses, segment recursion), and sign and log|det|."""
+inverses, segment recursion), sign and log|det|, and the det sign without the stage blocks' LU."""
 
 from __future__ import annotations
 
@@ -55,3 +55,24 @@ def test_condensed_determinant_matches_superlu(bordered):
     unb_sign, unb_log = col.factorize(X, p).slogdet()
     ref_sign, ref_log = lu_det_sign(splu(col.jacobian(X, p)))
     assert unb_sign == ref_sign and unb_log == pytest.approx(ref_log, rel=1e-10, abs=1e-8)
+
+
+def test_det_sign_certifies_the_stage_blocks_or_falls_back_to_their_lu(bordered, monkeypatch):
+    """``det_sign`` skips the stage blocks' LU only where ‖I − S_j‖∞ < 1 certifies det S_j > 0; it is
+    the full matrix's sign on either path, and the certificate refuses blocks far from the identity."""
+    from statics.condensed import StageSolver
+
+    col, X, p, border, full, rng = bordered
+    ref_sign = lu_det_sign(splu(full))[0]
+    lu = col.factorize(X, p, border=border)
+    assert lu.det_sign() == ref_sign
+    assert lu.stages.slogdet()[0] == 1.0  # positive, though not certified: ‖I − S_j‖∞ reaches 5 here
+    for certified in (True, False):  # the coarse LU's sign alone, and times the stage blocks' LU's
+        monkeypatch.setattr(lu.stages, "positive", lambda c=certified: c)
+        lu._logdet_S = None
+        assert lu.det_sign() == ref_sign
+    for scale, certified in ((1e-3, True), (1.0, False)):
+        stages = StageSolver(scale * rng.standard_normal((5, col.m, 4, 4)), col.mesh.A)
+        assert stages.positive() == certified
+        if certified:
+            assert stages.slogdet()[0] == 1.0
