@@ -1,9 +1,9 @@
 """AUTO-07p (through bifpy) and dersim's statics on the same branches: same rod, same mesh, same start.
 
     pip install -e '.[auto]'     # bifpy: compiles AUTO-07p at install (needs gfortran and GNU make)
-    python benchmarks/auto07p_peer.py [--repeats R] [--quick] [--auto-source DIR]
+    python benchmarks/auto07p_peer.py [--repeats R] [--quick] [--auto-source DIR] [--replot]
 
-Writes benchmarks/results/auto07p_peer.json (issue 10, item 2).
+Writes benchmarks/results/auto07p_peer.json and auto07p_peer.png (issue 10, item 2).
 
 **The problem.** The closed creased annulus of SI §4 exactly as ``statics.rod.ClosedRod`` poses it: the
 13 unknowns y = (N, M, q, r) of (S4) along s ∈ [0, l], the Healey–Mehta multiplier μ, and the 14 clamp
@@ -435,15 +435,57 @@ def summarize(code: str, outs: list[dict]) -> dict:
     return e
 
 
+def plot(out: dict, path: Path) -> None:
+    """CPU time per branch of each code (dersim split into continuation and conjugate-point test), with
+    the points per branch written on the bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(out["results"])
+    codes = [c for c in ("dersim", "auto", f"auto{OPTIMISED}") if c in out["results"][names[0]]]
+    labels = {"dersim": "dersim (hatched: conjugate-point test)", "auto": "AUTO-07p, bifpy's build (-O0)",
+              f"auto{OPTIMISED}": f"AUTO-07p, {OPTIMISED}"}
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / len(codes)
+    for i, code in enumerate(codes):
+        x = np.arange(len(names)) + (i - 0.5 * (len(codes) - 1)) * width
+        e = [out["results"][n][code] for n in names]
+        if code == "dersim":
+            base = [v["cpu_s_without_analyse"] for v in e]
+            ax.bar(x, base, width, color="C0", label=labels[code])
+            ax.bar(x, [v["analyse_cpu_s"] for v in e], width, bottom=base, color="C0", hatch="//", alpha=0.6)
+        else:
+            ax.bar(x, [v["cpu_s"] for v in e], width, color=f"C{i}", label=labels[code])
+        for xi, v in zip(x, e):
+            ax.text(xi, v["cpu_s"], str(v["points"]), ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(np.arange(len(names)), [n.replace("_", "\n") for n in names])
+    ax.set_ylim(0.0, 1.25 * max(v["cpu_s"] for n in names for v in (out["results"][n][c] for c in codes)))
+    ax.set_ylabel("CPU time per branch [s] (numbers: points)")
+    ax.set_title(f"O_c branches {BOUNDS[0]} → {BOUNDS[1]}, same mesh and start; load ≈ "
+                 f"{median(out['machine']['load_average']):.0f} on {out['machine']['cpus']} cores")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
-    from bifpy import auto  # the optional extra `auto`
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="one repeat, n_c = 2 inverted only")
     ap.add_argument("--auto-source", type=Path,
                     help=f"bifpy's auto/ source folder: also build and time AUTO with {OPTIMISED}")
+    ap.add_argument("--replot", action="store_true", help="redraw the figure from the results JSON only")
     args = ap.parse_args(argv)
+    path = RESULTS / "auto07p_peer.json"
+    if args.replot:
+        plot(json.loads(path.read_text()), path.with_suffix(".png"))
+        return 0
+    from bifpy import auto  # the optional extra `auto`
+
     cases = ((2, "inverted"),) if args.quick else CASES
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     load = [os.getloadavg()[0]]
@@ -466,8 +508,8 @@ def main(argv: list[str] | None = None) -> int:
            "dersim": source_state(), "repeats": 1 if args.quick else args.repeats, "bounds": BOUNDS,
            "results": results}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / "auto07p_peer.json"
     path.write_text(json.dumps(out, indent=1))
+    plot(out, path.with_suffix(".png"))
     for name, e in results.items():
         print(f"{name:13s} N = {e['intervals']}")
         for code in ("dersim", "auto", f"auto{OPTIMISED}"):
