@@ -3,27 +3,46 @@ Hessian with the rigid modes removed, to compare with the conjugate-point label 
 
 The scene is copied with the rigid-mode pins of the closed rod (vertex 0, two components of vertex 1,
 θ_0 — exactly the six rigid modes), the elastic effects only, the continued parameters (O_c, every
-crease angle γ, a constant κ20a on every actuated segment), and the continuum state sampled with its
-collocation polynomials at the vertices (positions) and the edge midpoints (d1). Two stages take it to
-the discrete equilibrium, stable or not, without a minimizer of ε over the whole rod:
+crease angle γ, a constant κ20a on every actuated segment), and the continuum state sampled at the
+edge midpoints (tangents and d1; ``sampled_start``: each edge laid along the continuum tangent with
+its rest length, the directions turned by ~gap/l to close the ring, so no edge is stretched). Two
+stages take it to the discrete equilibrium, stable or not, without a minimizer of ε over the whole rod:
 
 1. **Sharp features relaxed locally.** Where the rest curvature changes over a width C below the mesh
    spacing (a crease, an actuation end) the sampled start is far from the discrete crease shape: forces
    ~10⁴–10⁵ and a few negative Hessian eigenvalues ~−10² localized there. ε is minimized over the DoFs
-   of a few vertices around each such feature with every other DoF held (``dersim.equilibrium.
-   newton_on_energy``); the held rod keeps the global soft modes, so an unstable state stays unstable.
-2. **Newton on ∇ε = 0 over all free DoFs**, with Deuflhard's error-oriented damping (the natural
-   monotonicity test: a trial step λΔq is accepted when the simplified correction H⁻¹∇ε(q + λΔq), with
-   the same factorization, is shorter than (1 − λ/4)|Δq|). The test is affine invariant, so it is blind
-   to the stretch stiffness EA/GJ ~ 10⁶ that makes |∇ε| useless as a merit (a linearized rotation
-   stretches the edges to second order), and it has no preference between minima and saddles of ε.
-   Frames are committed after every accepted step.
+   of the vertices within a distance of each such feature with every other DoF held (``dersim.
+   equilibrium.newton_on_energy``); the held rod keeps the global soft modes, so an unstable state
+   stays unstable.
+2. **Newton on ∇ε = 0**, with Deuflhard's error-oriented damping (the natural monotonicity test: a
+   trial step λΔq is accepted when the simplified correction H⁻¹∇ε(q + λΔq), with the same
+   factorization, is shorter than (1 − λ/4)|Δq|). The test is affine invariant, so it is blind to the
+   stretch stiffness EA/GJ ~ 10⁶ that makes |∇ε| useless as a merit (a linearized rotation stretches
+   the edges to second order), and it has no preference between minima and saddles of ε. Frames are
+   committed after every accepted step. Three tries, each from the relaxed start afresh:
+   a. **in the invariant subspace of the state's rotation symmetry** (``cyclic_symmetry``: the largest
+      C_m, m dividing the crease count and the vertex count, that maps the mesh and the sampled state
+      onto themselves; vertex i + k·N/m moves by R^k δx_i, twists repeat, vertex 0 moves radially to
+      remove the two rigid motions that commute with R). On a symmetric saddle near a double branch
+      point the full Newton is ill-conditioned: the gradient's round-off (~10⁻⁶) along the soft
+      symmetry-breaking pair (eigenvalues ~10⁻⁴–10⁻³) gives corrections ~10⁻², and the iteration left
+      the saddle (n_c = 5, O_c = 1.294). In the subspace those modes are absent. The result is accepted
+      when the full gradient is at its round-off floor (``ROUNDOFF_FLOOR``);
+   b. over all free DoFs (states without a symmetry, or where a. failed);
+   c. from the engine's minimizer of ε (line search, Levenberg–Marquardt shifts) when its minimum lies
+      within ``MINIMIZER_DISTANCE`` of the start, confirmed by b. from there: it reaches a stable
+      discrete state whose shape is farther from the sample than Newton's basin (coarse meshes: n_c = 3,
+      200 vertices, h = 7.5 C, O_c = 3). Its index is 0 by construction, so against a continuum saddle
+      it shows as a disagreement, never as agreement.
 
 Converged when the Newton correction is below ``tol`` (max over the DoFs, in units of the facet length
 and radians) after a full step; the gradient there sits at its round-off floor (~10⁻⁶ of forces whose
 Hessian entries reach 10¹⁰). The Hessian restricted to the free DoFs is positive definite exactly when
 the discrete equilibrium is stable; its number of negative eigenvalues is the discrete index, the
-counterpart of the continuum conjugate-point index (``statics.stability``).
+counterpart of the continuum conjugate-point index (``statics.stability``), counted by LAPACK's banded
+eigenvalue solver after a reverse Cuthill–McKee ordering (bandwidth ~18; the lowest modes by
+shift-invert Lanczos). Where no try converges, ``reason`` says so, with the mesh spacing in units of C
+and whether the vertex count prevented the symmetric subspace.
 
 It sits in ``studies`` (above both engines): it is the bridge's other direction, static → discrete.
 """

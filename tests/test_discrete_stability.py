@@ -130,7 +130,7 @@ def test_five_crease_saddle_past_the_double_point_converges_in_the_symmetric_sub
     vertices: the continuum index is 2 (a pair of conjugate points). The round-off gradient (~10⁻⁶)
     along the soft symmetry-breaking pair (eigenvalues ~10⁻³) sent the full Newton off this saddle (60
     iterations, not converged, index 0 at its last iterate); Newton in the C5-invariant subspace
-    converges, and the full Hessian there has the continuum's two negative eigenvalues (about 20 s)."""
+    converges, and the full Hessian there has the continuum's two negative eigenvalues (34 s at load 15)."""
     from studies.discrete_stability import discrete_stability_of
 
     scene = load_scene("annulus_2crease", ["rest.count=5", "rod.length=5", "rest.overcurvature=0.45"])
