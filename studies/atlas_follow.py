@@ -88,12 +88,12 @@ class Coverage:
     def same(self, e1: float, c1: NDArray, e2: float, c2: NDArray, cfg: DiscoverySettings = MATCH) -> bool:
         return same_state(e1, c1, e2, c2, self.n_c, float(self.n_c), cfg)
 
-    def states_at(self, curve: Curve, lam: float, energy: float, upto: int | None = None
-                  ) -> list[tuple[int, NDArray, float]]:
+    def states_at(self, curve: Curve, lam: float, upto: int | None = None) -> list[tuple[int, NDArray, float]]:
         """(segment index i, X, ε) of the curve's own states at O_c = lam, one per segment
         points[i] → points[i + 1] (i + 1 < upto) that crosses it: Newton at fixed O_c from the nearer
-        end (the interpolated ε and the nearer end's X where Newton fails). Segments whose ends' ε are
-        both farther than 20 % of |energy| (plus their own spread) from ``energy`` are skipped."""
+        end (the interpolated ε and the nearer end's X where Newton fails). Every crossing segment is
+        solved: ε(O_c) may have its minimum inside a segment (the n_c = 2 loop3 near O_c = 3, ε ≈ 2×10⁻⁴
+        between ends of larger ε), so the ends' ε cannot rule a segment out."""
         pts = curve.points[:upto] if upto is not None else curve.points
         out = []
         for i in range(len(pts) - 1):
@@ -101,9 +101,6 @@ class Coverage:
             if (a.lam - lam) * (b.lam - lam) > 0 or a.lam == b.lam:
                 continue
             ea, eb = a.info["energy"], b.info["energy"]
-            margin = 0.2 * abs(energy) + abs(eb - ea)
-            if min(abs(ea - energy), abs(eb - energy)) > margin:
-                continue
             w = (lam - a.lam) / (b.lam - a.lam)
             near = a if w < 0.5 else b
             p = curve.rs.rod.scene_params()
@@ -118,7 +115,7 @@ class Coverage:
         state (X, ε) modulo the symmetries (tolerances ``cfg``), with the same label when ``label`` is
         given; None if none."""
         c = self.centreline(rs, X)
-        for i, Xb, e in self.states_at(curve, lam, energy, upto):
+        for i, Xb, e in self.states_at(curve, lam, upto):
             if not self.same(energy, c, e, self.centreline(curve.rs, Xb), cfg):
                 continue
             if label is None or curve.rs.label(Xb) == label:
