@@ -21,9 +21,10 @@ stages take it to the discrete equilibrium, stable or not, without a minimizer o
    the edges to second order), and it has no preference between minima and saddles of ε. Frames are
    committed after every accepted step. Three tries, each from the relaxed start afresh:
    a. **in the invariant subspace of the state's rotation symmetry** (``cyclic_symmetry``: the largest
-      C_m, m dividing the crease count and the vertex count, that maps the mesh and the sampled state
-      onto themselves; vertex i + k·N/m moves by R^k δx_i, twists repeat, vertex 0 moves radially to
-      remove the two rigid motions that commute with R). On a symmetric saddle near a double branch
+      C_m that maps the mesh and the sampled state onto themselves, ``studies.discrete_symmetry``;
+      vertex i + k·N/m moves by R^k δx_i, twists repeat, vertex 0 moves radially to remove the two
+      rigid motions that commute with R). Where the discrete continuation projects every iterate onto
+      the symmetric states (``symmetrize``), this Newton never leaves them. On a symmetric saddle near a double branch
       point the full Newton is ill-conditioned: the gradient's round-off (~10⁻⁶) along the soft
       symmetry-breaking pair (eigenvalues ~10⁻⁴–10⁻³) gives corrections ~10⁻², and the iteration left
       the saddle (n_c = 5, O_c = 1.294). In the subspace those modes are absent. The result is accepted
@@ -69,6 +70,7 @@ from scenarios.spec import EffectsSpec, InitialSpec, Scene, ScheduleSpec
 from statics.cache import static_solution
 from statics.judge import Judge
 from statics.rod import crease_weights, frames
+from studies.discrete_symmetry import rigid_fit, state_order
 import studies.starts  # noqa: F401  (registers the continuum static starts with the engine)
 
 
@@ -230,34 +232,17 @@ class CyclicSymmetry:
         return sp.csc_matrix((vals, (rows, cols)), shape=(model.n_dof, col))
 
 
-def cyclic_symmetry(model: Model, x: NDArray, d1: NDArray, rest_kappa: NDArray, tol: float = 1e-9
-                    ) -> CyclicSymmetry | None:
-    """The largest rotation symmetry of the sampled state (x, d1) on this mesh: for each order m ≥ 2
-    dividing the crease count and the vertex count, from the largest, the shift N/m must leave the
-    mesh (rest curvature, rest lengths, stiffnesses) unchanged and map the state onto itself by one
-    rotation (Kabsch fit about the centroid) to ``tol`` times l. None for a closed rod without one
-    (or an open rod)."""
-    n = model.n_vertices
-    if not model.closed:
+def cyclic_symmetry(model: Model, x: NDArray, d1: NDArray) -> CyclicSymmetry | None:
+    """The largest rotation symmetry of the sampled state (x, d1) on this mesh
+    (``studies.discrete_symmetry.state_order``: the mesh repeats under the relabelling, and the state's
+    relabelled copy fits onto it rigidly), with its rotation R fitted about the centroid; None when the
+    state or the mesh has none."""
+    order = state_order(model, x, d1)
+    if order == 1:
         return None
-    n_c = max(len(model.scene.rest.creases), 1)
-    y = x - x.mean(axis=0)
-    for m in range(n_c, 1, -1):
-        if n_c % m or n % m:
-            continue
-        k = n // m
-        fields = (rest_kappa, model.rest_length, model.bend_stiffness, model.stretch_stiffness,
-                  model.twist_stiffness)
-        if not all(np.allclose(np.roll(f, -k, axis=0), f, rtol=1e-12, atol=1e-14) for f in fields):
-            continue
-        yr = np.roll(y, -k, axis=0)
-        u, _, vt = np.linalg.svd(y.T @ yr)
-        R = vt.T @ np.diag([1.0, 1.0, np.linalg.det(vt.T @ u.T)]) @ u.T
-        if (np.max(np.abs(yr - y @ R.T)) < tol * model.length
-                and np.max(np.abs(np.roll(d1, -k, axis=0) - d1 @ R.T)) < tol * 1e3
-                and np.allclose(np.linalg.matrix_power(R, m), np.eye(3), atol=1e-9)):
-            return CyclicSymmetry(k, m, R, x.mean(axis=0))
-    return None
+    shift = model.n_vertices // order
+    rotation, _ = rigid_fit(np.roll(x, -shift, axis=0), x)
+    return CyclicSymmetry(shift, order, rotation, x.mean(axis=0))
 
 
 def _newton(system: RodSystem, model: Model, q: NDArray, B: sp.csc_matrix, tol: float, max_iter: int
@@ -341,7 +326,7 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
     system.set_rest_kappa(rest_kappa)
     pins = rigid_pins(model)
     free = np.setdiff1d(np.arange(model.n_dof), pins)
-    symmetry = cyclic_symmetry(model, x, d1, rest_kappa)
+    symmetry = cyclic_symmetry(model, x, d1)
 
     local = feature_dofs(model)
     if local.size:

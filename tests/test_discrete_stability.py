@@ -104,6 +104,40 @@ def test_closed_tangents_close_the_ring_without_stretching():
     assert np.max(np.arccos(np.clip(np.sum(closed * t, axis=1), -1.0, 1.0))) < 5.0 * gap
 
 
+def test_invariant_subspace_of_a_threefold_state():
+    """The symmetric Newton's subspace on a threefold state (three creases, 201 vertices, the circle
+    turned rigidly): the order and the rotation are found; every displacement B y of the subspace moves
+    vertex i + 67 by R times vertex i's move and repeats the twists; the two rigid motions that commute
+    with R are not in it (vertex 0 moves only radially), and nothing else is lost (rank 4·67 − 2)."""
+    from dersim.model import build_model
+    from studies.discrete_stability import cyclic_symmetry
+
+    scene = load_scene("annulus_2crease", ["rest.count=3", "rod.length=3", "rod.vertices=201"])
+    model = build_model(scene)
+    a, b = 0.3, 0.5
+    turn = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]]) @ \
+        np.array([[np.cos(b), -np.sin(b), 0], [np.sin(b), np.cos(b), 0], [0, 0, 1]])
+    phi = 2.0 * np.pi * model.s / model.length
+    r = model.length / (2.0 * np.pi)
+    x = np.stack([r * np.cos(phi), r * np.sin(phi), 0.01 * np.cos(3.0 * phi)], axis=1) @ turn.T + [0.1, 0.2, 0.3]
+    t = np.roll(x, -1, axis=0) - x
+    d1 = np.cross(t, turn @ [0.0, 0.0, 1.0])
+    d1 /= np.linalg.norm(d1, axis=1)[:, None]
+    sym = cyclic_symmetry(model, x, d1)
+    assert sym is not None and (sym.order, sym.shift) == (3, 67)
+    assert np.allclose(np.roll(x - sym.centre, -67, axis=0), (x - sym.centre) @ sym.rotation.T, atol=1e-12)
+    B = sym.basis(model, x)
+    assert B.shape == (model.n_dof, 4 * 67 - 2) and np.linalg.matrix_rank(B.toarray()) == 4 * 67 - 2
+    dq = B @ np.random.default_rng(1).normal(size=B.shape[1])
+    dx, dth = model.positions(dq.copy()), model.thetas(dq.copy())
+    assert np.allclose(np.roll(dx, -67, axis=0), dx @ sym.rotation.T, atol=1e-12)
+    assert np.allclose(np.roll(dth, -67), dth, atol=1e-12)
+    axis = turn @ [0.0, 0.0, 1.0]
+    translation = np.zeros(model.n_dof)
+    model.positions(translation)[:] = axis
+    assert np.linalg.norm(translation - B @ np.linalg.lstsq(B.toarray(), translation, rcond=None)[0]) > 0.5
+
+
 def test_one_crease_folded_state_converges_on_a_coarse_mesh():
     """The atlas' case: the one-crease folded state (γ = 90°) at O_c = 0.7 and, continued, 1.5, on 200
     vertices (h = 2.5 C). Before the sampled ring was closed by turning its edges the closure gap
