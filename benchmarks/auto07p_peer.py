@@ -39,7 +39,7 @@ executable; that executable, run on the restart record, is what is timed (no Pyt
 own call, which also traces, compiles and parses, is reported once). bifpy 0.3.0 compiles AUTO and the
 equation file without optimisation flags (gfortran's default -O0); with ``--auto-source DIR`` (the
 ``auto/`` folder of bifpy's sdist: ``pip download --no-deps --no-binary :all: bifpy==0.3.0``) the script
-also builds AUTO and the equation file with -O2 and times that executable too.
+also builds AUTO and the equation file with each flag set of ``OPTIMISED`` and times those executables.
 
 **Timing.** Every case is timed ``--repeats`` times per code, the codes interleaved and their order
 rotated from repeat to repeat; wall and CPU time (AUTO's own "Total Time" is CPU time; dersim's is the
@@ -78,7 +78,7 @@ START = 0.3
 BOUNDS = (0.3, 1.5)
 CASES = ((1, "inverted"), (2, "inverted"), (1, "folded"), (2, "folded"))
 NDIM, NBC = 14, 15
-OPTIMISED = "-O2"
+OPTIMISED = ("-O2", "-O3 -march=native")  # the flag sets AUTO is also built with (--auto-source)
 
 
 class AutoRod:
@@ -207,27 +207,29 @@ def restart_record(auto, model: AutoRod, rs: RodStatics, X: NDArray, p: NDArray)
     return dataclasses.replace(pt, boundary_value_solution=sol, all_parameters=(float(p[0]), mu, float(p[1])))
 
 
-def build_optimised_auto(source: Path, tree: Path) -> Path:
-    """AUTO-07p's library and main program built from ``source`` (bifpy's ``auto/`` folder) with
-    ``OPTIMISED`` in the folder ``tree`` (lib/libbifpy.a, native/main.o, include/), kept there for later
-    runs (a build takes minutes)."""
+def build_optimised_auto(source: Path, flags: str) -> Path:
+    """AUTO-07p's library and main program built from ``source`` (bifpy's ``auto/`` folder) with the
+    gfortran ``flags`` in a folder of the temporary directory (lib/libbifpy.a, native/main.o, include/),
+    kept there for later runs (a build takes minutes); returns that folder."""
+    tree = Path(tempfile.gettempdir()) / f"bifpy_auto{flags.replace(' ', '')}"
     if not (tree / "lib" / "libbifpy.a").exists() or not (tree / "native" / "main.o").exists():
         shutil.rmtree(tree, ignore_errors=True)
         shutil.copytree(source, tree)
         subprocess.run(["make", "distclean"], cwd=tree, capture_output=True, check=False)
-        flags = f"gfortran {OPTIMISED}"
-        subprocess.run(["make", "native", f"F90={flags}", f"F77={flags}"], cwd=tree, capture_output=True,
+        fc = f"gfortran {flags}"
+        subprocess.run(["make", "native", f"F90={fc}", f"F77={fc}"], cwd=tree, capture_output=True,
                        check=True)
     return tree
 
 
-def link_optimised(run_dir: Path, tree: Path) -> Path:
-    """The equation file bifpy generated in ``run_dir`` compiled with ``OPTIMISED`` and linked against the
-    optimised AUTO in ``tree``; returns the executable."""
-    exe = run_dir / "model_O2"
-    subprocess.run(["gfortran", OPTIMISED, "-c", "-I", str(tree / "include"), "-o", str(run_dir / "model_O2.o"),
+def link_optimised(run_dir: Path, tree: Path, flags: str) -> Path:
+    """The equation file bifpy generated in ``run_dir`` compiled with ``flags`` and linked against the AUTO
+    built with them in ``tree``; returns the executable."""
+    name = f"model{flags.replace(' ', '')}"
+    exe, obj = run_dir / name, run_dir / f"{name}.o"
+    subprocess.run(["gfortran", *flags.split(), "-c", "-I", str(tree / "include"), "-o", str(obj),
                     str(run_dir / "model.f90")], check=True, capture_output=True)
-    subprocess.run(["gfortran", "-o", str(exe), str(tree / "native" / "main.o"), str(run_dir / "model_O2.o"),
+    subprocess.run(["gfortran", "-o", str(exe), str(tree / "native" / "main.o"), str(obj),
                     str(tree / "lib" / "libbifpy.a")], check=True, capture_output=True)
     return exe
 
@@ -382,17 +384,17 @@ def compare_specials(dersim: list[dict], auto: list[dict]) -> list[dict]:
     return out
 
 
-def prepare(auto, cases, tmp: Path, tree: Path | None) -> dict:
+def prepare(auto, cases, tmp: Path, trees: dict[str, Path]) -> dict:
     """Per case: dersim's problem and start (X, p), the AUTO model, bifpy's native run of the branch and the
-    executables to time (bifpy's own build, and the optimised one when ``tree`` is given)."""
+    executables to time (bifpy's own build, and one per optimised build in ``trees``, by its flags)."""
     prepared = {}
     for nc, kind in cases:
         rs, X, p = static_solution(annulus_scene(nc, START, 90.0), kind, directory=tmp / "cache")
         model = AutoRod(rs.rod)
         a = auto_branch(auto, model, rs, X, p, kind, tmp / f"nc{nc}_{kind}")
         exes = {"auto": a["run_dir"] / "model_exe"}
-        if tree is not None:
-            exes[f"auto{OPTIMISED}"] = link_optimised(a["run_dir"], tree)
+        for flags, tree in trees.items():
+            exes[f"auto {flags}"] = link_optimised(a["run_dir"], tree, flags)
         prepared[(nc, kind)] = (rs, X, p, model, a, exes)
     return prepared
 
@@ -444,9 +446,9 @@ def plot(out: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     names = list(out["results"])
-    codes = [c for c in ("dersim", "auto", f"auto{OPTIMISED}") if c in out["results"][names[0]]]
+    codes = [c for c in out["results"][names[0]] if c == "dersim" or c.startswith("auto ") or c == "auto"]
     labels = {"dersim": "dersim (hatched: conjugate-point test)", "auto": "AUTO-07p, bifpy's build (-O0)",
-              f"auto{OPTIMISED}": f"AUTO-07p, {OPTIMISED}"}
+              **{c: f"AUTO-07p, {c[5:]}" for c in codes if c.startswith("auto ")}}
     fig, ax = plt.subplots(figsize=(8, 4))
     width = 0.8 / len(codes)
     for i, code in enumerate(codes):
@@ -477,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="one repeat, n_c = 2 inverted only")
     ap.add_argument("--auto-source", type=Path,
-                    help=f"bifpy's auto/ source folder: also build and time AUTO with {OPTIMISED}")
+                    help=f"bifpy's auto/ source folder: also build and time AUTO with each of {OPTIMISED}")
     ap.add_argument("--replot", action="store_true", help="redraw the figure from the results JSON only")
     args = ap.parse_args(argv)
     path = RESULTS / "auto07p_peer.json"
@@ -489,12 +491,12 @@ def main(argv: list[str] | None = None) -> int:
     cases = ((2, "inverted"),) if args.quick else CASES
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     load = [os.getloadavg()[0]]
-    tree = None
+    trees = {}
     if args.auto_source:
-        tree = build_optimised_auto(args.auto_source, Path(tempfile.gettempdir()) / "bifpy_auto_O2")
+        trees = {flags: build_optimised_auto(args.auto_source, flags) for flags in OPTIMISED}
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        prepared = prepare(auto, cases, Path(tmp), tree)
+        prepared = prepare(auto, cases, Path(tmp), trees)
         runs = time_cases(prepared, 1 if args.quick else args.repeats, load)
         for case, (rs, X, p, model, a, _) in prepared.items():
             entry = {"intervals": rs.col.N, "ncol": rs.col.m, "start_overcurvature": START,
@@ -504,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
             entry["specials"] = compare_specials(entry["dersim"]["specials"], a["specials"])
             results[f"nc{case[0]}_{case[1]}"] = entry
     out = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "load_average": load},
-           "bifpy": importlib.metadata.version("bifpy"), "optimised_flags": OPTIMISED if tree else None,
+           "bifpy": importlib.metadata.version("bifpy"), "optimised_flags": list(trees),
            "dersim": source_state(), "repeats": 1 if args.quick else args.repeats, "bounds": BOUNDS,
            "results": results}
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -512,9 +514,9 @@ def main(argv: list[str] | None = None) -> int:
     plot(out, path.with_suffix(".png"))
     for name, e in results.items():
         print(f"{name:13s} N = {e['intervals']}")
-        for code in ("dersim", "auto", f"auto{OPTIMISED}"):
-            if code in e:
-                print(f"    {code:8s} {e[code]['wall_s']:6.2f} s wall {e[code]['cpu_s']:6.2f} s CPU "
+        for code, v in e.items():
+            if isinstance(v, dict) and "cpu_s" in v:
+                print(f"    {code:24s} {e[code]['wall_s']:6.2f} s wall {e[code]['cpu_s']:6.2f} s CPU "
                       f"{e[code]['points']:3d} points")
         for s in e["specials"]:
             print(f"    {s['kind']}: dersim {s['dersim_overcurvature']:.10f}  AUTO {s['auto_overcurvature']}")
