@@ -284,9 +284,9 @@ def _newton(system: RodSystem, model: Model, q: NDArray, B: sp.csc_matrix, tol: 
     return q, converged, it
 
 
-def _band(H: sp.spmatrix) -> tuple[NDArray, NDArray]:
+def _band(H: sp.spmatrix) -> NDArray:
     """The lower band storage (LAPACK's) of the symmetric part of H under a reverse Cuthill–McKee
-    ordering, and the ordering: a closed rod's Hessian couples each DoF to those of the next two
+    ordering (the same eigenvalues): a closed rod's Hessian couples each DoF to those of the next two
     vertices, so the ordering leaves a bandwidth of ~20 whatever the vertex count."""
     H = (0.5 * (H + H.T)).tocsr()
     perm = reverse_cuthill_mckee(H, symmetric_mode=True)
@@ -294,20 +294,20 @@ def _band(H: sp.spmatrix) -> tuple[NDArray, NDArray]:
     lower = P.row >= P.col
     ab = np.zeros((int(np.max(P.row[lower] - P.col[lower])) + 1, H.shape[0]))
     ab[P.row[lower] - P.col[lower], P.col[lower]] = P.data[lower]
-    return ab, perm
+    return ab
 
 
 def negative_count(H: sp.spmatrix) -> int:
     """The number of negative eigenvalues of the symmetric sparse H (banded symmetric eigenvalues,
     O(n b²) instead of a dense eigensolve's O(n³): 7 s instead of 96 s at 4000 DoFs)."""
-    return int(np.sum(eigvals_banded(_band(H)[0], lower=True, select="v", select_range=(-np.inf, 0.0)) < 0.0))
+    return int(np.sum(eigvals_banded(_band(H), lower=True, select="v", select_range=(-np.inf, 0.0)) < 0.0))
 
 
 def lowest_modes(H: sp.spmatrix, k: int) -> tuple[NDArray, NDArray]:
     """The k lowest eigenvalues (ascending) of the symmetric sparse H and their eigenvectors (n, k):
     the lowest from the banded solver, then shift-invert Lanczos just below it."""
     k = min(k, H.shape[0] - 1)
-    low = float(eigvals_banded(_band(H)[0], lower=True, select="i", select_range=(0, 0))[0])
+    low = float(eigvals_banded(_band(H), lower=True, select="i", select_range=(0, 0))[0])
     w, v = eigsh(0.5 * (H + H.T), k=k, sigma=low - 1e-3 * max(1.0, abs(low)), which="LM")
     order = np.argsort(w)
     return w[order], v[:, order]
