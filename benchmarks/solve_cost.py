@@ -5,9 +5,11 @@
 
 Matrices: the Newton matrix K + M/h² (h = 10⁻³) of the step-cost benchmark's closed creased annulus
 (n_c = 2, O_c = 0.7, γ = 90°), settled for 0.2 time units as there (benchmarks/step_cost.py), and of an
-open strip at rest, clamped at one end (stretch, bend, twist; the clamped DoFs as identity rows, as the stepper eliminates them), at N
-vertices. Each solve is one ``solve_pd`` call as the stepper makes it (values → factor → both sweeps →
-solution). The two solvers alternate, C calls each per size; the figures are medians, and the solutions
+open strip at rest, clamped at one end (stretch, bend, twist; the clamped DoFs as identity rows, as
+the stepper eliminates them), at N vertices. Each solve is one ``solve_pd`` call as the stepper makes it
+(values → factor → both sweeps → solution). The two solvers alternate, C calls each per size; the
+figures are medians and minima (on a loaded machine a call of a few ms is often preempted, so the
+slower solver's median inflates more; the minima are the least disturbed calls), and the solutions
 are compared (their difference relative to the band solution's largest entry, and each one's backward
 error ‖A x − b‖∞ / (‖A‖∞ ‖x‖∞)). Writes benchmarks/results/solve_cost.json.
 """
@@ -89,8 +91,11 @@ def measure(system, data, rhs, calls: int) -> dict:
     x = {name: s.solve_pd(data, rhs) for name, s in solvers.items()}
     backward = {name: float(np.max(np.abs(A @ v - rhs)) / (norm * np.max(np.abs(v)))) for name, v in x.items()}
     ms = {k: 1e3 * statistics.median(v) for k, v in times.items()}
+    low = {k: 1e3 * min(v) for k, v in times.items()}
     return {"dofs": int(rhs.size), "band_ms": ms["band"], "block_ms": ms["block"],
-            "ratio_band_over_block": ms["band"] / ms["block"], "band_bandwidth": band.bandwidth,
+            "ratio_band_over_block": ms["band"] / ms["block"], "band_min_ms": low["band"],
+            "block_min_ms": low["block"], "ratio_of_minima": low["band"] / low["block"],
+            "band_bandwidth": band.bandwidth,
             "backward_error_band": backward["band"], "backward_error_block": backward["block"],
             "solution_difference": float(np.max(np.abs(x["block"] - x["band"])) / np.max(np.abs(x["band"])))}
 
@@ -107,7 +112,7 @@ def main(argv: list[str] | None = None) -> dict:
             row = {"scene": name, "vertices": n, **measure(*newton_matrix(scene, settle), args.calls)}
             load.append(os.getloadavg()[0])
             rows.append(row)
-            print(json.dumps({k: round(v, 4) if isinstance(v, float) and ("_ms" in k or "ratio" in k) else v
+            print(json.dumps({k: round(v, 4) if isinstance(v, float) and ("ms" in k or "ratio" in k) else v
                               for k, v in row.items()}))
     payload = {"benchmark": "solve_cost", "machine": platform.platform(), "cpus": os.cpu_count(),
                "python": platform.python_version(), "numpy": np.__version__, "calls": args.calls,

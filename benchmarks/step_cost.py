@@ -7,12 +7,16 @@ commit, measured alternately in one run.
 A creased annulus (n_c = 2, O_c = 0.7, γ = 90°, C = 0.002, stretch + bend + twist + mass damping) is
 settled for 0.2 time units from the circle (the crease has formed), then each code times, per block:
   evaluate  — frames + all active energies with gradient and Hessian, assembled into the fixed pattern;
-  solve     — one banded Cholesky of the Newton matrix (CSR values → band, factor, two sweeps);
+  solve     — one positive-definite solve of the Newton matrix by the system's solver, as the stepper
+              calls it (the block Cholesky of dersim/block_cholesky.py since issue 15's third round, the
+              banded Cholesky before: CSR values → factor → two sweeps);
   iteration — one Newton iteration of the stepper, timed inside the Newton loop: from the start of an
               iteration (the stepper's ``on_iteration`` hook) to the start of the next, the last one to
               the stepper's return (so it holds the matrix update, the solve, the line search's
               evaluations and the convergence test, and nothing of the step's start);
-  step      — one accepted implicit-Euler step (dt = 1e-3), the whole ``Simulation.advance``.
+  step      — one accepted implicit-Euler step (dt = 1e-3), the whole ``Simulation.advance``; each
+              block's steps start again from the settled state (``Simulation.reset_state``), so that
+              long runs do not walk into the instability the annulus meets at t ≈ 0.26.
 Every code runs in its own worker process (the old one from a ``git worktree`` of ``--before``, default
 the commit before the step-cost work of issue 15), settled once; the workers time their blocks in turn,
 the order rotating per repeat, so that the machine's load falls on both alike. Figures are medians over
@@ -68,7 +72,8 @@ class Bench:
 
         stepper.step = timed_step
         system = sim.system
-        self.q = sim.q.copy()
+        self.q, self.v = sim.q.copy(), sim.v.copy()
+        self.d1 = system.frames.reference.u.numpy().copy()
         ev = system.evaluate(self.q, True)
         self.data = ev.hessian_data.copy()
         self.data[system.diagonal_index] += 2e6 * sim.model.mass_diagonal
@@ -89,6 +94,7 @@ class Bench:
             t2 = time.perf_counter()
             out["evaluate"].append(t1 - t0)
             out["solve"].append(t2 - t1)
+        self.sim.reset_state(self.q, self.v, self.d1)  # every block steps from the settled state
         for _ in range(steps):
             self.marks.clear()
             before = self.sim.stats.newton_iterations

@@ -1,12 +1,12 @@
 """What contact adds to the rod system's solve and line search (built only when a scene lists
 ``contact`` or ``plane``).
 
-The solve: rod–rod pairs couple DoFs far apart along the rod, which the banded factorisation of the
-fixed pattern cannot hold. While no pair is active the banded solver is used unchanged; with active
+The solve: rod–rod pairs couple DoFs far apart along the rod, which the block or banded factorisation of
+the fixed pattern cannot hold. While no pair is active the system's solver is used unchanged; with active
 pairs the Newton matrix is the fixed-pattern matrix plus the pairs' PSD 12 × 12 blocks, factorised by
 SuperLU with a symmetric fill-reducing ordering and diagonal pivots only, so that U's diagonal is the
 D of A = L D Lᵀ and positive definiteness is read from its signs (Sylvester's law of inertia), as the
-banded Cholesky reports it. Prescribed DoFs arrive as identity rows and columns of the fixed-pattern
+fixed-pattern Cholesky reports it. Prescribed DoFs arrive as identity rows and columns of the fixed-pattern
 matrix (``ImplicitStepper._descent_direction``); the pair blocks are left out of those rows and columns,
 so they stay eliminated.
 
@@ -61,10 +61,10 @@ class ContactCoupling:
         off = np.add.reduceat(np.abs(data), self.indptr[:-1]) - np.abs(diag)
         return (diag == 1.0) & (off == 0.0)
 
-    def solve_pd(self, banded, data: NDArray[np.float64], rhs: NDArray[np.float64]
+    def solve_pd(self, solver, data: NDArray[np.float64], rhs: NDArray[np.float64]
                  ) -> NDArray[np.float64] | None:
         """Solve (A + Σ pair blocks) x = rhs, A the fixed-pattern matrix ``data``; None when the sum is
-        not positive definite. ``banded``: the system's solver, used when no pair is active.
+        not positive definite. ``solver``: the system's fixed-pattern solver, used when no pair is active.
 
         The exact pair Hessians are tried first (Newton's quadratic convergence where the whole matrix
         is positive definite, which the barrier's convexity in the gap makes the usual case); where
@@ -72,7 +72,7 @@ class ContactCoupling:
         semidefinite blocks to A."""
         exact = self._pairs(exact=True)
         if exact is None:
-            return banded.solve_pd(data, rhs)
+            return solver.solve_pd(data, rhs)
         fixed = self._identity_rows(data)
         base = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
         for rows, cols, vals in (exact, self._pairs(exact=False)):
