@@ -522,9 +522,11 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
              _mesh_study(scene, sp_path, mesh_study, matched["kind"], k_loss, say, leg.index))
     matched_here = None if matched is None else {**matched, "vertices": scene.rod.vertices}
     discretisation = match_discretisation(matched_here, first.specials, tol.onset, study)
-    # the check's one mesh misses the continuum point by more than the tolerance: its discretisation is
-    # judged by the same point over the mesh refined twice by 2 (unless a study was asked for or refused)
-    if mesh_study is None and matched is not None and discretisation.get("passed_at_mesh") is False:
+    # the check's one mesh misses the continuum point the dynamics met by more than the tolerance: its
+    # discretisation is judged by the same point over the mesh refined twice by 2 (unless a study was
+    # asked for or refused; without a delay law there is no such point, and the leg fails in (a))
+    if (mesh_study is None and dynamics["symmetric"].get("matched") is not None
+            and discretisation.get("passed_at_mesh") is False):
         meshes = automatic_mesh_study(scene.rod.vertices)
         say(f"leg {leg.index}: the discrete {matched['kind']} misses the continuum's by "
             f"{100 * discretisation['relative_difference_at_mesh']:.3g} % at {scene.rod.vertices} vertices; "
@@ -591,7 +593,7 @@ def _run_entry(r: RampResult) -> dict:
 
 def _loss_entry(dl) -> dict:
     return {"vertices": dl.vertices, "kind": dl.kind, "kappa20a": dl.kappa20a, "bracket": list(dl.bracket),
-            "energy": dl.energy, "wall_seconds": dl.wall_seconds}
+            "energy": dl.energy, "symmetry_order": dl.symmetry_order, "wall_seconds": dl.wall_seconds}
 
 
 def _discrete_specials(scene: Scene, sp_path: StaticPath, k_loss: float, say, what: str) -> list[dict] | dict:
@@ -624,26 +626,46 @@ def sampled_state(rs: RodStatics, X: NDArray, scene: Scene, kappa: float = 0.0) 
     return relax_state(model, q, orthonormalize(d1[model.n_vertices:], edge_tangents(model, x[:model.n_vertices])))
 
 
+MESH_STUDY_START = 0.8
+"""The mesh study's discrete continuations start from the leg's last static branch at this fraction of
+its loss of stability (or at the branch's start, if that is nearer the loss): the discrete loss lies
+within a few percent of the continuum's (4.4 % before it, the most seen), and continuing every mesh
+from κ20a = 0 cost most of the study (leg 1 of the three-crease loop: 12 min at 201 vertices)."""
+
+
 def _mesh_study(scene: Scene, sp_path: StaticPath, meshes: tuple[int, ...], kind: str, k_loss: float, say,
                 index: int) -> dict:
-    """The discrete special point of ``kind`` over ``meshes``: at each, the continuum start of the leg's
-    last static branch sampled on the mesh (``sampled_state``) and continued discretely from its κ20a.
-    Returns {vertices, kappa20a} of the meshes where that kind of point was found (all of them, or the
-    study carries a note: it stops at the first mesh without one, where no extrapolation can be made),
-    every mesh's points and the wall time."""
+    """The discrete special point of ``kind`` over ``meshes``: at each, the leg's last static branch
+    sampled on the mesh (``sampled_state``) at its point nearest ``MESH_STUDY_START`` × the loss (not
+    before the branch's start) and continued discretely from there; where that sampled state is already
+    unstable on a mesh, from the branch's start. Returns {vertices, kappa20a} of the meshes where that
+    kind of point was found (all of them, or the study carries a note: it stops at the first mesh
+    without one, where no extrapolation can be made), every mesh's points, the κ20a started from and
+    the wall time."""
     t0 = time.perf_counter()
-    rs, X, kappa0 = sp_path.statics, sp_path.bridged.X, float(sp_path.bridged.p[2])
+    rs, branch = sp_path.statics, sp_path.first
+    starts = [(sp_path.bridged.X, float(sp_path.bridged.p[2]))]
+    if branch.states:
+        reach = np.abs(branch.kappa) <= MESH_STUDY_START * abs(k_loss)
+        i = int(np.flatnonzero(reach)[-1]) if reach.any() else 0
+        if abs(branch.kappa[i]) > abs(starts[0][1]):
+            starts.insert(0, (branch.states[i], float(branch.kappa[i])))
     points, found = [], []
     for n in meshes:
         say(f"leg {index}: mesh study, {n} vertices")
         scene_n = dataclasses.replace(scene, rod=dataclasses.replace(scene.rod, vertices=n))
-        try:
-            dls = locate_discrete_specials(DiscreteBranch(scene_n, *sampled_state(rs, X, scene_n, kappa0)), kappa0,
-                                           1.6 * k_loss)
-        except ValueError as exc:
-            points.append({"vertices": n, "error": str(exc)})
+        for X, kappa0 in starts:
+            try:
+                dls = locate_discrete_specials(DiscreteBranch(scene_n, *sampled_state(rs, X, scene_n, kappa0)),
+                                               kappa0, 1.6 * k_loss)
+                error = None
+                break
+            except ValueError as exc:
+                error = str(exc)
+        if error is not None:
+            points.append({"vertices": n, "error": error})
             break
-        points.append({"vertices": n, "points": [_loss_entry(dl) for dl in dls]})
+        points.append({"vertices": n, "from_kappa20a": kappa0, "points": [_loss_entry(dl) for dl in dls]})
         same = [dl for dl in dls if dl.kind == kind]
         if not same:  # no extrapolation can be made: the finer meshes would cost without judging
             break
