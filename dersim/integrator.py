@@ -50,6 +50,7 @@ generalized-α their velocity and acceleration follow the same Newmark update as
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -275,8 +276,8 @@ class ImplicitStepper:
         scale = (self._force_scale(ev.gradient, c * M * (z - q_hat)) if opts.force_scale is None
                  else opts.force_scale)
         history: list[tuple[float, float, bool]] = []
-        res = float(np.max(np.abs(r)))
-        if not (np.isfinite(phi) and np.isfinite(res)):
+        res = float(np.abs(r).max())
+        if not (math.isfinite(phi) and math.isfinite(res)):
             raise StepFailure(f"non-finite energy or residual at the step start (h = {h:.3g})")
         for it in range(1, opts.max_iterations + 1):
             if self.on_iteration is not None:
@@ -295,8 +296,8 @@ class ImplicitStepper:
                 # Φ cannot resolve this step's decrease: judge the full Newton step by the residual.
                 z_try = z + dz
                 phi_try, r_try, ev_try = potential_parts(z_try, True)
-                res_try = float(np.max(np.abs(r_try)))
-                if not (np.isfinite(phi_try) and res_try < res):
+                res_try = float(np.abs(r_try).max())
+                if not (math.isfinite(phi_try) and res_try < res):
                     if shifted:
                         raise StepFailure(f"Newton stalled at iteration {it} on an indefinite matrix "
                                           f"(residual {res:.3g}, h = {h:.3g})")
@@ -305,8 +306,8 @@ class ImplicitStepper:
             else:
                 z_try, (phi_try, r_try, ev_try) = self._line_search(z, dz, phi, slope, potential_parts, it, h)
             z, phi, r, ev = z_try, phi_try, r_try, ev_try
-            res = float(np.max(np.abs(r)))
-            if not np.isfinite(res):
+            res = float(np.abs(r).max())
+            if not math.isfinite(res):
                 raise StepFailure(f"non-finite residual (h = {h:.3g})")
             if res <= opts.tolerance * scale:
                 return self._result(z, q_n, v_n, a_n, h, it, ev.energy, res, ev.hessian_data.copy())
@@ -328,7 +329,7 @@ class ImplicitStepper:
         for _ in range(self.options.max_line_search):
             z_try = z + t * dz
             parts = potential_parts(z_try, True)
-            if np.isfinite(parts[0]) and parts[0] <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
+            if math.isfinite(parts[0]) and parts[0] <= phi + 1e-4 * t * slope + 1e-14 * abs(phi):
                 return z_try, parts
             t *= 0.5
         raise StepFailure(f"line search failed at Newton iteration {it} (h = {h:.3g})")
@@ -392,14 +393,14 @@ class ImplicitStepper:
         rhs = c * M * x
         rhs[~self._free] = 0.0
         out = self.system.solve_pd(data, rhs)
-        if out is None or not np.all(np.isfinite(out)):
+        if out is None or not np.isfinite(out).all():
             return None
         out[~self._free] = 0.0
         return out
 
     @staticmethod
     def _force_scale(gradient: NDArray[np.float64], inertia: NDArray[np.float64]) -> float:
-        return 1.0 + float(np.max(np.abs(gradient))) + float(np.max(np.abs(inertia)))
+        return 1.0 + float(np.abs(gradient).max()) + float(np.abs(inertia).max())
 
     def _csr_matvec(self, data: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
         import scipy.sparse as sp
@@ -435,7 +436,7 @@ class ImplicitStepper:
                 if prescribed.size:
                     dz[prescribed] = 0.0
                 slope = float(r @ dz)
-                if np.all(np.isfinite(dz)) and slope <= 0.0:
+                if np.isfinite(dz).all() and slope <= 0.0:
                     return dz, tau > 0.0, slope
             tau = 1e-8 if tau == 0.0 else 100.0 * tau
         raise StepFailure("no descent direction found")
