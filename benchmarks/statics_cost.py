@@ -30,7 +30,9 @@ O_c = 0.3, so that each runs on its own default mesh):
 Every case also counts the factorizations and the solves with their factors (``Collocation.factorize``,
 ``CondensedLU.solve``; none for the code before the condensed solver), which do not depend on the load,
 records the worker's CPU time beside the wall time (``cpu_s``: on a machine loaded beyond its cores the
-wall time is several times the CPU time; the CPU time is closer to what a quiet machine takes), and
+wall time is several times the CPU time; the CPU time is closer to what a quiet machine takes) and the
+CPU time inside the counted calls (``cpu_in_s``: factorizations, solves, residuals, Jacobi frames, full
+conjugate-point tests; a residual inside a factorization's ∂G/∂λ counts in both), and
 reports the located fold (O_c, energy), so the JSON shows that every code finds the same.
 """
 
@@ -79,8 +81,14 @@ def worker(state_file: str) -> dict:
     def counted(function, key):
         def wrapper(*args, **kwargs):
             spent[key] += 1
-            return function(*args, **kwargs)
+            c = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                cpu_in[key] = cpu_in.get(key, 0.0) + time.process_time() - c
         return wrapper
+
+    cpu_in: dict[str, float] = {}  # CPU seconds inside each counted call (nested calls count in both)
 
     for name in ("analyse", "analyse_after"):
         if hasattr(RodStatics, name):
@@ -92,12 +100,16 @@ def worker(state_file: str) -> dict:
         counts = True
         Collocation.factorize = counted(Collocation.factorize, "factorizations")
         CondensedLU.solve = counted(CondensedLU.solve, "solves")
+        Collocation.residual = counted(Collocation.residual, "residuals")
+        if hasattr(route, "jacobi_frames"):
+            route.jacobi_frames = counted(route.jacobi_frames, "jacobi_frames")
     except ImportError:  # the code before the condensed solver
         counts = False
 
     def reset() -> None:
         spent.update(analyse_s=0.0, analyses=0, full_tests=0, factorizations=0 if counts else None,
-                     solves=0 if counts else None)
+                     solves=0 if counts else None, residuals=0 if counts else None, jacobi_frames=0)
+        cpu_in.clear()
 
     with np.load(state_file) as f:
         states = {k: (f[k], f[k + "_p"]) for k in ("folded", "inverted")}
@@ -111,14 +123,14 @@ def worker(state_file: str) -> dict:
         br = cont.run(cont.start_point(X, p[0], 1.0), name, "overcurvature", **kw)
         wall, cpu = time.perf_counter() - t, time.process_time() - c
         out[case] = {"wall_s": wall, "cpu_s": cpu, "points": len(br.points), "stop": br.stop_reason, **spent,
-                     "intervals": rs.col.N,
+                     "intervals": rs.col.N, "cpu_in": dict(cpu_in),
                      "specials": [[s.kind, s.point.lam, s.point.info["energy"]] for s in br.specials]}
     with tempfile.TemporaryDirectory() as d:
         reset()
         t, c = time.perf_counter(), time.process_time()
         _, X, p = static_solution(load_scene("annulus_1crease_switch"), "inverted", directory=d)
         out["static_start"] = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, **spent,
-                               "params": list(map(float, p))}
+                               "cpu_in": dict(cpu_in), "params": list(map(float, p))}
     return out
 
 
@@ -168,16 +180,22 @@ def median(values: list[float]) -> float:
 
 
 def summarize(runs: list[dict]) -> dict:
-    """Medians over repeats of every timing, plus the per-point costs and the counts."""
+    """Medians over repeats of every timing (and the fastest repeat's wall and CPU time: on a machine
+    loaded beyond its cores a repeat is only ever slowed), plus the per-point costs and the counts."""
     s: dict = {}
     for case in ("inverted_Oc", "folded_Oc", "static_start"):
         wall = median([r[case]["wall_s"] for r in runs])
         ana = median([r[case]["analyse_s"] for r in runs])
         first = runs[0][case]
         cpu = median([r[case]["cpu_s"] for r in runs]) if "cpu_s" in first else None
-        s[case] = {"wall_s": wall, "cpu_s": cpu, "analyse_s": ana, "analyses": first["analyses"],
+        keys = first.get("cpu_in", {})
+        s[case] = {"wall_s": wall, "cpu_s": cpu, "wall_min_s": min(r[case]["wall_s"] for r in runs),
+                   "cpu_min_s": None if cpu is None else min(r[case]["cpu_s"] for r in runs),
+                   "analyse_s": ana, "analyses": first["analyses"],
                    "full_tests": first.get("full_tests"), "factorizations": first.get("factorizations"),
-                   "solves": first.get("solves"),
+                   "solves": first.get("solves"), "residuals": first.get("residuals"),
+                   "jacobi_frames": first.get("jacobi_frames"),
+                   "cpu_in_s": {k: median([r[case]["cpu_in"].get(k, 0.0) for r in runs]) for k in keys},
                    "without_analyse_s": median([r[case]["wall_s"] - r[case]["analyse_s"] for r in runs])}
         if case != "static_start":
             n = first["points"]
@@ -238,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
     ratios_previous = {case: pr[case]["wall_s"] / a[case]["wall_s"] for case in a}
     ratios_previous.update({f"{case}_cpu": pr[case]["cpu_s"] / a[case]["cpu_s"] for case in a
                             if pr[case]["cpu_s"] and a[case]["cpu_s"]})
+    ratios_previous.update({f"{case}_min": pr[case]["wall_min_s"] / a[case]["wall_min_s"] for case in a})
+    ratios_previous.update({f"{case}_cpu_min": pr[case]["cpu_min_s"] / a[case]["cpu_min_s"] for case in a
+                            if pr[case]["cpu_min_s"] and a[case]["cpu_min_s"]})
     ratios_previous["point"] = pr["inverted_Oc"]["point_ms"] / a["inverted_Oc"]["point_ms"]
     met = {"point_ms (without the conjugate-point test)": a["inverted_Oc"]["point_without_analyse_ms"]
            <= TARGETS["point_ms"],
