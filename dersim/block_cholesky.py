@@ -228,6 +228,7 @@ class BlockCholeskySolver:
         self._cmd = wp.launch(_factor_solve, dim=1, inputs=args, device=device, record_cmd=True)
         self._args = args  # the recorded launch holds the arrays' addresses
         self._bound = None  # the caller's array the launch reads, when it was bound (``_bind``)
+        self._bound_values = None
         self._rhs_host = self._rhs.numpy().reshape(-1)[:n]
         self._x_host = self._x.numpy().reshape(-1)[:n]
         self._info_host = self._info.numpy()
@@ -291,12 +292,16 @@ class BlockCholeskySolver:
     def _bind(self, data: NDArray[np.float64]) -> None:
         """Point the recorded launch at ``data``'s memory (kept alive here), so that the stepper's one
         reused Newton-matrix buffer is read in place (a copy costs ≈ 0.3 ns a value, 20–50 µs at
-        N = 1000); a new array each call (a shifted matrix) pays the wrap instead, about the same."""
-        if not (isinstance(data, np.ndarray) and data.dtype == np.float64 and data.ndim == 1
-                and data.flags.c_contiguous and data.size == self._args[0].shape[0]):
-            raise ValueError(f"CSR values: expected a contiguous float64 array of {self._args[0].shape[0]}")
-        self._cmd.set_param_at_index(0, wp.array(data, dtype=wp.float64, copy=False, device="cpu"))
-        self._bound = data
+        N = 1000); a new array each call (a shifted matrix) pays the wrap instead, about the same. Values
+        that are not a contiguous float64 array are converted, and that copy is bound for this call
+        only."""
+        values = np.ascontiguousarray(data, dtype=np.float64)
+        nnz = self._args[0].shape[0]
+        if values.shape != (nnz,):
+            raise ValueError(f"CSR values: expected {nnz} of them, got an array of shape {np.shape(data)}")
+        self._cmd.set_param_at_index(0, wp.array(values, dtype=wp.float64, copy=False, device="cpu"))
+        self._bound = data if values is data else None
+        self._bound_values = values
 
     def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
         """Solve A x = rhs: the block Cholesky, or ``fallback`` (an LU) when A is indefinite."""

@@ -139,3 +139,24 @@ def test_trajectory_matches_the_banded_solver(name: str) -> None:
     assert (kind_band, kind_block) == (BandedSolver, BlockCholeskySolver)
     assert n_block == n_band
     assert np.max(np.abs(q_block - q_band)) <= 1e-12 * np.max(np.abs(q_band))
+
+
+def test_values_read_in_place_and_converted() -> None:
+    """The caller's value array is read where it lies: changing it in place changes the next solve; a
+    non-contiguous or non-float64 array is converted for that call only."""
+    rng = np.random.default_rng(5)
+    A = rod_matrix(10, True, rng)
+    M = csr(A)
+    solver = block_solver(M, 10, True)
+    b = rng.standard_normal(A.shape[0])
+    data = M.data.copy()
+    x = solver.solve_pd(data, b)
+    data *= 2.0
+    np.testing.assert_allclose(solver.solve_pd(data, b), 0.5 * x, rtol=1e-12, atol=0.0)
+    strided = np.repeat(M.data, 2)[::2]
+    np.testing.assert_allclose(solver.solve_pd(strided, b), x, rtol=1e-12, atol=0.0)
+    strided[:] *= 4.0
+    np.testing.assert_allclose(solver.solve_pd(strided, b), 0.25 * x, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(solver.solve_pd(M.data.astype(np.float32), b), x, rtol=1e-5, atol=0.0)
+    with pytest.raises(ValueError, match="CSR values"):
+        solver.solve_pd(M.data[:-1].copy(), b)
