@@ -396,7 +396,7 @@ def discrete_stability_of(rs, X: NDArray, p: NDArray, vertices: int | None = Non
         f"the mesh spacing is {h_over_c:.3g} C" + (" (coarser than 2.5 C: the crease is under-resolved, ask for "
                                                    "more vertices)" if h_over_c > 2.5 else "")
         + (f"; {model.n_vertices} vertices are not a multiple of the {n_c} creases, so the state's rotation "
-           "symmetry could not be used" if n_c > 1 and model.n_vertices % n_c else ""))
+           f"symmetry C{n_c} could not be used" if n_c > 1 and model.n_vertices % n_c else ""))
     return DiscreteStability(eigenvalues, float(np.max(np.abs(g))), it, eps, index == 0, q, converged, index,
                              start_index, d1_material, modes, method if converged else "", reason)
 
