@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -143,6 +144,7 @@ class NcAtlas:
         self.branches: list[AtlasBranch] = []
         self.discovered: list[dict] = []
         self.timing = {"discovery": 0.0, "continuation": 0.0, "switching": 0.0, "samples": 0.0}
+        self.cpu_timing = dict.fromkeys(self.timing, 0.0)
         self.statics: dict[float, RodStatics] = {}
         self.P = cfg.discovery.vertices_per_length * n_c
         self.s_uniform = np.arange(self.P) * (n_c / self.P)
@@ -272,6 +274,17 @@ class NcAtlas:
         return self.on_branch(new.cont_rs, p.X, p.lam, p.info["energy"], skip=new) is not None
 
     # ---- the whole atlas of this n_c ----------------------------------------------------------------
+    @contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        """Add the wall time (``timing``) and this process's CPU time (``cpu_timing``) of the block to
+        the phase ``name``: on a loaded machine the two differ by the share of a core the run got."""
+        t, c = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            self.timing[name] += time.perf_counter() - t
+            self.cpu_timing[name] += time.process_time() - c
+
     def compute(self) -> dict:
         t0 = time.perf_counter()
         known: list[DiscreteStart] = []
@@ -279,9 +292,9 @@ class NcAtlas:
         for n, oc in enumerate(seeds):
             rs = self.rs_at(oc)
             t = time.perf_counter()
-            found = discover(self.n_c, self.cfg.angle_deg, oc, self.cfg.discovery, known, rs,
-                             progress=self.progress)
-            self.timing["discovery"] += time.perf_counter() - t
+            with self.phase("discovery"):
+                found = discover(self.n_c, self.cfg.angle_deg, oc, self.cfg.discovery, known, rs,
+                                 progress=self.progress)
             self.log(f"discovery at O_c = {oc}: {len(found)} states in {time.perf_counter() - t:.1f} s: "
                      + ", ".join(f"{f.label} ε={f.energy:.4g} {'S' if f.stable else 'U'}" for f in found))
             restart: list[DiscreteStart] = []
@@ -290,14 +303,12 @@ class NcAtlas:
                 hit = self.on_branch(rs, f.X, oc, f.energy)
                 rec["branch"] = hit.name if hit else None
                 if hit is None:
-                    t = time.perf_counter()
-                    br = self.continue_state(f, oc)
+                    with self.phase("continuation"):
+                        br = self.continue_state(f, oc)
                     self.branches.append(br)
-                    self.timing["continuation"] += time.perf_counter() - t
                     rec["branch"] = br.name
-                    t = time.perf_counter()
-                    self.switch(br, self.cfg.switch_depth)
-                    self.timing["switching"] += time.perf_counter() - t
+                    with self.phase("switching"):
+                        self.switch(br, self.cfg.switch_depth)
                     hit = br
                 else:
                     self.log(f"  {f.label} at O_c = {oc} lies on branch {hit.name}: not continued again")
@@ -308,16 +319,15 @@ class NcAtlas:
             if n + 1 < len(seeds):
                 self.log(f"  {len(restart)} of {len(found)} states restarted at O_c = {seeds[n + 1]} (the others' "
                          "branches are stable there: a restart would land on them)")
-        t = time.perf_counter()
-        stable, thumbs, judged = self.sample_states()
-        self.timing["samples"] = time.perf_counter() - t
+        with self.phase("samples"):
+            stable, thumbs, judged = self.sample_states()
         wall = time.perf_counter() - t0
         self.log(f"done in {wall:.1f} s: {len(self.branches)} branches")
         specials = [{k: v for k, v in s.items() if k != "point"} | {"branch": br.name}
                     for br in self.branches for s in br.specials]
         return {"n_c": self.n_c, "branches": [b.record() for b in self.branches], "special_points": specials,
                 "stable_states": stable, "judged": judged, "thumbnails": thumbs, "discovered": self.discovered,
-                "timing": self.timing, "follow": self.follow_log, "wall_s": wall}
+                "timing": self.timing, "cpu_timing": self.cpu_timing, "follow": self.follow_log, "wall_s": wall}
 
     def sample_states(self) -> tuple[dict, dict, list[dict]]:
         """Stable states at each sample value: every crossing of a branch with O_c = v next to a point the

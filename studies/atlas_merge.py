@@ -20,6 +20,7 @@ from studies.atlas_cli import draw_atlas, draw_states
 
 SHARED = ("angle_deg", "lo", "hi", "seeds", "samples", "quick", "max_steps", "switch_depth", "dynamics")
 """The settings the merged runs must agree on."""
+PHASES = ("discovery", "continuation", "switching", "samples")
 
 
 def special_points(r: dict) -> list[dict]:
@@ -41,11 +42,13 @@ def special_points(r: dict) -> list[dict]:
 
 def table(doc: dict) -> str:
     """The markdown table of docs/atlas.md: per n_c the branches, the special points (type, O_c, ε,
-    multiplicity where > 1, "not located" where the located point is only bracketed, the branches), the stable states at each sample value (label, ε; † where the
-    dynamics decided) and the wall time (total, then discovery / continuation / switching / samples)."""
+    multiplicity where > 1, "not located" where the located point is only bracketed, the branches), the
+    stable states at each sample value (label, ε; † where the dynamics decided), the wall time (total,
+    then discovery / continuation / switching / samples) and, for runs that record it, the CPU time
+    alike."""
     samples = [str(v) for v in doc["config"]["samples"]]
     head = ["n_c", "branches", "special points (type O_c, ε; branch)"] + [f"O_c = {v}" for v in samples] + \
-        ["wall (discovery / continuation / switching / samples), s"]
+        ["wall (discovery / continuation / switching / samples), s; CPU where recorded"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for n in sorted(doc["creases"], key=int):
         r = doc["creases"][n]
@@ -58,10 +61,10 @@ def table(doc: dict) -> str:
                        for s in special_points(r)) or "—"
         states = [", ".join(f"{e['label']} {e['energy']:.4g}{'' if e['decided_by'] == 'agree' else ' †'}"
                             for e in r["stable_states"].get(v, [])) or "—" for v in samples]
-        t = r["timing"]
+        t, c = r["timing"], r.get("cpu_timing")
+        cpu = (f"; CPU {sum(c.values()):.0f} ({' / '.join(f'{c[k]:.0f}' for k in PHASES)})" if c else "")
         lines.append(f"| {n} | {len(r['branches'])} | {sp} | " + " | ".join(states) +
-                     f" | {r['wall_s']:.0f} ({t['discovery']:.0f} / {t['continuation']:.0f} / "
-                     f"{t['switching']:.0f} / {t['samples']:.0f}) |")
+                     f" | {r['wall_s']:.0f} ({' / '.join(f'{t[k]:.0f}' for k in PHASES)}){cpu} |")
     return "\n".join(lines) + "\n"
 
 
