@@ -93,8 +93,10 @@ def match_discretisation(matched: dict | None, continuum: list[dict], tolerance:
                          mesh_study: dict | None = None) -> dict:
     """Part (b): the discrete special point the symmetric dynamics matched (``matched``: kind, kappa20a,
     vertices) against its continuum counterpart, at the leg's mesh and, when ``mesh_study`` holds the
-    same kind of point over meshes ({vertices, kappa20a} lists), extrapolated. ``passed`` when either is
-    within ``tolerance``."""
+    same kind of point over three or more meshes ({vertices, kappa20a} lists), extrapolated (Richardson,
+    observed order) — or, where the sequence has no observed order (not monotone: the three-crease
+    loop's folds move with where the creases fall in their cells as much as with h), on each of the two
+    finest meshes. ``passed`` when one of these is within ``tolerance``."""
     if matched is None:
         return {"passed": False, "error": "the dynamics matched no discrete special point"}
     sp = continuum_counterpart(matched["kind"], matched["kappa20a"], continuum)
@@ -109,9 +111,15 @@ def match_discretisation(matched: dict | None, continuum: list[dict], tolerance:
         study = dict(mesh_study)
         if "kappa20a" in study:
             study.update(mesh_extrapolation(study["vertices"], study["kappa20a"]))
+            study["relative_difference_per_mesh"] = [relative(k, sp["value"]) for k in study["kappa20a"]]
             if study.get("extrapolated") is not None:
                 study["relative_difference"] = relative(study["extrapolated"], sp["value"])
                 study["passed"] = bool(study["relative_difference"] <= tolerance)
+            elif len(study["kappa20a"]) >= 3:
+                # not in the asymptotic range (no observed order): the point itself on the two finest
+                # meshes, each within the tolerance, is what the discretisation error is judged by
+                study["passed_on_finest_meshes"] = bool(max(study["relative_difference_per_mesh"][-2:]) <= tolerance)
+                study["passed"] = study["passed_on_finest_meshes"]
         study.setdefault("passed", False)
         out["mesh_study"] = study
         passed = passed or study["passed"]

@@ -190,6 +190,22 @@ def test_the_discretisation_compares_points_of_the_same_kind():
     assert match_discretisation(fold, CONTINUUM, 0.002)["passed"]  # 0.07 % from the continuum fold
 
 
+def test_a_mesh_study_without_an_order_is_judged_on_its_finest_meshes():
+    """The three-crease loop's leg 0 fold, measured (200, 400, 800 vertices: −2.620229, −2.668051,
+    −2.666210 against the continuum's −2.668969): not monotone, so no Richardson; 1.83 % at the check's
+    mesh, 0.034 % and 0.103 % on the two finest, which passes (b). A study whose finest mesh is still
+    0.3 % off does not."""
+    fold = {"kind": "fold", "kappa20a": -2.620229, "vertices": 200}
+    continuum = [{"type": "fold", "value": -2.668969}, {"type": "branch", "value": -2.604171}]
+    study = {"vertices": [200, 400, 800], "kappa20a": [-2.620229, -2.668051, -2.666210]}
+    judged = match_discretisation(fold, continuum, 0.002, study)
+    assert not judged["passed_at_mesh"] and judged["mesh_study"]["extrapolated"] is None
+    assert judged["mesh_study"]["relative_difference_per_mesh"][1:] == pytest.approx([3.44e-4, 1.034e-3], rel=1e-2)
+    assert judged["mesh_study"]["passed_on_finest_meshes"] and judged["passed"]
+    off = {"vertices": [200, 400, 800], "kappa20a": [-2.620229, -2.668051, -2.660969]}
+    assert not match_discretisation(fold, continuum, 0.002, off)["passed"]
+
+
 def test_a_mesh_study_needs_one_refinement_ratio():
     assert mesh_extrapolation([200, 400, 600], [1.0, 0.5, 0.4])["extrapolated"] is None
     assert mesh_extrapolation([200, 400], [1.0, 0.5])["extrapolated"] is None
