@@ -323,13 +323,16 @@ def test_the_delay_law_report_puts_p_next_to_the_normal_forms():
     # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
     ("annulus_4crease_switch", []),
     pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
-        "leg 0 passes the continuum's double branch point (−2.318) onto a stable bifurcating branch and "
-        "snaps at that branch's fold −2.669, which the check's statics now reach (probe to 1.1 × the loss); "
-        "its discrete fold lies 1.8 % before it at the library's 200 vertices and converges at first order "
-        "(−1.75 %, −0.92 % at 201, 399 vertices with the imperfection), so (b) fails below ~1800 vertices; "
-        "on D3-symmetric meshes the symmetric ramps are seeded by round-off only (no departure within 12 % "
-        "of the double point at r ≥ 1/32); leg 1's discrete crossing lies 2.21 % and 1.37 % before its "
-        "branch point at 201 and 399 vertices: docs/consistency.md"))),
+        "measured end to end at the library's 200 vertices (41 min at load 10-16): leg 0 (a) fails, the "
+        "symmetric kappa0 -2.61272 +- 0.0057 (p 0.74 +- 0.03, four rates) lies 0.287 % and the imperfect "
+        "-2.60187 0.53 % from their discrete folds -2.620229 / -2.615785, while (b) holds on the mesh study "
+        "(the fold at 400 and 800 vertices 0.034 % and 0.103 % from the continuum's -2.668969); leg 1 (a) "
+        "symmetric holds (2.31522 vs the discrete crossing 2.315391, 0.0074 %), the imperfect misses its fold "
+        "2.303104 by 0.203 %, and (b) fails: the 200-vertex mesh breaks the scene's C3, its crossing lies "
+        "3.9 % before the continuum's branch point and at 400 vertices the branch folds instead. On the C3 "
+        "meshes leg 1 holds in (a) and (b) (symmetric fold with C3 imposed 2.437628 at 201, 0.013 % from "
+        "the symmetric ramps; 0.035 % / 0.010 % from the continuum fold at 402 / 804), but there the "
+        "symmetric ramps of leg 0 are seeded by round-off only: docs/consistency.md"))),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
     report = check_scene(load_scene(name, overrides), tmp_path)

@@ -93,3 +93,33 @@ def test_projected_newton_finds_the_symmetric_equilibrium_plain_newton_finds():
     branch.system.reinitialize(q_sym, u_sym)
     gradient, _ = branch._hessian(q_sym)
     assert np.max(np.abs(gradient)) < 1e-6
+
+
+@pytest.mark.slow
+def test_the_symmetric_flower_branch_folds_where_the_symmetric_ramps_leave():
+    """Leg 1 of the three-crease loop on the threefold 201-vertex mesh: the flower the check's leg 0
+    lands in (a rate-1 deployment to κ20a = −6, held 8, released with the imperfection, settled 10),
+    continued discretely in +κ20a with its rotation imposed, crosses λ_min = 0 at the double branch
+    point (2.369334, two modes that break the rotation) and goes on, unstable and threefold, to its
+    fold at 2.437628 — where the symmetric ramps' delay law extrapolates (κ0 = 2.43732 ± 0.00006, five
+    rates, docs/consistency.md). Without the rotation imposed Newton lost the branch 0.18 % past the
+    crossing, at 2.3737, and that was reported as its fold. About 3 min."""
+    from dersim.simulation import Simulation
+    from scenarios.spec import ScheduleSpec
+    from studies.consistency import _quiet, imperfect_scene, ramp_scene_of, settle
+    from studies.discrete_continuation import DiscreteBranch, locate_discrete_specials
+
+    scene = ramp_scene_of(load_scene("annulus_3crease_loop", ["rod.vertices=201"]))
+    start = settle(scene, 10.0)
+    deploy = Simulation(_quiet(scene, ScheduleSpec(times=(0.0, 6.0, 14.0), values=(0.0, -6.0, -6.0)), 14.0,
+                               own_initial=False))
+    deploy.reset_state(start.q.copy(), None, start.system.frames.reference.u.numpy().copy())
+    deploy.run()
+    flower = settle(imperfect_scene(scene, 1e-3), 10.0,
+                    (deploy.q.copy(), deploy.system.frames.reference.u.numpy().copy()), release_from=-6.0)
+    branch = DiscreteBranch(scene, flower.q, flower.system.frames.reference.u.numpy())
+    crossing, fold = locate_discrete_specials(branch, 0.0, 1.6 * 2.42299)
+    assert (crossing.kind, fold.kind) == ("crossing", "fold")
+    assert crossing.symmetry_order == fold.symmetry_order == 3
+    assert crossing.kappa20a == pytest.approx(2.369334, rel=1e-5)
+    assert fold.kappa20a == pytest.approx(2.437628, rel=1e-5)
