@@ -4,8 +4,8 @@ u = (X, λ) with X the collocation unknowns and λ one parameter. Tangent and co
 inner product ⟨u, v⟩ = Σ w_i u_i v_i + u_λ v_λ (w from the problem's variable scales, averaged over the
 collocation points, so ‖·‖ is an RMS over the rod). A step predicts along the parabola through the
 previous point tangent to t0 at u0 (u0 + ds t0 + ½ds² c; u0 + ds t0 on a branch's first step) and
-corrects (a chord iteration on ordinary steps and in the fold and branch-point locator, whose trials then
-take one Newton correction factorized at the chord's point; Newton where a multiple point is located) on
+corrects (a chord iteration on ordinary steps and in the fold locator, whose trials then take one
+Newton correction factorized at the chord's point; Newton where a branch point is located) on
 
     G(X, λ) = 0,     ⟨t0, u − u0⟩ − ds = 0,
 
@@ -164,7 +164,7 @@ class Continuer:
         """Newton on (G, arclength) from ``u_guess`` (default the tangent predictor u0 + ds t0); the
         factors used last are kept in ``self.last_lu``.
 
-        With ``strict`` (the multiple branch points' locator) every iteration factorizes at its iterate,
+        With ``strict`` (the branch-point locators) every iteration factorizes at its iterate,
         and it is converged when the last correction is below ``newton_tol`` (relative): the kept factors are those
         of a point within that tolerance. Without it (ordinary steps) it is a chord iteration: the bordered
         matrix is factorized once, at the predictor, and every further correction is a residual and a
@@ -215,7 +215,7 @@ class Continuer:
 
     def correct_at(self, u0: NDArray, t0: NDArray, ds: float, u_guess: NDArray, lu: CondensedLU | None
                    ) -> tuple[NDArray, bool, int]:
-        """The special-point locators' corrector: the chord from ``lu`` (factors of a nearby point with
+        """The fold locator's corrector: the chord from ``lu`` (factors of a nearby point with
         the border row W t0, as ``correct``), then one Newton correction factorized at the chord's
         point, whose factors are kept in ``self.last_lu``: those of a point within the chord's stop
         (``CHORD_MARGIN`` times the tolerance) of the solution, where the strict corrector keeps those of
@@ -575,12 +575,13 @@ class Continuer:
                 lu_b: CondensedLU | None = None, b_t_lam: float = 0.0) -> Point:
         """Illinois iteration on the step length σ ∈ (0, ds) for t_λ = 0 (fold) or det A = 0 (branch).
         Every corrector starts from the nearest solution found so far (ua at σ = 0, ub at σ = ds, then
-        the trials), moved along a.t onto the trial's hyperplane; each trial is ``correct_at`` from the
-        factors of the nearest trial (or the step's, ``lu_b``), so that t_λ and det A are those of a
-        point within the chord's stop of the solution. A fold's bracket starts from t_λ at a and b as
-        the step gave them (``b_t_lam``: their signs detected it); a branch point's from trials at
-        10⁻³ ds and at ds, and where the latter fails it is tried at ds(1 ± 10⁻⁴) and ds(1 + 10⁻³),
-        the bracket taking the σ actually solved for.
+        the trials), moved along a.t onto the trial's hyperplane. A fold's trial is ``correct_at`` from
+        the factors of the nearest trial (or the step's, ``lu_b``), so that t_λ is that of a point within
+        the chord's stop of the solution, and its bracket starts from t_λ at a and b as the step gave
+        them (``b_t_lam``: their signs detected it). A branch point's trial is strict Newton (next to a
+        pitchfork the chord from a neighbour's factors may converge onto a bifurcating branch); its
+        bracket starts from trials at 10⁻³ ds and at ds, and where the latter fails it is tried at
+        ds(1 ± 10⁻⁴) and ds(1 + 10⁻³), the bracket taking the σ actually solved for.
         Close to a simple branch point Newton may not converge at all (the bordered matrix is singular
         there): a trial that fails is followed by ones that close in from the bracket's farther end,
         halfway there per failure (up to 8 failures), so that the bracket narrows on both sides. A branch
@@ -599,11 +600,17 @@ class Continuer:
                 for shift in shifts:
                     s = sigma * (1.0 + shift)
                     s_near, u_near, _ = min(known, key=lambda q: abs(q[0] - s))
-                    lu_near = min((q for q in known if q[2] is not None), key=lambda q: abs(q[0] - s),
-                                  default=(0.0, None, None))[2]
-                    u, ok, _ = self.correct_at(ua, a.t, s, u_near + (s - s_near) * a.t, lu_near)
+                    guess = u_near + (s - s_near) * a.t
+                    if kind == "fold":
+                        lu_near = min((q for q in known if q[2] is not None), key=lambda q: abs(q[0] - s),
+                                      default=(0.0, None, None))[2]
+                        u, ok, _ = self.correct_at(ua, a.t, s, guess, lu_near)
+                    else:  # next to a pitchfork the chord from a neighbour's factors may land on a
+                        # bifurcating branch (the trials of the κ20a branch point of annulus_1crease_switch
+                        # alternate between two, 6·10⁻⁶ apart): Newton from the guess keeps to the primary
+                        u, ok, _ = self.correct(ua, a.t, s, guess)
                     if ok:
-                        known.append((s, u, self.last_lu))
+                        known.append((s, u, self.last_lu if kind == "fold" else None))
                         break
             finally:
                 self.set.max_newton = saved
