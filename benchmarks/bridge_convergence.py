@@ -7,7 +7,8 @@ continuum's, for docs/statics.md ("Discrete bridge", results).
 Cases (γ = 90°, the atlas' scenes ``studies.discovery.annulus_data``): the folded branch of n_c = 1, 3
 and 6 from the route's state at O_c = 0.7, continued to 1.5 and 3.0; the loop3 states the atlas found
 by discovery (n_c = 3 at 3.0 from perturbation seed 1; n_c = 5 from seed 3 at 0.5, continued to 0.7;
-n_c = 6 at 0.7 from the all-gap pulse +6) and the flowers of n_c = 5 and 6 at 1.5 (seed 1). Each state is bridged at 200 vertices (the scene's default,
+n_c = 6 at 0.7 from the all-gap pulse +6, at 1.5 from the one-gap pulse +6) and the flowers of n_c = 5
+and 6 at 1.5 (seed 1). Each state is bridged at 200 vertices (the scene's default,
 what the atlas judged with), at 200 rounded up to a multiple of n_c (what ``judge_state`` now uses),
 and at 2.5 C (200 per facet). ``--quick``: the folded cases only. Writes
 benchmarks/results/bridge_convergence.json: per case the continuum index and energy, and per vertex
@@ -38,6 +39,8 @@ DISCOVERED = [(3, 3.0, SEED_1, 3.0, "loop3"),
               (5, 0.5, DiscoverySettings(seeds=(3,), tilts=(), pulse_values=(), route=()), 0.7, "loop3"),
               (6, 0.7, DiscoverySettings(seeds=(1,), tilts=(), pulse_values=(6.0,), pulse_gaps="all", route=()),
                0.7, "loop3"),
+              (6, 1.5, DiscoverySettings(seeds=(1,), tilts=(), pulse_values=(6.0,), pulse_gaps="one", route=()),
+               1.5, "loop3"),
               (5, 1.5, SEED_1, 1.5, "flower"), (6, 1.5, SEED_1, 1.5, "flower")]
 
 
