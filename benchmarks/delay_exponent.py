@@ -12,6 +12,12 @@ a·b and its zero the fold κ_f. The Rayleigh damping α is the scene's ``effect
 
 writes benchmarks/results/delay_exponent_<scene>.json. With ``--onsets`` (rate:κ pairs, e.g. the check's
 step-converged symmetric onsets) the measured lags κ − κ_f are set beside the predicted ones.
+
+``--damping 20,200 --approach 6.9 --dt 0.0025`` also runs the symmetric ramps of the scene with its
+Rayleigh α replaced by each value (generalized-α at the fixed step ``--dt``; κ20a brought to
+``--approach`` at rate 1 and held 3 time units first, as ``dersim.ramps.Approach``), fits the free-p
+delay law to their onsets and the exponent of their lags against this κ_f: the experiment that tells
+whether inertia sets the exponent (the normal form's p → 2/3 as α grows).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -27,13 +34,14 @@ import scipy.sparse as sp
 
 import studies.starts  # noqa: F401  (registers the continuum static start of the scenes' initial states)
 from dersim.device import init_warp
+from dersim.ramps import Approach, fit_delay_law, run_ramp
 from dersim.simulation import Simulation
 from scenarios.loader import load_scene
 from studies.delay_normal_form import (fold_coefficient, inertia_parameter, local_exponent,
                                        mass_weighted_eigenvalues, predicted_lag)
 from studies.discrete_continuation import DiscreteBranch
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = Path(os.environ.get("DERSIM_BENCH_RESULTS") or Path(__file__).resolve().parent / "results")
 
 
 def free_hessian(branch: DiscreteBranch, q: np.ndarray) -> sp.csc_matrix:
@@ -69,6 +77,28 @@ def march_to_fold(branch: DiscreteBranch, toward: float, step: float, closest: f
     return points
 
 
+def damping_study(scene, alpha: float, rates: list[float], approach: float, dt: float, kappa_fold: float) -> dict:
+    """Symmetric ramps of ``scene`` with Rayleigh α = ``alpha`` at fixed steps ``dt``: onsets, the
+    free-p delay law and the exponent of the lags against ``kappa_fold``."""
+    damped = load_scene(scene.name, ["output.logs=[]", f"effects.damping_mass={alpha}",
+                                     "time.integrator=generalized_alpha", "time.adaptive=false", f"time.dt={dt}"])
+    kappa_max = kappa_fold + 3.0 * (kappa_fold - approach)  # past the fold by thrice the approach gap
+    onsets = []
+    for r in rates:
+        res = run_ramp(damped, r, kappa_max, hold=1.0, settle=2.0, approach=Approach(kappa=approach, rate=1.0, hold=3.0))
+        onsets.append(res.onset_kappa20a)
+        print(f"α = {alpha:g}, r = {r:g}: onset {res.onset_kappa20a} ({res.from_label} → {res.to_label}, "
+              f"{res.steps} steps)", file=sys.stderr, flush=True)
+    out = {"alpha": alpha, "dt": dt, "rates": rates, "onsets": onsets}
+    ok = [(r, k) for r, k in zip(rates, onsets) if k is not None]
+    if len(ok) >= 4:
+        law = fit_delay_law(np.array([a for a, _ in ok]), np.array([b for _, b in ok]))
+        out.update(kappa0=law.kappa0, kappa0_error=law.kappa0_error, p=law.p, p_error=law.p_error)
+        lags = np.array([abs(k - kappa_fold) for _, k in ok])
+        out["exponent_against_fold"] = float(np.polyfit(np.log([a for a, _ in ok]), np.log(lags), 1)[0])
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scene")
@@ -79,6 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rates", default="1,0.5,0.25,0.125,0.0625")
     ap.add_argument("--onsets", default="", help="measured onsets as rate:kappa pairs, comma separated")
     ap.add_argument("--set", action="append", default=[], help="scene override TABLE.KEY=VALUE")
+    ap.add_argument("--damping", default="", help="Rayleigh α values to run the symmetric ramps at, comma separated")
+    ap.add_argument("--approach", type=float, help="with --damping: the κ20a the fast approach goes to")
+    ap.add_argument("--dt", type=float, default=0.0025, help="with --damping: the fixed step")
     args = ap.parse_args(argv)
     init_warp()
     scene = load_scene(args.scene, ["output.logs=[]"] + args.set)
@@ -109,6 +142,11 @@ def main(argv: list[str] | None = None) -> int:
         r_m = np.array(sorted(measured))
         lag = np.array([abs(measured[r] - kappa_fold) for r in r_m])
         payload["measured_exponent_against_fold"] = float(np.polyfit(np.log(r_m), np.log(lag), 1)[0])
+    if args.damping:
+        if args.approach is None:
+            ap.error("--damping needs --approach")
+        payload["damping_study"] = [damping_study(scene, float(a), rates, args.approach, args.dt, kappa_fold)
+                                    for a in args.damping.split(",")]
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / f"delay_exponent_{args.scene}.json"
     out.write_text(json.dumps(payload, indent=1))
@@ -119,6 +157,10 @@ def main(argv: list[str] | None = None) -> int:
               f"predicted lag {row['predicted_lag']:.5f}{extra}")
     if "measured_exponent_against_fold" in payload:
         print(f"measured exponent against this κ_f: {payload['measured_exponent_against_fold']:.4f}")
+    for study in payload.get("damping_study", []):
+        if "p" in study:
+            print(f"α = {study['alpha']:g} (dt {study['dt']:g}): κ0 = {study['kappa0']:.6f} ± {study['kappa0_error']:.1g}, "
+                  f"p = {study['p']:.3f} ± {study['p_error']:.3f}; exponent against κ_f {study['exponent_against_fold']:.3f}")
     print(f"wrote {out}")
     return 0
 
