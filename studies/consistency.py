@@ -358,10 +358,11 @@ class StaticPath:
 
 
 def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: BridgeResult, start: dict,
-                probe_rate: float, approach_fraction: float, say) -> StaticPath:
+                probe_rate: float, approach_fraction: float, say, probe_scene: Scene | None = None) -> StaticPath:
     """Continue the bridged start (rs, res) in the leg's direction to its first loss of stability; where
     a probe ramp at ``probe_rate`` passes it without leaving, continue the statics from where the
-    dynamics are (at most ``MAX_HANDOVERS`` times). ``scene`` carries the ramps' step cap. ValueError
+    dynamics are (at most ``MAX_HANDOVERS`` times). ``scene`` carries the ramps' step cap; the probe
+    ramps run ``probe_scene`` (default ``scene``; the check gives its imperfect scene). ValueError
     when the branch shows no loss of stability or loses it beyond the leg's extreme."""
     sign = math.copysign(1.0, leg.extreme)
     start_state = branch_state = _state(sim)
@@ -382,7 +383,7 @@ def static_path(scene: Scene, leg: Leg, sim: Simulation, rs: RodStatics, res: Br
         if abs(k_loss) > abs(leg.extreme):
             raise ValueError(f"the {first.label} branch first loses stability at κ20a = {k_loss:.5g}, beyond "
                              f"the schedule's extreme {leg.extreme:g}: this leg switches nothing")
-        handed = probe_past(scene, probe_rate, k_loss, approach_fraction, start_state, say)
+        handed = probe_past(probe_scene or scene, probe_rate, k_loss, approach_fraction, start_state, say)
         if handed is None:
             break
         # the rod went on quietly past this loss of stability (an exchange of stability with a branch
@@ -413,7 +414,11 @@ def _check_leg(scene, leg, sim, rates, imperfection, approach_fraction, settle_t
     say(f"leg {leg.index}: start {start['label_statics']} (ε = {res.energy_continuum:.6g}); statics to the "
         "first loss of stability")
     scene = ramp_scene_of(scene)
-    sp_path = static_path(scene, leg, sim, rs, res, start, rates[0], approach_fraction, say)
+    # the probe runs the imperfect scene, as a real strip would (and as the release does): on a mesh with
+    # the scene's rotations a symmetric probe keeps its symmetry through a branch point that breaks it,
+    # and the statics would be handed over to the unstable symmetric branch
+    sp_path = static_path(scene, leg, sim, rs, res, start, rates[0], approach_fraction, say,
+                          probe_scene=imperfect_scene(scene, imperfection))
     path, loss, k_loss, first = sp_path.branches, sp_path.loss, sp_path.kappa_loss, sp_path.first
     kappa_max = 1.25 * k_loss
     # the delay law is a near-threshold law: an onset more than LAW_WINDOW past the static loss belongs to

@@ -67,7 +67,8 @@ def leg_mesh_study(scene: Scene, leg: int, meshes: tuple[int, ...], kind: str, s
     rs, res, start = bridge_sim(scene, sim)
     if not res.converged:
         raise ValueError(f"leg {leg}: the start state did not converge to a continuum equilibrium")
-    path = static_path(ramp_scene_of(scene), legs[leg], sim, rs, res, start, 1.0, 0.9, say)
+    path = static_path(ramp_scene_of(scene), legs[leg], sim, rs, res, start, 1.0, 0.9, say,
+                       probe_scene=ramp_scene_of(imperfect_scene(scene, 1e-3)))
     say(f"leg {leg}: continuum " + ", ".join(f"{sp['type']} {sp['value']:.7g}" for sp in path.first.specials))
     study = _mesh_study(scene, path, meshes, kind, path.kappa_loss, say, leg)
     finest = next((pt for pt in reversed(study["points"]) if pt.get("points")), None)
