@@ -40,7 +40,7 @@ SNAP_RATE = 0.5
 
 def equilibrium_study(sizes: list[int]) -> dict:
     from scenarios.vocabulary import kabsch_distance
-    from dersim.equilibrium import static_equilibrium
+    from dersim.equilibrium_run import static_equilibrium
     from scenarios.loader import load_scene
     from statics.cache import equilibrium_state, state_summary
 

@@ -11,33 +11,26 @@ nondimensional force units (GJ = 1, facet length 1: GJ/l² on positions, GJ/l on
 its floating-point floor (``NewtonOptions``). It is not relative to the start's forces: a statics
 state interpolated onto the mesh starts with forces ~10⁴–10⁵ at a crease (stretch and bending out of
 balance at EA/GJ = 10⁶), and a relative tolerance left residual forces of that order's fraction.
+
+A whole scene brought to its equilibrium through a ``Simulation`` is ``dersim.equilibrium_run``'s: this
+module sits below the simulation (the initial state's relaxation, ``relax_state``, is used by it).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dersim.integrator import ImplicitStepper, NewtonOptions
 from dersim.model import Model, rigid_pin_dofs
+from dersim.system import RodSystem
 from scenarios.schedule import evaluate
 from scenarios.spec import Scene
 
 STATIC_STEP = 1.0e8
 """The step length whose inertial term (∝ 1/h² = 10⁻¹⁶) is negligible next to any stiffness."""
-
-
-@dataclass
-class Equilibrium:
-    """A converged discrete equilibrium: the simulation holding it, ε per term, Newton iterations."""
-
-    sim: "Simulation"  # noqa: F821
-    energies: dict[str, float]
-    newton_iterations: int
-    residual: float
 
 
 def static_scene(scene: Scene) -> Scene:
@@ -80,8 +73,6 @@ def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
     transported along Newton's path, which a fresh system built from the original d1 (projected onto
     the new tangents) does not reproduce: it would read a different material frame and start far from
     equilibrium (forces ~6×10³ at the crease of ``annulus_1crease_switch``)."""
-    from dersim.system import RodSystem
-
     system = RodSystem(model, q, d1)
     kappa20a = np.array([evaluate(seg.kappa20a, 0.0) for seg in model.scene.actuation])
     system.set_rest_kappa(model.rest.discrete(kappa20a))
@@ -90,22 +81,3 @@ def relax_state(model: Model, q: NDArray[np.float64], d1: NDArray[np.float64],
     relaxed = relaxed.copy()
     model.thetas(relaxed)[:] = 0.0
     return relaxed, material_d1
-
-
-def static_equilibrium(scene: Scene, tolerance: float = 1e-10, max_iterations: int = 200,
-                       q0: NDArray[np.float64] | None = None) -> Equilibrium:
-    """Newton's method on ε from the scene's initial state (or ``q0``) to a discrete equilibrium at
-    the scene's rest curvature and loads at t = 0."""
-    from dersim.simulation import Simulation
-
-    sim = Simulation(static_scene(scene))
-    if q0 is not None:
-        sim.reset_state(q0)
-    sim.control.drive(sim.system, 0.0)
-    result = newton_on_energy(sim.system, sim.model, sim.q, sim.model.fixed_dofs, tolerance,
-                              max_iterations)
-    sim.system.commit(result.q)
-    sim.q, sim.v = result.q, np.zeros_like(result.q)
-    energies = sim.energies()
-    return Equilibrium(sim=sim, energies=energies, newton_iterations=result.newton_iterations,
-                       residual=result.residual)

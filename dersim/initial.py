@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from dersim.equilibrium import relax_state
 from dersim.errors import InitialStateError
 from dersim.model import Model
 from scenarios.spec import Scene
@@ -93,8 +94,6 @@ def build_initial_state(model: Model, scene: Scene) -> InitialState:
     if init.twist_turns != 0:
         d1 = rotate_about(d1, t, 2.0 * np.pi * init.twist_turns * s_mid / scene.rod.length)
     if init.shape == "static" and init.relax:
-        from dersim.equilibrium import relax_state
-
         q, d1 = relax_state(model, q, d1)
         if init.perturbation > 0.0:
             model.positions(q)[:] += _smooth_perturbation(model, scene, init.perturbation, init.seed)

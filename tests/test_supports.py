@@ -11,7 +11,8 @@ import scipy.sparse as sp
 from scipy.optimize import brentq
 
 from dersim import finite_diff as fd
-from dersim.equilibrium import newton_on_energy, static_equilibrium, static_scene
+from dersim.equilibrium import newton_on_energy, static_scene
+from dersim.equilibrium_run import static_equilibrium
 from dersim.simulation import Simulation
 from scenarios.build import scene_from_dict
 from scenarios.errors import SceneError
