@@ -189,7 +189,7 @@ def run_scene(scene: Scene, out_dir: Path, progress: bool = True, resume: bool =
     """Run ``scene``, writing its logs and ``summary.json`` into ``out_dir``; return the summary.
     ``progress``: the progress bar on stderr (``dersim.progress``: redrawn on a terminal only)."""
     from logs.jsonio import write_json
-    from logs.recorder import make_recorder
+    from logs.backends import make_recorder
 
     start = time.perf_counter()
     out_dir = Path(out_dir)

@@ -5,8 +5,8 @@ The engine talks only to :class:`Recorder` (``open``/``frame``/``event``/``close
 runs); mcap and protobuf by the MCAP backend and reader.
 """
 from .mcap_reader import iter_records, last_state, read_meta, read_run, resume_state
-from .recorder import (DOF_LAYOUT, Frame, MultiRecorder, NullRecorder, Recorder, RunMeta,
-                       make_recorder)
+from .backends import make_recorder
+from .recorder import DOF_LAYOUT, Frame, MultiRecorder, NullRecorder, Recorder, RunMeta
 from .replay import replay
 from .resume import resume_recorder
 

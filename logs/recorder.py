@@ -2,7 +2,8 @@
 
 The engine builds one :class:`RunMeta` when a run starts, one :class:`Frame` per output frame and
 calls :meth:`Recorder.event` when something happens (a snap). It never imports mcap or rerun:
-:func:`make_recorder` picks the backends by name and imports each one only when it is asked for.
+:func:`logs.backends.make_recorder` picks the backends by name and imports each one only when it is
+asked for.
 
 DoF layout (the engine's, recorded verbatim): vertex ``i`` position at ``q[4i:4i+3]``, edge ``j``
 twist angle at ``q[4j+3]``; an open rod of N vertices has E = N-1 edges and n_dof = 4N-1, a closed
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -204,28 +204,3 @@ class MultiRecorder:
 
 
 FILE_NAMES = {"mcap": "trajectory.mcap", "rrd": "trajectory.rrd"}
-
-
-def make_recorder(kinds: list[str], out_dir: str | Path, **options) -> MultiRecorder:
-    """Build the recorders named in ``kinds`` ("mcap", "rrd", "null") writing into ``out_dir``.
-
-    Files: ``out_dir/trajectory.mcap`` and ``out_dir/trajectory.rrd`` (docs/design.md §5).
-    ``options``: ``mcap={...}`` and ``rrd={...}`` keyword arguments for each backend.
-    """
-    out = Path(out_dir)
-    recs: list[Recorder] = []
-    for kind in kinds:
-        if kind == "mcap":
-            from .mcap_writer import McapRecorder
-            out.mkdir(parents=True, exist_ok=True)
-            recs.append(McapRecorder(out / FILE_NAMES["mcap"], **options.get("mcap", {})))
-        elif kind == "rrd":
-            from .rerun_writer import RerunRecorder
-            out.mkdir(parents=True, exist_ok=True)
-            recs.append(RerunRecorder(out / FILE_NAMES["rrd"], **options.get("rrd", {})))
-        elif kind == "null":
-            recs.append(NullRecorder())
-        else:
-            raise ValueError(f"unknown recorder kind {kind!r}; allowed: 'mcap', 'rrd', 'null'")
-    return MultiRecorder(recs)
-

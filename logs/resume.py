@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from .mcap_reader import iter_records
-from .recorder import FILE_NAMES, Frame, MultiRecorder, RunMeta, make_recorder
+from .backends import make_recorder
+from .recorder import FILE_NAMES, Frame, MultiRecorder, RunMeta
 
 INTERRUPTED = "trajectory.interrupted.mcap"
 
@@ -61,7 +62,7 @@ def resume_recorder(kinds: list[str], out_dir, **options) -> Resumed:
     reference frames, step size, counters), then keeps calling ``recorder.frame`` and
     ``recorder.event``, and finally ``recorder.close()``; frame numbers continue from
     ``last_frame.index + 1``. Events recorded after the last complete frame are dropped (the resumed
-    run meets them again). ``kinds`` and ``options`` are as for :func:`~logs.recorder.make_recorder`.
+    run meets them again). ``kinds`` and ``options`` are as for :func:`~logs.backends.make_recorder`.
     """
     out_dir = Path(out_dir)
     meta, items, truncated, src = _source(out_dir)

@@ -94,7 +94,7 @@ def older_recording(full, out_dir, keys=LATER_KEYS):
     ``keys`` existed would be: its scene without them, the frames unchanged."""
     import dataclasses
 
-    from logs.recorder import make_recorder
+    from logs.backends import make_recorder
 
     run = read_run(full / "trajectory.mcap")
     scene = json.loads(json.dumps(run.meta.scene))
