@@ -358,10 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default runs/<scene name>_check)")
     p.add_argument("--force", action="store_true",
                    help="overwrite the results of an earlier check in --out (else refused)")
-    p.add_argument("--rates", type=rate_list, default=(1.0, 0.5, 0.25, 0.125, 0.0625),
-                   help="κ20a ramp rates (per unit time), two or more, comma separated "
-                        "(default 1,0.5,0.25,0.125,0.0625); a ramp that overshoots the static loss of "
-                        "stability by more than 10 %% is replaced by one at half the slowest rate")
+    p.add_argument("--rates", type=rate_list, default=None,
+                   help="κ20a ramp rates (per unit time), two or more, comma separated (default: the "
+                        "scene's check.rates, else 1,0.5,0.25,0.125,0.0625); a ramp that overshoots the static "
+                        "loss of stability by more than 10 %% is replaced by one at half the slowest rate")
     p.add_argument("--mesh-study", type=vertex_list, metavar="N1,N2,N3",
                    help="also judge the discretisation by Richardson extrapolation of the discrete special "
                         "point over these vertex counts (refined by one ratio, e.g. 200,400,800); without it, a "

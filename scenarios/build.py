@@ -17,8 +17,8 @@ from scenarios.errors import SceneError
 from scenarios.physical import nondimensionalize, si_error
 from scenarios.schema import SCHEDULE, SUBTABLES, TABLES, TOP_ARRAYS, TOP_TABLES, check_table
 from scenarios.sections import stiffness_ratios
-from scenarios.spec import (ActuationSpec, BendingSpec, BoundarySpec, ClampSpec, CreaseSpec, EffectsSpec,
-                            InitialSpec, LoadSpec, OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec,
+from scenarios.spec import (ActuationSpec, BendingSpec, BoundarySpec, CheckSpec, ClampSpec, CreaseSpec,
+                            EffectsSpec, InitialSpec, LoadSpec, OutputSpec, RestSpec, RodSpec, Scene, ScheduleSpec,
                             SectionSpec, StiffnessSegmentSpec, TimeSpec)
 from scenarios.units import UnitsSpec
 
@@ -82,7 +82,15 @@ def _build(data: dict[str, Any], default_name: str, source_dir: str, units: Unit
                  effects=_effects(tables["effects"], tables["time"]), boundary=_boundary(tables["boundary"], rod),
                  time=_time(tables["time"]), output=OutputSpec(**tables["output"]),
                  source_dir=source_dir, units=units, loads=_loads(data.get("load", []), rod),
-                 bending=_bending(tables["bending"], data.get("bending", {}), rod))
+                 bending=_bending(tables["bending"], data.get("bending", {}), rod),
+                 check=_check(tables["check"]))
+
+
+def _check(table: dict[str, Any]) -> CheckSpec:
+    rates = table["rates"]
+    if len(set(rates)) < 2:
+        raise SceneError("check.rates", list(rates), "must hold two or more distinct rates in [0.01, 100]")
+    return CheckSpec(rates=tuple(rates))
 
 
 def _table(name: str, raw: Any) -> dict[str, Any]:

@@ -370,6 +370,11 @@ TABLES: dict[str, dict[str, Key]] = {
                                "vertex positions per step (same meaning for every integrator)",
                                "length", low=0.0, open_low=True),
     },
+    "check": {
+        "rates": Key("floats", (1.0, 0.5, 0.25, 0.125, 0.0625), "`dersim check`: the κ20a ramp rates of "
+                     "the delay law, two or more distinct (the command's --rates overrides them)",
+                     "1/time", low=0.01, high=100.0),
+    },
     "output": {
         "stride": Key("int", 10, "every stride-th accepted step is a frame", low=1),
         "logs": Key("choices", ("mcap", "rrd"), "log files written (may be empty)",

@@ -306,6 +306,15 @@ class OutputSpec:
 
 
 @dataclass(frozen=True)
+class CheckSpec:
+    """What ``dersim check`` runs on this scene: the κ20a ramp rates (per unit time, fastest first once
+    sorted) over which the delay law κ_onset = κ0 + c·r^p is fitted. A scene whose snap leaves the
+    normal form's range at the fast rates (its lag there is not yet a power law) names slower ones."""
+
+    rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625)
+
+
+@dataclass(frozen=True)
 class Scene:
     """A complete, validated scene. Build it with ``scenarios.load_scene`` or a library factory.
 
@@ -327,6 +336,7 @@ class Scene:
     units: UnitsSpec = field(default_factory=UnitsSpec)
     loads: tuple[LoadSpec, ...] = ()
     bending: BendingSpec = field(default_factory=BendingSpec)
+    check: CheckSpec = field(default_factory=CheckSpec)
 
     @property
     def kappa10(self) -> float:

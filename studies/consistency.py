@@ -277,7 +277,7 @@ def probe_past(scene: Scene, rate: float, k_loss: float, approach_fraction: floa
     return _holder(scene, kappa_max, probe.q, probe.d1)
 
 
-def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625),
+def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] | None = None,
                 imperfection: float = 1e-3, approach_fraction: float = 0.9, settle_time: float = 10.0,
                 hold: float = 8.0, tolerances: Tolerances = Tolerances(), step_check: bool = False,
                 variants: tuple[str, ...] = ("symmetric", "imperfect"), mesh_study: tuple[int, ...] | None = None,
@@ -292,7 +292,9 @@ def check_scene(scene: Scene, out_dir: Path, rates: tuple[float, ...] = (1.0, 0.
     docs/consistency.md); ``mesh_study`` (vertex counts refined by one
     ratio, e.g. (200, 400, 800)) judges the discretisation by Richardson over those meshes as well as at
     the scene's own; by default (None) a leg whose discrete point misses the continuum's by more than the
-    tolerance at the scene's mesh is judged over ``automatic_mesh_study`` (N, 2N, 4N); () never."""
+    tolerance at the scene's mesh is judged over ``automatic_mesh_study`` (N, 2N, 4N); () never.
+    ``rates`` (None: the scene's ``check.rates``) are the ramp rates of the delay law."""
+    rates = tuple(scene.check.rates if rates is None else rates)
     if mesh_study and len(mesh_study) < 3:
         raise ValueError(f"mesh_study = {mesh_study}: three or more vertex counts refined by one ratio")
     if "symmetric" not in variants or not set(variants) <= {"symmetric", "imperfect"}:
@@ -770,10 +772,15 @@ def fill_rates(fitted: list[float], needed: int = 5) -> list[float]:
 
 def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, float] | None = None) -> dict:
     """The delay law over the fastest rates that follow one law: the four fastest first, then each
-    slower rate while its onset lies within max(3 × the fit's residual, 10⁻⁴ |κ|) of the law's
-    prediction. A slower onset that falls short of the law left through another instability (a
-    symmetry-breaking mode seeded by round-off or the imperfection, which needs time to grow): it and
-    the rates after it are reported as ``excluded``, with the special point they lie nearest.
+    slower rate unless its onset falls short of the law's prediction (comes earlier along the ramp,
+    the side of −c) by more than max(3 × the fit's residual, 10⁻⁴ |κ|). A slower onset that falls short
+    left through another instability (a symmetry-breaking mode seeded by round-off or the imperfection,
+    which needs time to grow): it and the rates after it are reported as ``excluded``, with the special
+    point they lie nearest. A slower onset that lies *later* than the prediction is kept and the law
+    refitted with it: no other instability makes a ramp leave later, and it means the faster rates were
+    not yet in the law's asymptotic range (inertia raises the local exponent towards 4/5 at fast rates,
+    ``studies.delay_normal_form``; the three-crease loop's leg 0 gives p = 0.82 over the rates 1 … 1/16
+    and 0.65 over 1/4 … 1/64), which the slower rates correct.
 
     Reported beside the law (``DelayLaw``: standard errors from the covariance scaled by the residuals,
     the residuals, 95 % Student-t half-widths): how many rates it was fitted over (the issue asks for at
@@ -791,7 +798,8 @@ def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, 
     law = fit_delay_law(rates[:used], onsets[:used])
     while used < rates.size:
         predicted = law.kappa0 + law.c * rates[used] ** law.p
-        if abs(onsets[used] - predicted) > max(3.0 * law.residual_rms, 1e-4 * abs(predicted)):
+        short = -(onsets[used] - predicted) * np.sign(law.c)
+        if short > max(3.0 * law.residual_rms, 1e-4 * abs(predicted)):
             break
         used += 1
         law = fit_delay_law(rates[:used], onsets[:used])

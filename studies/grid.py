@@ -24,7 +24,6 @@ from statics.params import canonical_param
 
 TASKS = ("run", "statics", "check")
 MODES = ("product", "zip")
-CHECK_RATES = (1.0, 0.5, 0.25, 0.125)  # dersim check's default ramp rates
 
 
 @dataclass(frozen=True)
@@ -75,7 +74,8 @@ class Study:
         if self.task == "statics":
             return {"param": str(self.options["param"]), "to": float(self.options["to"])}
         if self.task == "check":
-            return {"rates": [float(r) for r in self.options.get("rates", CHECK_RATES)]}
+            rates = self.options.get("rates")  # None: each scene's own check.rates (part of its hash)
+            return {"rates": None if rates is None else [float(r) for r in rates]}
         return {}
 
     @property

@@ -26,7 +26,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="an override for every task")
     p.add_argument("--param", help="statics: continuation parameter")
     p.add_argument("--to", type=float, help="statics: target value of the parameter")
-    p.add_argument("--rates", help="check: ramp rates, comma separated (default 1,0.5,0.25,0.125)")
+    p.add_argument("--rates", help="check: ramp rates, comma separated (default: each scene's check.rates)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port "
                    "(default: a LocalCluster on this machine)")
     p.add_argument("--workers", type=int, help="LocalCluster workers (default: one per core)")

@@ -316,23 +316,34 @@ def test_the_delay_law_report_puts_p_next_to_the_normal_forms():
     assert [e["rate"] for e in short["excluded"]] == [0.0625]
 
 
+def test_a_slower_onset_later_than_the_fast_rates_law_is_fitted_not_excluded():
+    """The three-crease loop's leg 1, imperfect ramps at 201 vertices (measured: `dersim check
+    annulus_3crease_loop` with the scene's rates 1/4 … 1/64 and the fifth rate 0.0442): the four fastest
+    give a law whose prediction the slower onsets overshoot by 4×10⁻⁴ (later along the ramp: the fast
+    rates are not yet asymptotic), so all six are fitted, and κ0 lands on the imperfect scene's discrete
+    fold 2.340436 within the check's 0.2 %; the law over the four fastest alone misses it by 0.2 %. An
+    onset that falls short (earlier) is still excluded."""
+    rates = [0.25, 0.125, 0.0625, 0.04419417382415922, 0.03125, 0.015625]
+    onsets = [2.47062, 2.42078, 2.38908, 2.37823, 2.36980, 2.35825]
+    fold = [{"type": "fold", "value": 2.340436, "energy": 0.0}]
+    fit = _fit([_ramp(r, k) for r, k in zip(rates, onsets)], fold)
+    assert fit["n_rates_fitted"] == 6 and fit["excluded"] == []
+    assert fit["relative_difference"] < 1e-3
+    fast = fit_delay_law(np.array(rates[:4]), np.array(onsets[:4]))
+    assert abs(fast.kappa0 - 2.340436) / 2.340436 > 2e-3
+    short = _fit([_ramp(r, k) for r, k in zip(rates[:5], onsets[:4] + [2.3600])], fold)
+    assert short["n_rates_fitted"] == 4 and [e["rate"] for e in short["excluded"]] == [0.03125]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name, overrides", [
     ("annulus_1crease_cycle", []),
     # 800 vertices (the library's): the folds' discretisation is 0.05 % and 0.07 %; at 200 it was 0.33 % and
     # 1.04 % and failed the 0.2 % (docs/consistency.md); about 11 min
     ("annulus_4crease_switch", []),
-    pytest.param("annulus_3crease_loop", [], marks=pytest.mark.xfail(strict=True, reason=(
-        "measured end to end at the library's 200 vertices (41 min at load 10-16): leg 0 (a) fails, the "
-        "symmetric kappa0 -2.61272 +- 0.0057 (p 0.74 +- 0.03, four rates) lies 0.287 % and the imperfect "
-        "-2.60187 0.53 % from their discrete folds -2.620229 / -2.615785, while (b) holds on the mesh study "
-        "(the fold at 400 and 800 vertices 0.034 % and 0.103 % from the continuum's -2.668969); leg 1 (a) "
-        "symmetric holds (2.31522 vs the discrete crossing 2.315391, 0.0074 %), the imperfect misses its fold "
-        "2.303104 by 0.203 %, and (b) fails: the 200-vertex mesh breaks the scene's C3, its crossing lies "
-        "3.9 % before the continuum's branch point and at 400 vertices the branch folds instead. On the C3 "
-        "meshes leg 1 holds in (a) and (b) (symmetric fold with C3 imposed 2.437628 at 201, 0.013 % from "
-        "the symmetric ramps; 0.035 % / 0.010 % from the continuum fold at 402 / 804), but there the "
-        "symmetric ramps of leg 0 are seeded by round-off only: docs/consistency.md"))),
+    # 201 vertices (the library's, a mesh with the scene's C3) and the scene's check.rates 1/4 … 1/64:
+    # about 5.5 min on an idle core (docs/consistency.md)
+    ("annulus_3crease_loop", []),
 ])
 def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
     report = check_scene(load_scene(name, overrides), tmp_path)

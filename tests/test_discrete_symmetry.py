@@ -32,10 +32,11 @@ def _threefold(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
 
 def test_the_mesh_has_the_rotation_only_where_the_vertices_repeat_with_the_creases():
     """The three-crease loop's creases and segments repeat every l/3: relabelling by N/3 maps its mesh
-    onto itself at 201 and 402 vertices, not at the library's 200; one crease has no rotation."""
+    onto itself at 201 (the library's) and 402 vertices, not at 200; one crease has no rotation."""
     assert mesh_rotations(build_model(load_scene("annulus_3crease_loop", ["rod.vertices=201"]))) == [3]
     assert mesh_rotations(build_model(load_scene("annulus_3crease_loop", ["rod.vertices=402"]))) == [3]
-    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop"))) == []
+    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop"))) == [3]
+    assert mesh_rotations(build_model(load_scene("annulus_3crease_loop", ["rod.vertices=200"]))) == []
     assert mesh_rotations(build_model(load_scene("annulus_1crease_switch", ["rod.vertices=100"]))) == []
 
 

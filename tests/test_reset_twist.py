@@ -94,7 +94,7 @@ def test_the_deployed_three_crease_loop_hands_on_its_state():
     from dersim.ramps import Approach, run_ramp
     from studies.consistency import settle
 
-    scene = load_scene("annulus_3crease_loop")
+    scene = load_scene("annulus_3crease_loop", ["rod.vertices=200"])  # the mesh the ramp failed on
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_max=scene.time.dt))
     loop3 = settle(scene, 10.0)
     k_loss = -2.31845  # the static loss of stability the check's first leg ramps past

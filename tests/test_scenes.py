@@ -467,3 +467,14 @@ def test_docs_example_is_a_valid_scene(tmp_path: Path) -> None:
     example = DOCS.read_text().split("```toml\n", 1)[1].split("```", 1)[0]
     scene = load_text(tmp_path, example)
     assert scene.actuation and scene.rest.creases
+
+
+def test_the_check_rates_are_a_scene_key_with_checked_values() -> None:
+    """[check] rates: the library's three-crease loop names its slow rates, every other scene has the
+    default ladder; a single rate or one out of range is refused with the key named."""
+    assert load_scene("annulus_3crease_loop").check.rates == (0.25, 0.125, 0.0625, 0.03125, 0.015625)
+    assert load_scene("annulus_1crease_switch").check.rates == (1.0, 0.5, 0.25, 0.125, 0.0625)
+    with raises_scene_error("check.rates", "two or more distinct"):
+        load_scene("annulus_1crease_switch", ["check.rates=[0.5, 0.5]"])
+    with raises_scene_error("check.rates[0]", "0.01"):
+        load_scene("annulus_1crease_switch", ["check.rates=[0.001, 1.0]"])
