@@ -51,18 +51,16 @@ def test_one_crease_inverted_branch_ends_in_a_fold_near_1(one_crease: dict) -> N
 
 
 def test_every_sample_state_is_judged(one_crease: dict) -> None:
-    """Both sample states at O_c = 0.7 are judged stable: where the discrete Newton converged its index
-    equals the conjugate-point index (0) and no dynamics runs; where it did not (the folded state at 200
-    vertices, whose crease the Newton fails to resolve), the waves pushed in every class are all
-    damped back to the state and the dynamics decide."""
+    """Both sample states at O_c = 0.7 are judged stable by both static judges alike: the discrete
+    Newton converges (the folded state's crease at 200 vertices too, since the closed-tangent start and
+    the minimizer fallback of studies.discrete_stability), its index equals the conjugate-point index
+    (0), and so no dynamics runs (the dynamics' own verdict is the next test's)."""
     rows = [r for r in one_crease["judged"] if r["value"] == 0.7]
     assert {r["label"] for r in rows} >= {"folded", "inverted"}
     for r in rows:
         assert r["stable"] and r["continuum_index"] == 0, r
-        if r["discrete_converged"]:
-            assert r["agree"] and r["dynamics"] == [] and r["decided_by"] == "agree", r
-        else:
-            assert r["decided_by"] == "dynamics" and r["dynamic_index"] == 0 and len(r["dynamics"]) == 2, r
+        assert r["discrete_converged"] and r["discrete_index"] == 0, r
+        assert r["agree"] and r["dynamics"] == [] and r["decided_by"] == "agree", r
     listed = {s["label"]: s["decided_by"] for s in one_crease["stable_states"]["0.7"]}
     assert listed == {r["label"]: r["decided_by"] for r in rows}
 
