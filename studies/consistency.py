@@ -770,17 +770,31 @@ def fill_rates(fitted: list[float], needed: int = 5) -> list[float]:
     return means[:max(0, needed - len(fitted))]
 
 
+def _earlier_loss(specials: list[dict], kappa0: float, lag_sign: float) -> bool:
+    """Whether a loss of stability other than the special point nearest ``kappa0`` comes before it along
+    the ramp (``lag_sign``: the sign of the onsets' lag); True when no special points are known."""
+    if not specials:
+        return True
+    nearest = min(specials, key=lambda sp: abs(sp["value"] - kappa0))
+    return any(sp is not nearest and sp.get("stable_before", True) and (sp["value"] - kappa0) * lag_sign < 0.0
+               for sp in specials)
+
+
 def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, float] | None = None) -> dict:
     """The delay law over the fastest rates that follow one law: the four fastest first, then each
-    slower rate unless its onset falls short of the law's prediction (comes earlier along the ramp,
-    the side of −c) by more than max(3 × the fit's residual, 10⁻⁴ |κ|). A slower onset that falls short
-    left through another instability (a symmetry-breaking mode seeded by round-off or the imperfection,
-    which needs time to grow): it and the rates after it are reported as ``excluded``, with the special
-    point they lie nearest. A slower onset that lies *later* than the prediction is kept and the law
-    refitted with it: no other instability makes a ramp leave later, and it means the faster rates were
-    not yet in the law's asymptotic range (inertia raises the local exponent towards 4/5 at fast rates,
-    ``studies.delay_normal_form``; the three-crease loop's leg 0 gives p = 0.82 over the rates 1 … 1/16
-    and 0.65 over 1/4 … 1/64), which the slower rates correct.
+    slower rate unless it left through another instability. That is a slower onset that falls short of
+    the law's prediction (comes earlier along the ramp, the side of −c) by more than max(3 × the fit's
+    residual, 10⁻⁴ |κ|) *and* could have: it shows no lag behind the law's κ0, or a loss of stability
+    other than the special point nearest κ0 (``stable_before``) comes before κ0 along the ramp — a
+    symmetry-breaking mode seeded by round-off or the imperfection, which needs time to grow (the
+    one-crease switch's branch point before its fold). Such an onset and the rates after it are reported
+    as ``excluded``, with the special point they lie nearest. Any other slower onset is kept and the law
+    refitted with it: off the prediction only because the faster rates were not yet in the law's
+    asymptotic range (inertia raises the local exponent towards 4/5 at fast rates,
+    ``studies.delay_normal_form``: the three-crease loop's leg 0 gives p = 0.82 over the rates 1 … 1/16
+    and 0.65 over 1/4 … 1/64, and the four-crease switch's slow onsets fall short of its fast rates' law
+    with only its fold to leave by), which the slower rates correct. Without ``specials`` every onset
+    that falls short is excluded.
 
     Reported beside the law (``DelayLaw``: standard errors from the covariance scaled by the residuals,
     the residuals, 95 % Student-t half-widths): how many rates it was fitted over (the issue asks for at
@@ -798,8 +812,10 @@ def _fit(runs: list[RampResult], specials: list[dict], step_errors: dict[float, 
     law = fit_delay_law(rates[:used], onsets[:used])
     while used < rates.size:
         predicted = law.kappa0 + law.c * rates[used] ** law.p
+        tolerance = max(3.0 * law.residual_rms, 1e-4 * abs(predicted))
         short = -(onsets[used] - predicted) * np.sign(law.c)
-        if short > max(3.0 * law.residual_rms, 1e-4 * abs(predicted)):
+        lag = (onsets[used] - law.kappa0) * np.sign(law.c)
+        if short > tolerance and (lag <= tolerance or _earlier_loss(specials, law.kappa0, np.sign(law.c))):
             break
         used += 1
         law = fit_delay_law(rates[:used], onsets[:used])

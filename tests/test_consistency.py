@@ -331,8 +331,26 @@ def test_a_slower_onset_later_than_the_fast_rates_law_is_fitted_not_excluded():
     assert fit["relative_difference"] < 1e-3
     fast = fit_delay_law(np.array(rates[:4]), np.array(onsets[:4]))
     assert abs(fast.kappa0 - 2.340436) / 2.340436 > 2e-3
-    short = _fit([_ramp(r, k) for r, k in zip(rates[:5], onsets[:4] + [2.3600])], fold)
+    earlier = [{"type": "branch", "value": 2.30, "stable_before": True}] + fold
+    short = _fit([_ramp(r, k) for r, k in zip(rates[:5], onsets[:4] + [2.3600])], earlier)
     assert short["n_rates_fitted"] == 4 and [e["rate"] for e in short["excluded"]] == [0.03125]
+
+
+def test_a_slower_onset_short_of_the_law_is_kept_where_only_the_fold_can_trigger():
+    """The four-crease switch's leg 0, symmetric ramps at 800 vertices (measured: `dersim check
+    annulus_4crease_switch`): the onsets at 1/32 and 1/64 fall short of the four fastest rates' law, but
+    the leg's only loss of stability before κ0 is its fold (the branch point −0.92436 comes after it
+    along the branch, unstable before), so they left by the fold and are fitted: six rates, κ0 0.09 %
+    from the discrete fold −3.110505 (0.19 % with the four)."""
+    rates = [0.25, 0.125, 0.0625, 0.04419417382415922, 0.03125, 0.015625]
+    onsets = [-3.3465, -3.25441, -3.19926, -3.18048, -3.16549, -3.14466]
+    specials = [{"type": "fold", "value": -3.1121, "stable_before": True},
+                {"type": "branch", "value": -0.92436, "stable_before": False}]
+    fit = _fit([_ramp(r, k) for r, k in zip(rates, onsets)], specials)
+    assert fit["n_rates_fitted"] == 6 and fit["excluded"] == []
+    assert abs(fit["kappa0"] + 3.110505) / 3.110505 < 1e-3
+    fast = fit_delay_law(np.array(rates[:4]), np.array(onsets[:4]))
+    assert abs(fast.kappa0 + 3.110505) / 3.110505 > 1.5e-3
 
 
 @pytest.mark.slow
