@@ -18,7 +18,8 @@ lowest discrete eigenvalues). With ``--dynamics``, the third judge on either sid
 stability: the folded state nearest 0.04 below and above it in O_c, pushed 10⁻⁴ along its softest
 discrete mode and run 40 time units at damping 0.1 (``studies.dynamic_stability.dynamic_verdict``), which
 should stay below and leave above. ``--fail-on-disagreement``: exit status 1 when a compared point's
-indices differ away from special points or its discrete Newton did not converge, or the dynamics
+indices differ away from special points or its discrete Newton did not converge (near a special point
+too), or the dynamics
 contradict the index (or could not start: no converged discrete state).
 """
 
@@ -126,7 +127,7 @@ def failures(result: dict) -> list[str]:
     for nc, r in result.items():
         out += [f"n_c = {nc}: O_c = {row['lam']:.6f} continuum index {row['continuum_index']}, discrete "
                 f"{row['discrete_index']}{'' if row['converged'] else ' (not converged)'}"
-                for row in r["judged"] if not row["agree"]]
+                for row in r["judged"] if not (row["agree"] and row["converged"])]
         out += [f"n_c = {nc}: O_c = {d['O_c']:.6f} index {d['continuum_index']}, dynamics "
                 f"{d.get('verdict', 'not run: the discrete Newton did not converge')}"
                 for d in r.get("dynamics", []) if not d.get("agree", False)]
