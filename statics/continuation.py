@@ -448,7 +448,9 @@ class Continuer:
         10⁻² ds, or the trial lies within 10⁻⁴ ds of an end, ends the iteration on that bracket: the
         corrector converges only linearly near the point and fails within about 10⁻⁵ of the n_c = 5
         folded double point, 10⁻⁸ of the n_c = 6 one at refine = 1. Where one fails earlier the point
-        is recorded at b, unlocated."""
+        is not located: the step is halved (None), so that the trials start nearer the point (the
+        three-crease loop's flower under +κ20a at steps of up to 0.2 in λ left its double point 2.4002
+        unlocated at 2.4100), and below twice ``ds_detect`` it is recorded at b, unlocated."""
         ua, ub = np.concatenate([a.X, [a.lam]]), np.concatenate([b.X, [b.lam]])
         wa = window(np.asarray(a.info["sigma_end"]), w)
         evals = [(0.0, ua, wa), (ds, ub, window(np.asarray(b.info["sigma_end"]), w))]
@@ -514,6 +516,8 @@ class Continuer:
                 return None  # a simple point that det A missed (it flipped twice): halve
             mid = zero(lambda win: float(np.mean(win[positions])))
         except (RuntimeError, ValueError):
+            if 0.5 * ds >= self.set.ds_detect:
+                return None  # halve: on a shorter step the corrector's trials start nearer the point
             pt = Point(b.X, b.lam, b.t, b.det_sign, dict(b.info, located=False, multiplicity=len(positions)))
             return [Special("branch", -1, pt, len(positions))]
         # each ς's own zero, extrapolated linearly from the two nearest trials on one side of the point

@@ -369,3 +369,24 @@ def test_every_library_switch_passes_the_check(tmp_path, name, overrides):
         assert leg["passed"], (leg["leg"], leg["checks"])
         _assert_leg_is_consistent(leg)
     assert report["passed"] and len(report["legs"]) == 2
+
+
+def test_the_check_locates_the_three_crease_flowers_double_point(tmp_path):
+    """The flower that the three-crease loop's deployment releases (a run to t = 29), bridged and
+    continued in +κ20a at the check's steps (up to 0.2 in λ): the first loss of stability is the double
+    branch point 2.40025, located (index 0 → 2), then the fold 2.44948. With those steps the locator's
+    trials used to fail far from the point and leave it unlocated at 2.41001, the end of the step."""
+    from dersim.run import run_scene
+    from studies.consistency import static_branch
+    from studies.from_run import bridge_frame
+
+    scene = load_scene("annulus_3crease_loop", ["time.duration=29", 'output.logs=["mcap"]'])
+    run_scene(scene, tmp_path / "run", progress=False)
+    rs, report, result = bridge_frame(scene, tmp_path / "run")
+    assert report["label_statics"] == "flower" and result.converged
+    branch = static_branch(rs, result, 3.0, None)
+    first, fold = branch.specials[:2]
+    assert first["type"] == "branch" and first["multiplicity"] == 2 and first["located"]
+    assert first["value"] == pytest.approx(2.40025, abs=1e-5)
+    assert first["index_before"] == 0 and first["index_after"] == 2
+    assert fold["type"] == "fold" and fold["value"] == pytest.approx(2.4494802, abs=1e-6)
