@@ -5,6 +5,7 @@ every state alike."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -62,13 +63,18 @@ def _assert_leg_is_consistent(leg: dict) -> None:
     """What every passed leg must show, beyond its own checks dict."""
     loss = leg["static_first_instability"]["kappa20a"]
     for variant in ("symmetric", "imperfect"):
-        onsets = [r["onset_kappa20a"] for r in leg["runs"][variant]]  # fastest rate first
+        runs = sorted(leg["runs"][variant], key=lambda r: -r["rate"])  # fastest first (fill-in rates come last)
+        onsets = [r["onset_kappa20a"] for r in runs]
         assert all(o is not None for o in onsets)
         # a slower ramp leaves nearer the instability
         assert all(abs(a) > abs(b) for a, b in zip(onsets, onsets[1:]))
-    # a symmetric ramp overshoots the static loss of stability (an imperfect one may leave before a
-    # branch point: the imperfect pitchfork folds at κ_bp − O(δ^(2/3)))
-    assert all(abs(r["onset_kappa20a"]) > abs(loss) for r in leg["runs"]["symmetric"])
+    # a symmetric ramp overshoots the discrete rod's first loss of stability on the check's mesh, which
+    # is what it integrates (an imperfect one may leave before a branch point: the imperfect pitchfork
+    # folds at κ_bp − O(δ^(2/3))); that loss may lie before the continuum's by the mesh's error (the
+    # three-crease deployment's fold: −2.6358 at 201 vertices against −2.66897)
+    first_discrete = min(abs(p["kappa20a"]) for p in leg["discrete_special_points"]["symmetric"])
+    assert all(abs(r["onset_kappa20a"]) > first_discrete for r in leg["runs"]["symmetric"])
+    assert math.copysign(1.0, loss) == math.copysign(1.0, leg["runs"]["symmetric"][0]["onset_kappa20a"])
     # (a) the dynamics tend to a special point of their own discrete equilibrium, (b) that point is the
     # continuum's of the same kind, both within 0.2 % (which tells a branch point from a fold 0.8 % later)
     judged = leg["judgement"]
