@@ -651,6 +651,11 @@ class Continuer:
             mid = hi - ghi * (hi - lo) / (ghi - glo)
             if not (min(lo, hi) < mid < max(lo, hi)):
                 mid = 0.5 * (lo + hi)
+            elif kind == "branch" and abs((mid - lo) * (hi - mid)) < tol * ds:
+                # the interpolated point's error, ~(σ* − lo)(hi − σ*)/ds, is within the tolerance: stop
+                # (the trials that remain sit next to the singular point, where Newton fails slowly)
+                converged = True
+                break
             for _ in range(failed):  # after failures next to the zero: trials that close in from afar
                 mid = 0.5 * (mid + (lo if mid - lo > hi - mid else hi))
             try:
