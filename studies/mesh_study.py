@@ -27,6 +27,7 @@ from pathlib import Path
 
 from dersim.simulation import Simulation
 from logs.jsonio import write_json
+from scenarios.arguments import vertex_list
 from scenarios.loader import load_scene
 from scenarios.spec import Scene, ScheduleSpec
 from studies.consistency import (Tolerances, _mesh_study, _quiet, _state, bridge_sim, imperfect_scene,
@@ -82,21 +83,11 @@ def leg_mesh_study(scene: Scene, leg: int, meshes: tuple[int, ...], kind: str, s
             "wall_seconds": time.perf_counter() - t0}
 
 
-def _vertices(text: str) -> tuple[int, ...]:
-    try:
-        meshes = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--vertices {text!r}: comma-separated vertex counts") from None
-    if len(meshes) < 3 or min(meshes) < 3:
-        raise argparse.ArgumentTypeError(f"--vertices {text!r}: three or more vertex counts, each at least 3")
-    return meshes
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.mesh_study", description=__doc__.splitlines()[0])
     ap.add_argument("scene")
     ap.add_argument("--leg", type=int, default=0, help="which leg of the scene's schedule (from 0)")
-    ap.add_argument("--vertices", type=_vertices, required=True, help="the meshes, refined by one ratio")
+    ap.add_argument("--vertices", type=vertex_list, required=True, help="the meshes, refined by one ratio")
     ap.add_argument("--kind", choices=("fold", "crossing"), default="fold", help="the discrete point studied")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override")
     ap.add_argument("--out", required=True)

@@ -114,8 +114,7 @@ def _reaches(graph: dict[str, set[str]], start: str, goal: str) -> bool:
 
 def test_the_reader_sees_the_project() -> None:
     assert len(MODULES) > 100
-    assert "dersim.model" in GRAPH["dersim.system"][0] or any(
-        m.startswith("dersim.") for m in GRAPH["dersim.system"][0])
+    assert "dersim.model" in GRAPH["dersim.system"][0]
     assert "statics.continuation" in GRAPH["studies.atlas_follow"][0]
 
 
