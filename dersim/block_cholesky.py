@@ -96,6 +96,59 @@ def _cholesky_inverse(a: wp.mat44d) -> wp.mat44d:
 
 
 @wp.func
+def _minus_aat(d: wp.mat44d, a: wp.mat44d) -> wp.mat44d:
+    """The lower triangle of d − a aᵀ (the upper is d's: only the lower triangle is read after)."""
+    out = d
+    for r in range(4):
+        for c in range(4):
+            if c <= r:
+                out[r, c] = d[r, c] - (a[r, 0] * a[c, 0] + a[r, 1] * a[c, 1] + a[r, 2] * a[c, 2]
+                                       + a[r, 3] * a[c, 3])
+    return out
+
+
+@wp.func
+def _minus_abt(c: wp.mat44d, a: wp.mat44d, b: wp.mat44d) -> wp.mat44d:
+    """c − a bᵀ."""
+    out = c
+    for r in range(4):
+        for k in range(4):
+            out[r, k] = c[r, k] - (a[r, 0] * b[k, 0] + a[r, 1] * b[k, 1] + a[r, 2] * b[k, 2]
+                                   + a[r, 3] * b[k, 3])
+    return out
+
+
+@wp.func
+def _times_lt(x: wp.mat44d, m: wp.mat44d) -> wp.mat44d:
+    """x mᵀ for a lower-triangular m (mᵀ upper: column c of the product needs x's columns 0 … c)."""
+    out = wp.mat44d()
+    for r in range(4):
+        for c in range(4):
+            acc = x[r, 0] * m[c, 0]
+            for k in range(1, 4):
+                if k <= c:
+                    acc = acc + x[r, k] * m[c, k]
+            out[r, c] = acc
+    return out
+
+
+@wp.func
+def _lower_times(m: wp.mat44d, v: wp.vec4d) -> wp.vec4d:
+    """m v for a lower-triangular m."""
+    return wp.vec4d(m[0, 0] * v[0], m[1, 0] * v[0] + m[1, 1] * v[1],
+                    m[2, 0] * v[0] + m[2, 1] * v[1] + m[2, 2] * v[2],
+                    m[3, 0] * v[0] + m[3, 1] * v[1] + m[3, 2] * v[2] + m[3, 3] * v[3])
+
+
+@wp.func
+def _lower_t_times(m: wp.mat44d, v: wp.vec4d) -> wp.vec4d:
+    """mᵀ v for a lower-triangular m."""
+    return wp.vec4d(m[0, 0] * v[0] + m[1, 0] * v[1] + m[2, 0] * v[2] + m[3, 0] * v[3],
+                    m[1, 1] * v[1] + m[2, 1] * v[2] + m[3, 1] * v[3],
+                    m[2, 2] * v[2] + m[3, 2] * v[3], m[3, 3] * v[3])
+
+
+@wp.func
 def _padded(d: wp.mat44d) -> wp.mat44d:
     """The last vertex block of an open rod, whose θ does not exist: a 1 on the diagonal for it."""
     out = d
@@ -116,62 +169,62 @@ def _factor_solve(data: wp.array(dtype=wp.float64), rows: wp.array(dtype=wp.vec4
     e_prev = zero  # L_{i,i−1}
     f_prev = zero  # L_{i+1,i−1}
     f_prev2 = zero  # L_{i,i−2}
-    g0_prev = zero  # L_{b,i−1}, L_{b,i−2} for the border vertices b = 0, 1
-    g1_prev = zero
-    g0_prev2 = zero
-    g1_prev2 = zero
-    c00 = zero
-    c10 = zero
-    c11 = zero
-    t0 = wp.vec4d()
-    t1 = wp.vec4d()
-    if border == 2:
-        c00 = _block(data, rows[w * m])
-        c10 = _block(data, rows[w * m + 1])
-        c11 = _block(data, rows[w * m + 2])
-        t0 = rhs[m]
-        t1 = rhs[m + 1]
     y_prev = wp.vec4d()
     y_prev2 = wp.vec4d()
     info[0] = 0
-    for i in range(m):
+    for i in range(m):  # the chain
         d = _block(data, rows[w * i])
         if pad != 0 and i == m - 1:
             d = _padded(d)
-        d = d - e_prev @ wp.transpose(e_prev) - f_prev2 @ wp.transpose(f_prev2)
-        inv = _cholesky_inverse(d)
+        inv = _cholesky_inverse(_minus_aat(_minus_aat(d, e_prev), f_prev2))
         if inv[0, 0] == wp.float64(0.0):
             info[0] = i + 1
             return
-        inv_t = wp.transpose(inv)
-        yi = inv @ (rhs[i] - e_prev @ y_prev - f_prev2 @ y_prev2)
-        e = (_block(data, rows[w * i + 1]) - f_prev @ wp.transpose(e_prev)) @ inv_t
-        f = _block(data, rows[w * i + 2]) @ inv_t
+        yi = _lower_times(inv, rhs[i] - e_prev @ y_prev - f_prev2 @ y_prev2)
+        e = _times_lt(_minus_abt(_block(data, rows[w * i + 1]), f_prev, e_prev), inv)
+        f = _times_lt(_block(data, rows[w * i + 2]), inv)
         factor[w * i] = inv
         factor[w * i + 1] = e
         factor[w * i + 2] = f
-        if border == 2:
-            g0 = (_block(data, rows[w * i + 3]) - g0_prev @ wp.transpose(e_prev)
-                  - g0_prev2 @ wp.transpose(f_prev2)) @ inv_t
-            g1 = (_block(data, rows[w * i + 4]) - g1_prev @ wp.transpose(e_prev)
-                  - g1_prev2 @ wp.transpose(f_prev2)) @ inv_t
-            factor[w * i + 3] = g0
-            factor[w * i + 4] = g1
-            c00 = c00 - g0 @ wp.transpose(g0)
-            c10 = c10 - g1 @ wp.transpose(g0)
-            c11 = c11 - g1 @ wp.transpose(g1)
-            t0 = t0 - g0 @ yi
-            t1 = t1 - g1 @ yi
-            g0_prev2 = g0_prev
-            g1_prev2 = g1_prev
-            g0_prev = g0
-            g1_prev = g1
         x[i] = yi
         f_prev2 = f_prev
         f_prev = f
         e_prev = e
         y_prev2 = y_prev
         y_prev = yi
+    if border == 2:  # the border rows along the chain, then the border's Schur complement
+        c00 = _block(data, rows[w * m])
+        c10 = _block(data, rows[w * m + 1])
+        c11 = _block(data, rows[w * m + 2])
+        t0 = rhs[m]
+        t1 = rhs[m + 1]
+        g0_prev = zero  # L_{b,i−1}, L_{b,i−2} for the border vertices b = 0, 1
+        g1_prev = zero
+        g0_prev2 = zero
+        g1_prev2 = zero
+        e_prev = zero
+        f_prev2 = zero
+        for i in range(m):
+            inv = factor[w * i]  # L_ii⁻¹; e_prev, f_prev2 as in the chain
+            g0 = _times_lt(_minus_abt(_minus_abt(_block(data, rows[w * i + 3]), g0_prev, e_prev), g0_prev2,
+                                      f_prev2), inv)
+            g1 = _times_lt(_minus_abt(_minus_abt(_block(data, rows[w * i + 4]), g1_prev, e_prev), g1_prev2,
+                                      f_prev2), inv)
+            factor[w * i + 3] = g0
+            factor[w * i + 4] = g1
+            c00 = _minus_aat(c00, g0)
+            c10 = _minus_abt(c10, g1, g0)
+            c11 = _minus_aat(c11, g1)
+            yi = x[i]
+            t0 = t0 - g0 @ yi
+            t1 = t1 - g1 @ yi
+            g0_prev2 = g0_prev
+            g1_prev2 = g1_prev
+            g0_prev = g0
+            g1_prev = g1
+            if i >= 1:
+                f_prev2 = factor[w * (i - 1) + 2]
+            e_prev = factor[w * i + 1]
     x0 = wp.vec4d()
     x1 = wp.vec4d()
     if border == 2:
@@ -197,7 +250,7 @@ def _factor_solve(data: wp.array(dtype=wp.float64), rows: wp.array(dtype=wp.vec4
         r = x[i] - wp.transpose(factor[w * i + 1]) @ x_next - wp.transpose(factor[w * i + 2]) @ x_next2
         if border == 2:
             r = r - wp.transpose(factor[w * i + 3]) @ x0 - wp.transpose(factor[w * i + 4]) @ x1
-        xi = wp.transpose(factor[w * i]) @ r
+        xi = _lower_t_times(factor[w * i], r)
         x[i] = xi
         x_next2 = x_next
         x_next = xi
