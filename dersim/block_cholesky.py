@@ -29,6 +29,10 @@ import numpy as np
 import warp as wp
 from numpy.typing import NDArray
 
+from dersim.kernel_options import KERNEL_OPTIONS
+
+wp.set_module_options(KERNEL_OPTIONS)
+
 #: Blocks stored per chain vertex: D (diagonal, then L_ii⁻¹), E = (i+1, i), F = (i+2, i), then one per
 #: border vertex (b, i).
 _CHAIN_SLOTS = 3

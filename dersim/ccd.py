@@ -16,8 +16,9 @@ import warp as wp
 from numpy.typing import NDArray
 
 from dersim.effects.contact_barrier import segment_distance
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 #: Fraction of the current gap a step may close (ACCD's s).
 GAP_FRACTION = 0.1

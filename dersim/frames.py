@@ -21,8 +21,9 @@ import numpy as np
 import warp as wp
 
 from dersim.effects.base import LaunchCache, RodArrays
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 # float64 constants (a bare Python float in a kernel is a float32 literal)
 PI = wp.constant(wp.float64(math.pi))

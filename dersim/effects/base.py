@@ -25,7 +25,9 @@ from typing import ClassVar
 import numpy as np
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from dersim.kernel_options import KERNEL_OPTIONS
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 #: Local offsets of the stencil's DoF groups in the 11-vector [x_p, θ_e, x_c, θ_f, x_n].
 P0, TE, C0, TF, N0 = 0, 3, 4, 7, 8

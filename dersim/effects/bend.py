@@ -21,8 +21,9 @@ import warp as wp
 
 from dersim.effects.base import (Effect, StencilDiff, add_diff, regauge, register_effect, scalar_law,
                                  scatter_stencil, square_law)
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.func
@@ -163,7 +164,7 @@ def make_bend_kernel(tanh: bool):
     at code generation (``wp.static``), each in its own module, compiled at its first launch; the
     linear one runs :func:`bend_stencil` alone and ignores ``voronoi``, ``law_ky``, ``law_alpha``."""
 
-    @wp.kernel(enable_backward=False, module="unique")
+    @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
     def bend_kernel(
         stencil_edges: wp.array2d(dtype=wp.int32),
         tangent: wp.array(dtype=wp.vec3d),

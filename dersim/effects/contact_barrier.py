@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from dersim.kernel_options import KERNEL_OPTIONS
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 #: Pair Hessian block type: 12 × 12 over [x0, x1, x2, x3].
 PAIR_DOFS = 12

@@ -18,8 +18,9 @@ from dersim.ccd import plane_bound
 from dersim.effects.base import Effect, register_effect
 from dersim.effects.contact_barrier import barrier, barrier_d1, barrier_d2
 from dersim.effects.contact_params import vertex_positions
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.kernel

@@ -44,9 +44,10 @@ import warp as wp
 
 from dersim.effects.base import Effect, register_effect
 from dersim.frames import holonomy_hessian, holonomy_rate, transport
+from dersim.kernel_options import KERNEL_OPTIONS
 from scenarios.schedule import evaluate
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 #: Below this swing angle α the swing coefficients come from their series.
 SERIES_ANGLE = 1.0e-2

@@ -19,15 +19,16 @@ from dersim.effects.base import Buffers, Effect, add_diff, regauge, scatter_sten
 from dersim.effects.bend import bend_stencil, bend_stencil_law
 from dersim.effects.stretch import stretch_energy, stretch_gradient, stretch_hessian
 from dersim.effects.twist import twist_stencil
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 def make_stencil_terms_kernel(tanh: bool):
     """The fused kernel with the bend effect's linear law (``tanh`` False) or its tanh law, specialized
     at code generation as :func:`dersim.effects.bend.make_bend_kernel` is."""
 
-    @wp.kernel(enable_backward=False, module="unique")
+    @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
     def stencil_terms_kernel(
         q: wp.array(dtype=wp.float64),
         stencil_edges: wp.array2d(dtype=wp.int32),

@@ -6,8 +6,9 @@ from __future__ import annotations
 import warp as wp
 
 from dersim.effects.base import Effect, register_effect
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.func

@@ -7,8 +7,9 @@ import warp as wp
 
 from dersim.effects.base import (Effect, StencilDiff, regauge, register_effect, scatter_stencil,
                                  square_law)
+from dersim.kernel_options import KERNEL_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.func
