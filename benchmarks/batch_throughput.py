@@ -112,8 +112,12 @@ class BatchSystem:
         wp.capture_launch(self._graph(bool(hessian)))
         return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
 
-    def solve_pd(self, data, rhs):
-        return self.solver.solve_pd(data, rhs)
+    def solve_pd(self, data, rhs, diagonal=None):
+        if diagonal is None:
+            return self.solver.solve_pd(data, rhs)
+        shifted = data.copy()  # the banded solver takes the whole matrix
+        shifted[self.diagonal_index] += diagonal
+        return self.solver.solve_pd(shifted, rhs)
 
     def step_bound(self, q, dq) -> float:
         return 1.0

@@ -74,8 +74,10 @@ class System(Protocol):
 
     def evaluate(self, q: NDArray[np.float64], hessian: bool) -> Evaluation: ...
 
-    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Solve with the CSR values ``data``; None when the matrix is not positive definite."""
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64],
+                 diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+        """Solve with the CSR values ``data`` plus ``diagonal`` (n_dof,) on the diagonal when given, not
+        changing ``data``; None when the matrix is not positive definite."""
 
 
 SCHEMES = ("implicit_euler", "implicit_midpoint", "generalized_alpha")
@@ -282,15 +284,18 @@ class ImplicitStepper:
         for it in range(1, opts.max_iterations + 1):
             if self.on_iteration is not None:
                 self.on_iteration()
-            data = self._matrix  # the system's buffer is left untouched
-            if w == 1.0:
-                np.copyto(data, ev.hessian_data)
+            if w == 1.0 and damping_data is None and not prescribed.size:
+                data, shift = ev.hessian_data, diagonal  # J = K + diag: the solver adds the diagonal
             else:
-                np.multiply(ev.hessian_data, w, out=data)
-            data[self.system.diagonal_index] += diagonal
-            if damping_data is not None:
-                data += damping_data
-            dz, shifted, slope = self._descent_direction(data, r)
+                data, shift = self._matrix, None  # J in the stepper's buffer, the system's left untouched
+                if w == 1.0:
+                    np.copyto(data, ev.hessian_data)
+                else:
+                    np.multiply(ev.hessian_data, w, out=data)
+                data[self.system.diagonal_index] += diagonal
+                if damping_data is not None:
+                    data += damping_data
+            dz, shifted, slope = self._descent_direction(data, r, shift)
             history.append((phi, res, shifted))
             if -slope <= opts.roundoff * (1.0 + abs(phi) + abs(ev.energy) / w):
                 # Φ cannot resolve this step's decrease: judge the full Newton step by the residual.
@@ -408,13 +413,15 @@ class ImplicitStepper:
         sys = self.system
         return sp.csr_matrix((data, sys.indices, sys.indptr), shape=(sys.n_dof, sys.n_dof)) @ x
 
-    def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64]
+    def _descent_direction(self, data: NDArray[np.float64], r: NDArray[np.float64],
+                           shift: NDArray[np.float64] | None = None
                            ) -> tuple[NDArray[np.float64], bool, float]:
         """Newton direction −J⁻¹r with prescribed DoFs eliminated, whether J had to be shifted, and the
-        slope rᵀ dz.
+        slope rᵀ dz; J is the CSR values ``data`` plus ``shift`` on the diagonal when given (``data`` then
+        is the system's Hessian buffer, and there are no prescribed DoFs).
 
         When J is not positive definite (an unstable configuration and a step long against its growth
-        time), the diagonal is shifted by τ·|J_ii| with τ = 10⁻⁸, 10⁻⁶, … until the banded Cholesky
+        time), the diagonal is shifted by τ·|J_ii| with τ = 10⁻⁸, 10⁻⁶, … until the Cholesky
         succeeds and the direction descends (Levenberg–Marquardt on the incremental potential).
         """
         prescribed = self._prescribed
@@ -424,14 +431,19 @@ class ImplicitStepper:
         diag_free = scale = None
         tau = 0.0
         for _ in range(14):
-            trial = data
+            trial, trial_shift = data, shift
             if tau > 0.0:
                 if diag_free is None:
                     diag_free = self.system.diagonal_index[self._free]
+                    if shift is not None:  # J itself, as the copy path builds it
+                        data = data.copy()
+                        data[self.system.diagonal_index] += shift
+                        shift = None
                     scale = np.abs(data[diag_free]) + 1e-12
-                trial = data.copy()
+                trial, trial_shift = data.copy(), None
                 trial[diag_free] += tau * scale
-            dz = self.system.solve_pd(trial, -r)
+            dz = (self.system.solve_pd(trial, -r) if trial_shift is None
+                  else self.system.solve_pd(trial, -r, trial_shift))
             if dz is not None:
                 if prescribed.size:
                     dz[prescribed] = 0.0

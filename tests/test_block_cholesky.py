@@ -160,3 +160,34 @@ def test_values_read_in_place_and_converted() -> None:
     np.testing.assert_allclose(solver.solve_pd(M.data.astype(np.float32), b), x, rtol=1e-5, atol=0.0)
     with pytest.raises(ValueError, match="CSR values"):
         solver.solve_pd(M.data[:-1].copy(), b)
+
+
+@pytest.mark.parametrize("closed", [True, False], ids=["closed", "open"])
+def test_a_diagonal_is_added_as_the_blocks_are_read(closed: bool) -> None:
+    """``solve_pd(data, b, diagonal)`` solves (A + diag(d)) x = b bitwise as the solve of the matrix with
+    d added to its stored diagonal does (the same one addition per entry), leaves ``data`` unchanged, and
+    a later call without ``diagonal`` solves A itself; a shift that makes A definite is seen as such."""
+    rng = np.random.default_rng(11 + closed)
+    A = rod_matrix(20, closed, rng)
+    M = csr(A)
+    n = A.shape[0]
+    diagonal_position = np.array([M.indptr[i] + np.searchsorted(M.indices[M.indptr[i]:M.indptr[i + 1]], i)
+                                  for i in range(n)])
+    d = rng.uniform(1.0, 100.0, n)
+    b = rng.standard_normal(n)
+    solver = block_solver(M, 20, closed)
+    data = M.data.copy()
+    x = solver.solve_pd(data, b, d)
+    assert np.array_equal(data, M.data)
+    shifted = M.data.copy()
+    shifted[diagonal_position] += d
+    assert np.array_equal(x, block_solver(M, 20, closed).solve_pd(shifted, b))
+    ref = sla.solve(A + np.diag(d), b, assume_a="pos")
+    assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert np.array_equal(solver.solve_pd(data, b), block_solver(M, 20, closed).solve_pd(M.data, b))
+    indefinite = M.data.copy()
+    indefinite[diagonal_position[5]] -= 2.0 * (A[5, 5] + 10.0)
+    assert solver.solve_pd(indefinite, b) is None
+    big = np.zeros(n)
+    big[5] = 4.0 * (A[5, 5] + 10.0)
+    assert solver.solve_pd(indefinite, b, big) is not None
