@@ -446,17 +446,20 @@ def time_interleaved(codes: dict, payload: dict, periods: float, repeats: int, l
                     configs.setdefault((name, problem, m["edges"], m["dt"]), []).append(m)
     order = list(configs)
     walls = {key: [] for key in order}
+    load = [os.getloadavg()[0]]
     for k in range(repeats):
         for key in order[k % len(order):] + order[:k % len(order)] if order else []:
             name, problem, edges, h = key
             _, _, wall, simulated = codes[name].run(problem, edges, h, periods)
             walls[key].append(wall / simulated)
+            load.append(os.getloadavg()[0])
             log(f"  timed {k + 1}/{repeats} {name:15s} {problem:10s} edges={edges:4d} dt={h:.3g} "
                 f"wall/sim s={walls[key][-1]:.3g}")
     for key, entries in configs.items():
         for m in entries:
             m["timed_wall_per_simulated_s"] = walls[key]
             m["wall_per_simulated_s"] = statistics.median(walls[key])
+    payload["load_average_1min"] = {"min": min(load), "median": statistics.median(load), "max": max(load)}
 
 
 def peer_table(payload: dict) -> list[dict]:
@@ -475,6 +478,7 @@ def peer_table(payload: dict) -> list[dict]:
                     "omega_error": m and m["omega_error"], "sag_error": m and m.get("sag_error"),
                     "finer_errors": m and m["finer_errors"], "finest_mesh": m and m["finest"],
                     "wall_per_simulated_s": m and m["wall_per_simulated_s"],
+                    "timed_wall_per_simulated_s": m and m.get("timed_wall_per_simulated_s"),
                     "ratio_to_dersim": (m["wall_per_simulated_s"] / base["wall_per_simulated_s"])
                     if (m and base) else None})
     return table
