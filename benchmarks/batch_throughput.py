@@ -5,7 +5,7 @@
 
 B damped creased annuli of N vertices (n_c = 2, γ = 90°, C = 0.002, O_c spread over 0.65–0.75, so the rods
 differ as a sweep's do; stretch + bend + twist + mass damping), each settled for 0.2 time units by its own
-``Simulation``. Then, alternately per repeat:
+``Simulation``. Then, alternately per repeat, each repeat from the settled states:
 
 * ``one at a time``: ``Simulation.advance(1e-3)`` of every rod in turn, ``steps`` times;
 * ``batch``: the same rods as one system: their rod arrays concatenated (closed rods keep the DoF layout:
@@ -35,7 +35,7 @@ import warp as wp
 
 from dersim.assembly import Assembly
 from dersim.effects import RodArrays, make_effects
-from dersim.frames import FrameTracker
+from dersim.frames import FrameTracker, ReferenceFrames
 from dersim.integrator import ImplicitStepper, NewtonOptions
 from dersim.linsolve import BandedSolver, fold_permutation
 from dersim.simulation import Simulation
@@ -146,14 +146,20 @@ def measure(n_rods: int, n_vertices: int, steps: int, repeats: int) -> dict:
     stepper = ImplicitStepper(system=batch, mass=np.concatenate([s.model.mass_diagonal for s in sims]),
                               fixed=np.zeros(0, dtype=np.int64), scheme="implicit_euler",
                               alpha=sims[0].stepper.alpha, options=NewtonOptions(tolerance=1e-8))
-    q = np.concatenate([s.q for s in sims])
-    v = np.concatenate([s.v for s in sims])
+    settled = [(s.q.copy(), s.v.copy(), s.system.frames.reference.u.numpy().copy()) for s in sims]
+    batch_reference = ReferenceFrames.empty(batch.rod.n_edges, batch.rod.n_stencils, "cpu")
+    batch_reference.assign(batch.frames.reference)
     single: list[float] = []
     batched: list[float] = []
     newton_single: list[float] = []
     newton_batch: list[float] = []
     load = [os.getloadavg()[0]]
-    for _ in range(repeats):
+    for _ in range(repeats):  # every repeat from the settled states (before t ≈ 0.26's instability)
+        for s, (q0, v0, d1) in zip(sims, settled):
+            s.reset_state(q0, v0, d1)
+        batch.frames.reference.assign(batch_reference)
+        q = np.concatenate([q0 for q0, _, _ in settled])
+        v = np.concatenate([v0 for _, v0, _ in settled])
         before = sum(s.stats.newton_iterations for s in sims)
         t0 = time.perf_counter()
         for _ in range(steps):
