@@ -32,8 +32,6 @@ from dersim.stiffness_profile import moment_law  # noqa: E402
 ENERGY_EFFECTS = ("stretch", "bend", "twist", "gravity", "contact", "plane", "load")
 #: The effects that need the contact constants and the contact solve (docs/contact.md).
 CONTACT_EFFECTS = ("contact", "plane")
-#: Whether this Warp records CPU launches into a graph (``wp.ScopedCapture`` on the CPU, Warp ≥ 1.15).
-CPU_CAPTURE = tuple(int(x) for x in wp.__version__.split(".")[:2]) >= (1, 15)
 
 
 def rod_arrays(model: Model, q0: NDArray[np.float64] | None = None,
@@ -119,7 +117,7 @@ class RodSystem:
         launchers = self.assembly.launchers()
         self._captured = [x for x in launchers if x.capturable]
         self._launched = [x for x in launchers if not x.capturable]
-        self._capture = bool(capture) and self.frames.device.is_cpu and CPU_CAPTURE
+        self._capture = bool(capture) and self.frames.device.is_cpu
         self._graphs: dict[tuple, tuple] = {}
         self.contact = None
         if self.rod.contact is not None:
