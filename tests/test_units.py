@@ -78,7 +78,10 @@ def test_an_si_scene_is_its_nondimensional_twin() -> None:
     b = dict(leaves(dataclasses.asdict(twin)))
     assert a.keys() == b.keys()
     for k in a:
-        assert a[k] == pytest.approx(b[k], rel=1e-13, abs=1e-300), k
+        if isinstance(b[k], (int, float)) and not isinstance(b[k], bool):
+            assert a[k] == pytest.approx(b[k], rel=1e-13, abs=1e-300), k
+        else:  # names, choices, flags, absent values: equal (pytest ≥ 9.2's approx takes numbers only)
+            assert a[k] == b[k], k
     run_si, run_twin = dersim.Simulation(si), dersim.Simulation(twin)
     for when in (0.02, 0.05):
         s, n = run_si.advance_to(when), run_twin.advance_to(when / t0)
