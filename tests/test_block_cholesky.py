@@ -191,3 +191,36 @@ def test_a_diagonal_is_added_as_the_blocks_are_read(closed: bool) -> None:
     big = np.zeros(n)
     big[5] = 4.0 * (A[5, 5] + 10.0)
     assert solver.solve_pd(indefinite, b, big) is not None
+
+
+@pytest.mark.parametrize("name, in_place", [("annulus_euler", True), ("annulus_alpha", True),
+                                            ("strip_midpoint", False)])
+def test_the_stepper_hands_k_and_the_diagonal_to_the_solver_where_it_can(name: str, in_place: bool) -> None:
+    """Implicit Euler and generalized-α on the annulus (J = K + diag, no fixed DoFs): every Newton solve
+    reads the system's Hessian buffer itself with the diagonal beside it, leaves it as it was, and solves
+    (K + diag) x = rhs to round-off where J is positive definite. The clamped strip (midpoint's ½K, fixed DoFs, stiffness damping) builds J in the
+    stepper's own buffer and passes no diagonal."""
+    scene, settle, _ = cases()[name]
+    sim = Simulation(scene)
+    system = sim.system
+    newton = []
+    solve_pd = system.solve_pd
+
+    def recording(data, rhs, diagonal=None):
+        before = data.copy()
+        x = solve_pd(data, rhs, diagonal)
+        if data is system._hess or data is sim.stepper._matrix:  # a Newton solve (not an acceleration's)
+            assert np.array_equal(data, before)
+            A = sp.csr_matrix((data, system.indices, system.indptr), shape=(system.n_dof,) * 2)
+            if diagonal is not None:
+                A = A + sp.diags(diagonal)
+            if x is not None:
+                assert np.max(np.abs(A @ x - rhs)) <= 1e-12 * np.max(abs(A) @ np.abs(x))  # backward stable
+            newton.append((data is system._hess, diagonal is not None, x is not None))
+        return x
+
+    system.solve_pd = recording
+    sim.run(until=settle)
+    assert len(newton) >= sim.stats.newton_iterations
+    assert {call[:2] for call in newton} == {(in_place, in_place)}
+    assert any(call[2] for call in newton)  # (the folding start's indefinite J go on to shifted copies)
