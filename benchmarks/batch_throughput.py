@@ -113,11 +113,7 @@ class BatchSystem:
         return SystemEvaluation(float(self._energy.sum()), self._grad, self._hess)
 
     def solve_pd(self, data, rhs, diagonal=None):
-        if diagonal is None:
-            return self.solver.solve_pd(data, rhs)
-        shifted = data.copy()  # the banded solver takes the whole matrix
-        shifted[self.diagonal_index] += diagonal
-        return self.solver.solve_pd(shifted, rhs)
+        return self.solver.solve_pd(data, rhs, diagonal)
 
     def step_bound(self, q, dq) -> float:
         return 1.0

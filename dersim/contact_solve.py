@@ -61,10 +61,11 @@ class ContactCoupling:
         off = np.add.reduceat(np.abs(data), self.indptr[:-1]) - np.abs(diag)
         return (diag == 1.0) & (off == 0.0)
 
-    def solve_pd(self, solver, data: NDArray[np.float64], rhs: NDArray[np.float64]
-                 ) -> NDArray[np.float64] | None:
-        """Solve (A + Σ pair blocks) x = rhs, A the fixed-pattern matrix ``data``; None when the sum is
-        not positive definite. ``solver``: the system's fixed-pattern solver, used when no pair is active.
+    def solve_pd(self, solver, data: NDArray[np.float64], rhs: NDArray[np.float64],
+                 diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+        """Solve (A + Σ pair blocks) x = rhs, A the fixed-pattern matrix ``data`` plus ``diagonal`` on
+        its diagonal when given; None when the sum is not positive definite. ``solver``: the system's
+        fixed-pattern solver, used when no pair is active.
 
         The exact pair Hessians are tried first (Newton's quadratic convergence where the whole matrix
         is positive definite, which the barrier's convexity in the gap makes the usual case); where
@@ -72,7 +73,10 @@ class ContactCoupling:
         semidefinite blocks to A."""
         exact = self._pairs(exact=True)
         if exact is None:
-            return solver.solve_pd(data, rhs)
+            return solver.solve_pd(data, rhs, diagonal)
+        if diagonal is not None:
+            data = data.copy()
+            data[self.diagonal_index] += diagonal
         fixed = self._identity_rows(data)
         base = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
         for rows, cols, vals in (exact, self._pairs(exact=False)):

@@ -442,8 +442,7 @@ class ImplicitStepper:
                     scale = np.abs(data[diag_free]) + 1e-12
                 trial, trial_shift = data.copy(), None
                 trial[diag_free] += tau * scale
-            dz = (self.system.solve_pd(trial, -r) if trial_shift is None
-                  else self.system.solve_pd(trial, -r, trial_shift))
+            dz = self.system.solve_pd(trial, -r, trial_shift)
             if dz is not None:
                 if prescribed.size:
                     dz[prescribed] = 0.0

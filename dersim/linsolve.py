@@ -69,10 +69,15 @@ class BandedSolver:
         self._sym_flat = self._sym.reshape(-1, order="F")  # a view: same memory
         self._gen = np.zeros((2 * k + 1, n))
 
-    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Solve A x = rhs by banded Cholesky; None when A is not positive definite."""
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64],
+                 diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+        """Solve A x = rhs by banded Cholesky, A the CSR values ``data`` plus ``diagonal`` (n,) on the
+        diagonal when given (added in the band, ``data`` unchanged); None when A is not positive
+        definite."""
         self._sym_flat.fill(0.0)
         self._sym_flat[self._lower_dst] = data[self._lower_src]
+        if diagonal is not None:
+            self._sym[0] += diagonal[self.perm]  # the band's row 0 is the (permuted) diagonal
         _, x, info = _dpbsv(self._sym, rhs[self.perm], lower=1, overwrite_ab=1, overwrite_b=1)
         if info != 0:
             return None
@@ -99,13 +104,18 @@ class SuperLUSolver:
     def __init__(self, indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int) -> None:
         self.indptr, self.indices, self.n = indptr, indices, n
 
-    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    def solve(self, data: NDArray[np.float64], rhs: NDArray[np.float64],
+              diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Solve A x = rhs, A the CSR values ``data`` plus ``diagonal`` on the diagonal when given."""
         A = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        if diagonal is not None:
+            A = (A + sp.diags(diagonal)).tocsc()
         return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
 
-    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    def solve_pd(self, data: NDArray[np.float64], rhs: NDArray[np.float64],
+                 diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
         """SuperLU has no definiteness test: the LU solution, left to the caller's descent check."""
-        return self.solve(data, rhs)
+        return self.solve(data, rhs, diagonal)
 
 
 def make_solver(indptr: NDArray[np.int32], indices: NDArray[np.int32], n: int, n_vertices: int,

@@ -21,7 +21,6 @@ from numpy.typing import NDArray
 wp.config.log_level = logging.WARNING  # no banner or module-load lines: the CLI prints its own results
 
 from dersim.assembly import Assembly  # noqa: E402
-from dersim.block_cholesky import BlockCholeskySolver  # noqa: E402
 from dersim.effects import RodArrays, make_effects  # noqa: E402
 from dersim.frames import FrameTracker  # noqa: E402
 from dersim.linsolve import make_solver  # noqa: E402
@@ -181,16 +180,9 @@ class RodSystem:
                  diagonal: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
         """Positive-definite solve on the fixed pattern (None when the matrix is not PD), plus the
         active contact pairs' Hessian blocks of the last evaluation when contact is simulated.
-        ``diagonal`` (n_dof,), when given, is added to the matrix's diagonal; ``data`` is not changed
-        (the block Cholesky adds it as it reads the blocks, the other solvers get a copy)."""
-        if diagonal is not None and (self.contact is not None or not isinstance(self._solver, BlockCholeskySolver)):
-            data = data.copy()
-            data[self.diagonal_index] += diagonal
-            diagonal = None
+        ``diagonal`` (n_dof,), when given, is added to the matrix's diagonal; ``data`` is not changed."""
         if self.contact is not None:
-            return self.contact.solve_pd(self._solver, data, rhs)
-        if diagonal is None:
-            return self._solver.solve_pd(data, rhs)
+            return self.contact.solve_pd(self._solver, data, rhs, diagonal)
         return self._solver.solve_pd(data, rhs, diagonal)
 
     def step_bound(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> float:

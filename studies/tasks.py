@@ -182,7 +182,7 @@ def _statics(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
 def _check(scene, out: Path, options: dict[str, Any]) -> dict[str, Any]:
     from studies.consistency import check_scene
 
-    r = check_scene(scene, out, rates=None if options["rates"] is None else tuple(options["rates"]))
+    r = check_scene(scene, out, rates=options["rates"])  # None: the scene's check.rates
     legs = [leg for leg in r["legs"] if "error" not in leg]
     return {"final_state": legs[-1]["landing"]["label_statics"] if legs else None,
             "check_passed": bool(r["passed"]),

@@ -193,6 +193,29 @@ def test_a_diagonal_is_added_as_the_blocks_are_read(closed: bool) -> None:
     assert solver.solve_pd(indefinite, b, big) is not None
 
 
+@pytest.mark.parametrize("kind", ["banded", "superlu"])
+def test_the_other_solvers_take_the_diagonal_too(kind: str) -> None:
+    """The band and SuperLU solvers add ``diagonal`` themselves (the band in its storage, bitwise as the
+    matrix with the diagonal added; SuperLU to its own matrix), leaving ``data`` as it is."""
+    rng = np.random.default_rng(3)
+    A = rod_matrix(20, True, rng)
+    M = csr(A)
+    n = A.shape[0]
+    d = rng.uniform(1.0, 100.0, n)
+    b = rng.standard_normal(n)
+    solver = make_solver(M.indptr, M.indices, n, 20, True, kind)
+    data = M.data.copy()
+    x = solver.solve_pd(data, b, d)
+    assert np.array_equal(data, M.data)
+    shifted = csr(A + np.diag(d))
+    assert np.array_equal(shifted.indices, M.indices)
+    reference = solver.solve_pd(shifted.data, b)
+    if kind == "banded":
+        assert np.array_equal(x, reference)
+    else:
+        assert np.max(np.abs(x - reference)) <= 1e-12 * np.max(np.abs(reference))
+
+
 @pytest.mark.parametrize("name, in_place", [("annulus_euler", True), ("annulus_alpha", True),
                                             ("strip_midpoint", False)])
 def test_the_stepper_hands_k_and_the_diagonal_to_the_solver_where_it_can(name: str, in_place: bool) -> None:
